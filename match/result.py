@@ -1,0 +1,203 @@
+"""Stage 4's types: the clicks a user gives (``Clicks``), the fitted camera (``WeakPerspectiveCamera``) and the
+answer (``MatchResult``).
+
+Pixels follow OpenCV's convention: the centre of the top-left pixel is (0, 0), x right, y down.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+import numpy as np
+
+from capture.camera import frozen_array
+from capture.errors import InputError, ShapeError
+from capture.skeleton import LIMB_JOINTS
+
+
+@dataclass(frozen=True, eq=False)
+class Clicks:
+    """Joints a user clicked in one broadcast frame.
+
+    Attributes:
+        joint_names: ``(K,)`` unique canonical names, each in ``LIMB_JOINTS``.
+        xy: ``(K, 2)`` clicked positions, pixels (OpenCV convention).
+        image_wh: ``(2,)`` image width and height, pixels.
+        confidence: ``(K,)`` positive weights, default 1; a part's weight is the lower of its two joints'.
+        frame: the broadcast frame number the clicks belong to.
+
+    Raises:
+        InputError: unknown or repeated names, NaN or out-of-image positions, non-positive confidences.
+    """
+
+    joint_names: tuple[str, ...]
+    xy: np.ndarray
+    image_wh: np.ndarray
+    confidence: np.ndarray | None = None
+    frame: int = 0
+
+    def __post_init__(self):
+        names = tuple(str(n) for n in self.joint_names)
+        k = len(names)
+        conf = np.ones(k) if self.confidence is None else self.confidence
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "xy", frozen_array(self.xy, "Clicks.xy", (k, 2)))
+        object.__setattr__(self, "confidence", frozen_array(conf, "Clicks.confidence", (k,)))
+        object.__setattr__(self, "image_wh", frozen_array(self.image_wh, "Clicks.image_wh", (2,)))
+        object.__setattr__(self, "frame", int(self.frame))
+        self._validate()
+
+    def _validate(self) -> None:
+        for name in self.joint_names:
+            if name not in LIMB_JOINTS:
+                close = difflib.get_close_matches(name, LIMB_JOINTS, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else f"; clickable joints are {list(LIMB_JOINTS)}"
+                raise InputError(f"clicks: unknown joint {name!r}{hint}")
+        if len(set(self.joint_names)) != len(self.joint_names):
+            raise InputError(f"clicks: a joint is clicked twice in {list(self.joint_names)}")
+        w, h = self.image_wh
+        if not (np.isfinite(self.image_wh).all() and w > 0 and h > 0):
+            raise InputError(f"clicks: image_wh must be two positive sizes in pixels, got {self.image_wh.tolist()}")
+        for name, (x, y), c in zip(self.joint_names, self.xy, self.confidence):
+            if not (np.isfinite(x) and np.isfinite(y)):
+                raise InputError(f"clicks: {name} position is NaN or infinite; leave an unclicked joint out")
+            # OpenCV convention: pixel centres are integers, so the image spans [-0.5, w - 0.5].
+            if not (-0.5 <= x <= w - 0.5 and -0.5 <= y <= h - 0.5):
+                raise InputError(f"clicks: {name} at ({x:g}, {y:g}) px is outside the {w:g}x{h:g} image")
+            if not (np.isfinite(c) and c > 0):
+                raise InputError(f"clicks: {name} confidence must be positive, got {c}")
+
+    @classmethod
+    def from_dict(cls, clicks: dict, image_wh, frame: int = 0, confidence: dict | None = None) -> "Clicks":
+        """``{"left_shoulder": (x, y), ...}`` pixels -> ``Clicks``; ``confidence`` maps names to weights."""
+        names = tuple(clicks)
+        xy = np.array([clicks[n] for n in names], dtype=float).reshape(len(names), -1)
+        if xy.shape[1] != 2:
+            raise InputError(f"clicks: each position must be (x, y) pixels, got {xy.shape[1]} values")
+        conf = None if confidence is None else [float(confidence.get(n, 1.0)) for n in names]
+        return cls(names, xy, image_wh, conf, frame)
+
+    def __len__(self) -> int:
+        return len(self.joint_names)
+
+
+@dataclass(frozen=True, eq=False)
+class WeakPerspectiveCamera:
+    """Weak perspective (scaled orthographic) camera: ``u = s * (R @ X)[:2] + t``.
+
+    Attributes:
+        R: ``(3, 3)`` rotation cam_from_world; OpenCV camera axes (x right, y down, z forward).
+        scale_px_per_m: ``s``, pixels per metre at the subject's depth.
+        t_px: ``(2,)`` image translation, pixels.
+    """
+
+    R: np.ndarray
+    scale_px_per_m: float
+    t_px: np.ndarray
+
+    def __post_init__(self):
+        R = frozen_array(self.R, "WeakPerspectiveCamera.R", (3, 3))
+        if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
+            raise ValueError("WeakPerspectiveCamera: R must be a proper rotation")
+        if not (np.isfinite(self.scale_px_per_m) and self.scale_px_per_m > 0):
+            raise ValueError(f"WeakPerspectiveCamera: scale must be positive, got {self.scale_px_per_m}")
+        object.__setattr__(self, "R", R)
+        object.__setattr__(self, "scale_px_per_m", float(self.scale_px_per_m))
+        object.__setattr__(self, "t_px", frozen_array(self.t_px, "WeakPerspectiveCamera.t_px", (2,)))
+
+    def to_camera(self, xyz: np.ndarray) -> np.ndarray:
+        """``(..., 3)`` world points, metres -> ``(..., 3)`` camera-frame ``R @ X`` (depth up to an offset)."""
+        xyz = np.asarray(xyz, dtype=float)
+        if xyz.shape[-1:] != (3,):
+            raise ShapeError("xyz", "(..., 3)", xyz.shape)
+        return xyz @ self.R.T
+
+    def project(self, xyz: np.ndarray) -> np.ndarray:
+        """``(..., 3)`` world points, metres -> ``(..., 2)`` pixels; NaN in, NaN out."""
+        return self.scale_px_per_m * self.to_camera(xyz)[..., :2] + self.t_px
+
+    def to_dict(self) -> dict:
+        """JSON-safe ``{"R", "scale_px_per_m", "t_px"}``."""
+        return {"R": self.R.tolist(), "scale_px_per_m": self.scale_px_per_m, "t_px": self.t_px.tolist()}
+
+
+@dataclass(frozen=True, eq=False)
+class MatchResult:
+    """The teaching frame that best explains a broadcast frame's clicks. Falsy when no frame could be fitted.
+
+    Attributes:
+        ok: False when every teaching frame failed; ``reason`` then says why.
+        reason: ``""`` when ok.
+        motion: chosen motion's name (``""`` when failed).
+        frame: chosen frame's original index in its motion (-1 when failed).
+        library_index: chosen row of the library (-1 when failed).
+        score: ``e_w`` at the chosen frame, pixels (inf when failed).
+        e: ``(N,)`` per-frame ``e_n = sum_k e'_k``, pixels; inf for failed fits.
+        e_w: ``(N,)`` smoothed ``e``, pixels.
+        frame_reasons: ``(N,)`` why each teaching frame's fit failed (``""`` when it did not).
+        part_names: ``(P,)`` the parts used.
+        part_residuals_px: ``(P,)`` ``e'_k`` at the chosen frame, RMS pixels.
+        camera: fitted camera at the chosen frame (None when failed).
+        mirrored: True when the depth-flipped start won at the chosen frame.
+        joint_names: ``(J,)`` the library's joint names.
+        joints3d: ``(J, 3)`` chosen pose, teaching coordinates, metres.
+        joints2d: ``(J, 2)`` chosen pose reprojected with ``camera``, pixels.
+        joints_cam: ``(J, 3)`` chosen pose in camera axes, ``R @ X``, metres.
+        ambiguity: best ``e_w`` more than 3 frames away from the choice divided by ``score`` (>= 1; inf if none).
+        residual, smoothing: the settings used; query_frame: ``Clicks.frame``.
+    """
+
+    ok: bool
+    reason: str
+    motion: str
+    frame: int
+    library_index: int
+    score: float
+    e: np.ndarray
+    e_w: np.ndarray
+    frame_reasons: tuple[str, ...]
+    part_names: tuple[str, ...]
+    part_residuals_px: np.ndarray
+    camera: WeakPerspectiveCamera | None
+    mirrored: bool
+    joint_names: tuple[str, ...]
+    joints3d: np.ndarray
+    joints2d: np.ndarray
+    joints_cam: np.ndarray
+    ambiguity: float
+    residual: str
+    smoothing: str
+    query_frame: int
+
+    def __post_init__(self):
+        n, p, j = len(self.frame_reasons), len(self.part_names), len(self.joint_names)
+        for name, shape in (("e", (n,)), ("e_w", (n,)), ("part_residuals_px", (p,)),
+                            ("joints3d", (j, 3)), ("joints2d", (j, 2)), ("joints_cam", (j, 3))):
+            object.__setattr__(self, name, frozen_array(getattr(self, name), f"MatchResult.{name}", shape))
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict: arrays become lists, inf and NaN become None."""
+        out = {}
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            out[name] = value.to_dict() if isinstance(value, WeakPerspectiveCamera) else _json_safe(value)
+        return out
+
+
+def _json_safe(value):
+    """Numbers, arrays and tuples -> JSON values; non-finite floats -> None."""
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value

@@ -1,0 +1,153 @@
+"""Run configs: one TOML file per run, one table per stage, typed ``--set table.key=value`` overrides.
+
+The schema of each table is its stage's config class (the only place defaults live). Errors are
+``ConfigError`` (exit code 2) naming the file and the key, with a "did you mean" hint for unknown keys.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from capture.errors import ConfigError
+from capture.fileio import write_text_atomic
+from match.config import MatchConfig
+from mitori.demo_config import DemoConfig
+from teaching.config import TeachConfig
+from triangulate.config import TriangulateConfig
+
+
+class RunConfig(BaseModel):
+    """A whole run: one table per stage."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+    demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene")
+    triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
+    teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")
+    match: MatchConfig = Field(default_factory=MatchConfig, description="broadcast clicks -> pose")
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"a.b=value"`` -> (["a", "b"], value), the value read as a TOML literal (bare words as strings)."""
+    key, sep, raw = text.partition("=")
+    parts = key.strip().split(".")
+    if not sep or not all(parts) or not raw.strip():
+        raise ConfigError(f"--set {text!r}: expected TABLE.KEY=VALUE, e.g. triangulate.min_cameras=3")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word such as `point`: a string, as a user would mean it
+    return parts, value
+
+
+def apply_overrides(doc: dict, overrides: list[str]) -> dict:
+    """A copy of ``doc`` with each ``table.key=value`` override set."""
+    doc = _deep_copy(doc)
+    for text in overrides:
+        parts, value = parse_override(text)
+        node = doc
+        for part in parts[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"--set {text!r}: {part!r} is a value, not a table")
+            node = child
+        node[parts[-1]] = value
+    return doc
+
+
+def _deep_copy(doc: dict) -> dict:
+    return {k: _deep_copy(v) if isinstance(v, dict) else v for k, v in doc.items()}
+
+
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The config class that holds the key at ``loc`` (a pydantic error location)."""
+    model: type[BaseModel] = RunConfig
+    for part in loc[:-1]:
+        field = model.model_fields.get(part)
+        annotation = getattr(field, "annotation", None)
+        if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
+            return None
+        model = annotation
+    return model
+
+
+def _describe(error: dict) -> str:
+    loc = tuple(str(p) for p in error["loc"])
+    key = ".".join(loc)
+    if error["type"] == "extra_forbidden":
+        model = _model_at(loc)
+        known = list(model.model_fields) if model else []
+        close = difflib.get_close_matches(loc[-1], known, n=1)
+        hint = f" (did you mean {'.'.join(loc[:-1] + (close[0],))!r}?)" if close else (
+            f" (known keys: {', '.join(known)})" if known else "")
+        return f"unknown key {key!r}{hint}"
+    got = error.get("input")
+    return f"{key}: {error['msg']} (got {got!r})" if not isinstance(got, dict) else f"{key}: {error['msg']}"
+
+
+def validate_config(doc: dict, source: str | os.PathLike | None = None) -> RunConfig:
+    """Validate a config document; ``ConfigError`` naming ``source`` and the first bad key otherwise."""
+    try:
+        return RunConfig.model_validate(doc)
+    except ValidationError as exc:
+        errors = exc.errors()
+        more = f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+        raise ConfigError(_describe(errors[0]) + more, source) from None
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> RunConfig:
+    """Read a run config TOML (or the defaults when ``path`` is None) and apply ``--set`` overrides.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ConfigError: unparsable TOML, unknown key, wrong type or out-of-range value.
+    """
+    doc: dict = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: config file not found")
+        try:
+            doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"not a valid TOML file ({exc})", path) from None
+    source = path if not overrides else f"{path or 'defaults'} with --set"
+    return validate_config(apply_overrides(doc, overrides or []), source)
+
+
+def config_to_toml(config: BaseModel) -> str:
+    """The resolved config as TOML text (every key, defaults included)."""
+    return tomli_w.dumps(config.model_dump(mode="json", exclude_none=True))
+
+
+def save_resolved(config: BaseModel, path: str | os.PathLike) -> Path:
+    """Write the resolved config beside a run's outputs, atomically; reading it back reproduces the run."""
+    write_text_atomic(path, config_to_toml(config))
+    return Path(path)
+
+
+def _toml_value(value) -> str:
+    return tomli_w.dumps({"v": value}).strip()[len("v = "):]
+
+
+def commented_template(config: RunConfig | None = None) -> str:
+    """A run config with every table and key, each key with its one-line description as a comment."""
+    config = config or RunConfig()
+    lines = ["# mitori run config: one table per stage. Every key is optional; shown here with its default.",
+             "# Override any key on the command line: --set table.key=value", ""]
+    for table, field in RunConfig.model_fields.items():
+        section = getattr(config, table)
+        lines.append(f"[{table}]  # {field.description}")
+        for key, sub in type(section).model_fields.items():
+            value = getattr(section, key)
+            text = f"{key} = {_toml_value(value)}" if value is not None else f"# {key} = (unset)"
+            lines.append(f"{text:<32} # {sub.description}")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,63 @@
+"""Body axes and duplicate-pose removal (paper §3.2 and §4.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from capture.errors import ShapeError
+from capture.skeleton import PARTS_4, PARTS_8, LimbPart, Skeleton
+
+
+def parts_for(n_parts: int) -> tuple[LimbPart, ...]:
+    """The 4-part (upper arms, thighs) or 8-part (+ forearms, shins) set."""
+    if n_parts not in (4, 8):
+        raise ValueError(f"parts must be 4 or 8, got {n_parts}")
+    return PARTS_4 if n_parts == 4 else PARTS_8
+
+
+def body_axes(xyz: np.ndarray, joint_names, parts: tuple[LimbPart, ...] = PARTS_8) -> np.ndarray:
+    """Each part's body axis, the segment between its two joints.
+
+    Args:
+        xyz: ``(F, J, 3)`` joints, metres.
+        joint_names: ``(J,)`` names.
+        parts: the limb parts.
+
+    Returns:
+        ``(F, P, 2, 3)`` (proximal, distal) endpoints per frame and part.
+    """
+    xyz = np.asarray(xyz, dtype=float)
+    if xyz.ndim != 3 or xyz.shape[1:] != (len(joint_names), 3):
+        raise ShapeError("xyz", f"(F, {len(joint_names)}, 3)", xyz.shape)
+    idx = Skeleton(tuple(joint_names), ()).part_indices(parts)
+    return xyz[:, idx]
+
+
+def remove_duplicates(xyz: np.ndarray, joint_names, threshold_m: float,
+                      parts: tuple[LimbPart, ...] = PARTS_8) -> np.ndarray:
+    """Indices of the frames kept by duplicate removal (paper §4.1).
+
+    Walking through the frames, a frame is a duplicate, and dropped, when every part moved less than
+    ``threshold_m`` from the last kept frame. A part's displacement is the larger of its two endpoints'
+    displacements: the most any point of the segment moved, since points between move by the interpolated
+    amount. The first frame is always kept. A frame with a missing (NaN) part joint is kept (it cannot be
+    shown to be a duplicate), and so is the frame after it. Removing duplicates from the kept frames again keeps them all (idempotent).
+
+    Args:
+        xyz: ``(F, J, 3)`` joints, metres.
+        joint_names: ``(J,)`` names; must contain every part's joints.
+        threshold_m: displacement threshold, metres; 0 keeps every frame.
+        parts: the parts compared.
+
+    Returns:
+        ``(K,)`` increasing original frame indices of the kept frames.
+    """
+    axes = body_axes(xyz, joint_names, parts)                         # (F, P, 2, 3)
+    if threshold_m <= 0 or len(axes) == 0:
+        return np.arange(len(axes))
+    kept = [0]
+    for f in range(1, len(axes)):  # sequential by definition: each test is against the last kept frame
+        moved = np.linalg.norm(axes[f] - axes[kept[-1]], axis=-1).max()
+        if not moved < threshold_m:  # NaN compares False: kept
+            kept.append(f)
+    return np.array(kept, dtype=int)

@@ -1,0 +1,65 @@
+"""The arrays matching needs from a teaching set, flattened over motions: ``Library``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from capture.camera import frozen_array
+from capture.errors import ShapeError
+
+
+@dataclass(frozen=True, eq=False)
+class Library:
+    """All teaching frames of a teaching set, concatenated motion after motion.
+
+    Attributes:
+        xyz: ``(N, J, 3)`` joints of every teaching frame, metres.
+        joint_names: ``(J,)`` canonical joint names.
+        motion_names: ``(M,)`` motion names, in file order.
+        motion_index: ``(N,)`` which motion each frame belongs to (index into ``motion_names``).
+        frame_index: ``(N,)`` each frame's original frame number in its motion (before duplicate removal).
+        fps: ``(M,)`` frame rate of each motion.
+    """
+
+    xyz: np.ndarray
+    joint_names: tuple[str, ...]
+    motion_names: tuple[str, ...]
+    motion_index: np.ndarray
+    frame_index: np.ndarray
+    fps: np.ndarray
+
+    def __post_init__(self):
+        joints, motions = tuple(self.joint_names), tuple(self.motion_names)
+        xyz = frozen_array(self.xyz, "Library.xyz", (None, len(joints), 3))
+        n = xyz.shape[0]
+        object.__setattr__(self, "xyz", xyz)
+        object.__setattr__(self, "joint_names", joints)
+        object.__setattr__(self, "motion_names", motions)
+        object.__setattr__(self, "motion_index", frozen_array(self.motion_index, "motion_index", (n,), int))
+        object.__setattr__(self, "frame_index", frozen_array(self.frame_index, "frame_index", (n,), int))
+        object.__setattr__(self, "fps", frozen_array(self.fps, "fps", (len(motions),)))
+        if n and (self.motion_index.min() < 0 or self.motion_index.max() >= len(motions)):
+            raise ValueError("Library.motion_index must index motion_names")
+        if np.any(np.diff(self.motion_index) < 0):
+            raise ValueError("Library: frames must be grouped motion after motion")
+
+    def __len__(self) -> int:
+        return self.xyz.shape[0]
+
+    @classmethod
+    def from_motions(cls, motions, frame_indices=None) -> "Library":
+        """Concatenate ``Motion3D`` objects (same joint names); ``frame_indices`` default to 0..F-1."""
+        motions = list(motions)
+        if not motions:
+            raise ValueError("Library.from_motions: no motions given")
+        joints = motions[0].joint_names
+        for m in motions[1:]:
+            if m.joint_names != joints:
+                raise ShapeError(f"motion {m.name!r} joint_names", str(list(joints)), (len(m.joint_names),))
+        if frame_indices is None:
+            frame_indices = [np.arange(m.n_frames) for m in motions]
+        return cls(np.concatenate([m.xyz for m in motions]), joints, tuple(m.name for m in motions),
+                   np.concatenate([np.full(m.n_frames, i) for i, m in enumerate(motions)]),
+                   np.concatenate(frame_indices), np.array([m.fps for m in motions]))
