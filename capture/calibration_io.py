@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from capture.camera import CameraGroup
 from capture.errors import ConfigError
-from capture.fileio import write_text_atomic
+from capture.fileio import read_document, write_text_atomic
 
 _REQUIRED = ("size", "matrix", "distortions", "rotation", "translation")
 
@@ -92,12 +91,7 @@ def load_calibration(path: str | os.PathLike) -> CameraGroup:
         ConfigError: unparsable TOML, a missing key, a wrong shape or a non-numeric value (names table and key).
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: calibration file not found")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"not a valid TOML file ({exc})", path) from None
+    doc = read_document(path, "calibration file", "toml", ConfigError)
     tables = {k: v for k, v in doc.items() if k != "metadata"}
     not_tables = [k for k, v in tables.items() if not isinstance(v, dict)]
     if not_tables:

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import tempfile
+import tomllib
 from pathlib import Path
+
+from capture.errors import InputError
 
 
 class AtomicFile:
@@ -68,3 +72,28 @@ def package_version() -> str:
         return version("mitori")
     except PackageNotFoundError:
         return "0+unknown"
+
+
+def read_document(path: str | os.PathLike, what: str, fmt: str, error: type | None = None):
+    """Parse a TOML or JSON file.
+
+    Args:
+        path: the file.
+        what: what the file is, for the not-found message (``"calibration file"``).
+        fmt: ``"toml"`` or ``"json"``.
+        error: the error class for unparsable content (a ``MitoriError`` subclass; default ``InputError``).
+
+    Raises:
+        FileNotFoundError: no such file.
+        error: not valid UTF-8 TOML/JSON; the message names the file.
+    """
+    error = error or InputError
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: {what} not found")
+    is_toml = fmt == "toml"
+    try:
+        text = path.read_text(encoding="utf-8")
+        return tomllib.loads(text) if is_toml else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"not a valid {'TOML' if is_toml else 'JSON'} file ({exc})", path) from None

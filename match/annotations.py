@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from capture.errors import InputError
-from capture.fileio import write_text_atomic
+from capture.fileio import read_document, write_text_atomic
 from match.result import Clicks
 
 _TOP_KEYS = {"image_size", "fps", "frames"}
@@ -121,12 +121,7 @@ def load_annotations(path: str | os.PathLike) -> Annotations:
         InputError: invalid JSON or content; the message names the file, the frame and the problem.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: annotation file not found")
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not valid JSON ({exc})", path) from None
+    doc = read_document(path, "annotation file", "json", InputError)
     try:
         return parse_annotations(doc)
     except InputError as exc:

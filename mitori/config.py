@@ -16,7 +16,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from capture.errors import ConfigError
-from capture.fileio import write_text_atomic
+from capture.fileio import read_document, write_text_atomic
 from match.config import MatchConfig
 from mitori.demo_config import DemoConfig
 from teaching.config import TeachConfig
@@ -111,13 +111,7 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[str] | No
     """
     doc: dict = {}
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"{path}: config file not found")
-        try:
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"not a valid TOML file ({exc})", path) from None
+        doc = read_document(path, "config file", "toml", ConfigError)
     source = path if not overrides else f"{path or 'defaults'} with --set"
     return validate_config(apply_overrides(doc, overrides or []), source)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mitori.commands.common import add_config_args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="run the whole pipeline on the built-in synthetic capture",
@@ -12,9 +14,7 @@ def add_parser(sub) -> None:
                                    "build a teaching set, match broadcast clicks of another batter, and score "
                                    "every stage against the ground truth (OUT/summary.json).")
     p.add_argument("--out", type=Path, default=Path("mitori-demo"), help="output directory (default: ./mitori-demo)")
-    p.add_argument("--config", type=Path, help="run config TOML (default: the built-in defaults)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
-                   help="override a config value, e.g. --set match.parts=8 (repeatable)")
+    add_config_args(p, None, "match.parts=8")
     p.set_defaults(run=run)
 
 

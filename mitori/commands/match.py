@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mitori.commands.common import add_config_args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("match", help="match clicked broadcast frames against a teaching set",
@@ -13,9 +15,7 @@ def add_parser(sub) -> None:
     p.add_argument("teaching", type=Path, help="teaching set (.h5)")
     p.add_argument("annotations", type=Path, help="annotation file (.json) with the clicked joints")
     p.add_argument("-o", "--output", type=Path, required=True, help="results (.json)")
-    p.add_argument("--config", type=Path, help="run config TOML; its [match] table is used")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
-                   help="override a config value, e.g. --set match.parts=8")
+    add_config_args(p, "match", "match.parts=8")
     p.set_defaults(run=run)
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mitori.commands.common import add_config_args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("triangulate", help="triangulate 2D joint tracks into a 3D motion",
@@ -14,9 +16,7 @@ def add_parser(sub) -> None:
     p.add_argument("--keypoints", type=Path, required=True, help="2D tracks (.npz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output motion (.npz)")
     p.add_argument("--name", default=None, help="motion name (default: the output file's stem)")
-    p.add_argument("--config", type=Path, help="run config TOML; its [triangulate] table is used")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
-                   help="override a config value, e.g. --set triangulate.min_cameras=3")
+    add_config_args(p, "triangulate", "triangulate.min_cameras=3")
     p.set_defaults(run=run)
 
 
