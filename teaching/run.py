@@ -32,7 +32,7 @@ def main(conf: TeachConfig, motions: list[Path], output: Path) -> dict[str, int]
             motion = load_motion_npz(path)
             kept = remove_duplicates(motion.xyz, motion.joint_names, conf.dedup_threshold_mm / 1000.0,
                                      parts_for(conf.dedup_parts))
-            provenance = {"source": str(path), "source_sha256": file_sha256(path),
+            provenance = {"source": Path(path).name, "source_sha256": file_sha256(path),
                           "config": conf.model_dump(mode="json"), "mitori_version": package_version(),
                           "original_frames": motion.n_frames}
             ts.add_motion(Motion3D(motion.xyz[kept], motion.joint_names, motion.fps, motion.name), kept, provenance)

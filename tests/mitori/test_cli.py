@@ -71,6 +71,8 @@ def test_demo_is_deterministic(demo_run, tmp_path):
         (out / "match.json").read_text().replace(str(out), "")
     np.testing.assert_array_equal(np.load(tmp_path / "motions/swing.npz")["xyz"],
                                   np.load(out / "motions/swing.npz")["xyz"])
+    # provenance records file names and hashes, not directories: the teaching set is bit-identical
+    assert (tmp_path / "teaching.h5").read_bytes() == (out / "teaching.h5").read_bytes()
 
 
 def test_resolved_config_reproduces_the_run(demo_run, tmp_path):
