@@ -27,6 +27,12 @@ class InputError(MitoriError, ValueError):
     exit_code = 1
 
 
+class NotFoundError(InputError, KeyError):
+    """A named item (a motion, a camera) that the file does not have."""
+
+    __str__ = Exception.__str__  # not KeyError's quoted repr
+
+
 class ConfigError(MitoriError, ValueError):
     """A run config, calibration file or command-line setting that is wrong; exit code 2."""
 

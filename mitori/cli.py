@@ -37,7 +37,7 @@ def _configure_logging(verbosity: int) -> None:
 
 def _fail(exc: Exception, code: int) -> int:
     logging.getLogger("mitori").debug("details of the error below", exc_info=exc)
-    text = f"{exc.filename}: file not found" if isinstance(exc, FileNotFoundError) and exc.filename else str(exc)
+    text = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc)
     print(f"mitori: error: {text}", file=sys.stderr)
     return code
 
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except MitoriError as exc:
         return _fail(exc, exc.exit_code)
-    except (FileNotFoundError, ValueError) as exc:  # stages raise these for bad input: one line, exit 1
+    except (OSError, ValueError) as exc:  # bad input (stages raise ValueError) or the file system: exit 1
         return _fail(exc, 1)
     except KeyboardInterrupt:
         print("mitori: interrupted", file=sys.stderr)

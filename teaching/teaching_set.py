@@ -1,31 +1,34 @@
-"""Teaching sets: 3D motions in one HDF5 file with a versioned schema.
+"""Teaching sets: 3D motions in one HDF5 file with a versioned schema (documented in docs/teaching_set.md).
 
 Layout (schema version 1)::
 
     /                      attrs: schema = "mitori.teaching", schema_version = 1, mitori_version
-    /motions/<name>/       attrs: fps, units = "m", provenance (JSON text)
+    /motions/<name>/       attrs: fps, units = "m", order, original_frames, provenance (JSON), metadata (JSON)
         xyz                (K, J, 3) float64, chunked, gzip: the kept frames, metres
         frame_index        (K,) int64: original frame number of each kept frame (after duplicate removal)
-        joint_names        (J,) UTF-8 strings
+        joint_names        (J,) UTF-8 strings, the same for every motion of the set
+        quality/<key>      optional (K, J) per-joint quality from triangulation (e.g. reproj_error_px)
 
-Writes never touch the file in place: opening for appending works on a temporary copy beside it, which is
-renamed over the original when the ``with`` block ends without error. An interrupted or failed append leaves
-the previous file intact, and readers of the old file are never disturbed.
+Writes never touch the file in place: a writer takes an exclusive lock (``.<name>.lock`` beside the file),
+works on a temporary copy, and renames it over the original when the ``with`` block ends without error. An
+interrupted, failed or killed write leaves the previous file intact, and readers are never disturbed: a reader
+that opened the old file keeps reading it.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import logging
 import os
 import re
-import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from capture.errors import InputError
+from capture.errors import InputError, NotFoundError
 from capture.fileio import AtomicFile, package_version
 from teaching.library import Library
 from triangulate.motion import Motion3D
@@ -35,6 +38,69 @@ log = logging.getLogger(__name__)
 SCHEMA = "mitori.teaching"
 SCHEMA_VERSION = 1
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_CHUNK_FRAMES = 1024
+
+
+@dataclass(frozen=True, eq=False)
+class StoredMotion:
+    """A motion as stored: its kept frames and everything recorded with it."""
+
+    motion: Motion3D
+    frame_index: np.ndarray                       # (K,) original frame numbers of the kept frames
+    original_frames: int                          # frames before duplicate removal
+    provenance: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict)
+    quality: dict = field(default_factory=dict)   # key -> (K, J) array
+
+
+def check_motion_name(name: str) -> str:
+    """``name`` if it is a valid motion name (letters, digits, ``_ - .``), else ValueError."""
+    if not _NAME.match(name):
+        raise ValueError(f"motion name {name!r} must use letters, digits, '_', '-', '.' only")
+    return name
+
+
+def open_existing(path: Path) -> h5py.File:
+    """Open and validate an existing teaching set for reading.
+
+    Raises:
+        FileNotFoundError: no such file.
+        InputError: not HDF5, truncated or corrupt, not a teaching set, or another schema version.
+    """
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: teaching set not found")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        raise InputError(f"not a readable HDF5 file (truncated or corrupt?): {exc}", path) from None
+    schema, version = h5.attrs.get("schema"), h5.attrs.get("schema_version")
+    problem = ("not a mitori teaching set (no 'schema' attribute or /motions group)"
+               if schema != SCHEMA or "motions" not in h5 else
+               f"schema version {version} is not supported (this mitori reads version {SCHEMA_VERSION})"
+               if version != SCHEMA_VERSION else None)
+    if problem:
+        h5.close()
+        raise InputError(problem, path)
+    return h5
+
+
+class _WriterLock:
+    """An exclusive advisory lock beside ``path``; also clears temporary files a killed writer left."""
+
+    def __init__(self, path: Path):
+        self.file = open(path.parent / f".{path.name}.lock", "a+")
+        try:
+            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.file.close()
+            raise InputError("another process is writing this teaching set; try again when it is done",
+                             path) from None
+        for stale in path.parent.glob(f".{path.name}.*.tmp"):
+            stale.unlink(missing_ok=True)  # we hold the lock, so no live writer owns it
+
+    def release(self) -> None:
+        fcntl.flock(self.file, fcntl.LOCK_UN)
+        self.file.close()
 
 
 class TeachingSet:
@@ -45,53 +111,38 @@ class TeachingSet:
 
     Raises (on open):
         FileNotFoundError: reading a file that does not exist.
-        InputError: not an HDF5 file, truncated or corrupt, or not a mitori teaching set of this schema version.
+        InputError: not an HDF5 file, truncated or corrupt, not a mitori teaching set of this schema version,
+            or (writing) another process is writing it.
     """
 
     def __init__(self, path: str | os.PathLike, mode: str = "r"):
         if mode not in ("r", "a", "w"):
             raise ValueError(f"mode must be 'r', 'a' or 'w', got {mode!r}")
         self.path, self.mode = Path(path), mode
-        self._atomic = None
+        self._atomic = self._lock = self._h5 = None
+        self._removed = False
         if mode == "r":
-            self._h5 = self._open_existing(self.path)
+            self._h5 = open_existing(self.path)
             return
-        self._atomic = AtomicFile(self.path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = _WriterLock(self.path)
         try:
+            self._atomic = AtomicFile(self.path)
             self._h5 = self._start_write(self.path if mode == "a" else None, self._atomic.tmp)
         except BaseException:
-            self._atomic.abort()
+            self._abort()
             raise
 
-    @classmethod
-    def _start_write(cls, path: Path | None, tmp: Path) -> h5py.File:
-        """Open a working copy of ``path`` (or a new empty set when ``path`` is None or missing) at ``tmp``."""
-        if path is not None and path.exists():
-            cls._open_existing(path).close()  # validate before copying
-            shutil.copyfile(path, tmp)
-            return h5py.File(tmp, "r+")
+    @staticmethod
+    def _start_write(path: Path | None, tmp: Path) -> h5py.File:
+        """A new set at ``tmp`` holding a copy of every motion of ``path`` (when given and present)."""
         h5 = h5py.File(tmp, "w")
         h5.attrs.update(schema=SCHEMA, schema_version=SCHEMA_VERSION, mitori_version=package_version())
         h5.create_group("motions")
-        return h5
-
-    @staticmethod
-    def _open_existing(path: Path) -> h5py.File:
-        """Open and validate an existing teaching set for reading."""
-        if not path.is_file():
-            raise FileNotFoundError(f"{path}: teaching set not found")
-        try:
-            h5 = h5py.File(path, "r")
-        except OSError as exc:
-            raise InputError(f"not a readable HDF5 file (truncated or corrupt?): {exc}", path) from None
-        schema, version = h5.attrs.get("schema"), h5.attrs.get("schema_version")
-        if schema != SCHEMA or "motions" not in h5:
-            h5.close()
-            raise InputError("not a mitori teaching set (no 'schema' attribute or /motions group)", path)
-        if version != SCHEMA_VERSION:
-            h5.close()
-            raise InputError(f"schema version {version} is not supported (this mitori reads version "
-                             f"{SCHEMA_VERSION})", path)
+        if path is not None and path.exists():
+            with open_existing(path) as src:
+                for name in src["motions"]:
+                    src.copy(src["motions"][name], h5["motions"], name=name)
         return h5
 
     def __enter__(self) -> "TeachingSet":
@@ -100,93 +151,178 @@ class TeachingSet:
     def __exit__(self, exc_type, exc, tb):
         self.close(commit=exc_type is None)
 
+    def _abort(self) -> None:
+        if self._h5 is not None:
+            self._h5.close()
+            self._h5 = None
+        if self._atomic is not None:
+            self._atomic.abort()
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
     def close(self, commit: bool = True) -> None:
-        """Close the file; in append mode, ``commit`` renames the new file over the old one."""
+        """Close the file; when writing, ``commit`` renames the new file over the old one."""
         if self._h5 is None:
             return
+        if self._atomic is not None and commit:
+            if self._removed:
+                self._repack()
+            self._h5.close()
+            self._h5 = None
+            self._atomic.commit()
+        self._abort()
+
+    def _repack(self) -> None:
+        """Copy the working file into a fresh one: HDF5 never gives back the space of deleted groups."""
+        fresh = AtomicFile(self.path)
+        with h5py.File(fresh.tmp, "w") as out:
+            out.attrs.update(self._h5.attrs)
+            self._h5.copy(self._h5["motions"], out, name="motions")
         self._h5.close()
-        self._h5 = None
-        if self._atomic is not None:
-            if commit:
-                self._atomic.commit()
-            self._atomic.abort()
+        os.replace(fresh.tmp, self._atomic.tmp)
+        self._h5 = h5py.File(self._atomic.tmp, "r+")
+
+    def _writable(self) -> h5py.Group:
+        if self.mode == "r":
+            raise ValueError(f"{self.path}: teaching set is open read-only")
+        return self._h5["motions"]
 
     @property
     def motion_names(self) -> tuple[str, ...]:
         """Motion names in the order they were added."""
         group = self._h5["motions"]
-        return tuple(sorted(group, key=lambda n: group[n].attrs.get("order", 0)))
+        return tuple(sorted(group, key=lambda n: int(group[n].attrs.get("order", 0))))
 
-    def add_motion(self, motion: Motion3D, frame_index: np.ndarray | None = None,
-                   provenance: dict | None = None) -> None:
-        """Append ``motion`` (its frames as kept; ``frame_index`` maps them to original frames).
-
-        Raises:
-            ValueError: read-only set, a bad or duplicate name, different joint names from the set's motions,
-                a zero-frame or all-NaN motion, or a ``frame_index`` of the wrong length.
-        """
-        if self.mode == "r":
-            raise ValueError(f"{self.path}: teaching set is open read-only")
-        if not _NAME.match(motion.name):
-            raise ValueError(f"motion name {motion.name!r} must use letters, digits, '_', '-', '.' only")
-        if motion.name in self._h5["motions"]:
-            raise ValueError(f"{self.path}: a motion called {motion.name!r} already exists")
-        if motion.n_frames == 0 or not np.isfinite(motion.xyz).any():
-            raise ValueError(f"motion {motion.name!r} has no frames with finite joints")
+    @property
+    def joint_names(self) -> tuple[str, ...] | None:
+        """The set's joint names (those of its motions), or None while it is empty."""
         names = self.motion_names
-        if names and self._joint_names(names[0]) != motion.joint_names:
-            raise ValueError(f"motion {motion.name!r} joint names differ from the teaching set's")
-        frame_index = np.arange(motion.n_frames) if frame_index is None else np.asarray(frame_index, int)
-        if frame_index.shape != (motion.n_frames,):
-            raise ValueError(f"frame_index must have shape ({motion.n_frames},), got {frame_index.shape}")
-        g = self._h5["motions"].create_group(motion.name)
-        g.create_dataset("xyz", data=motion.xyz, chunks=(min(motion.n_frames, 1024),) + motion.xyz.shape[1:],
-                         compression="gzip", shuffle=True)
-        g.create_dataset("frame_index", data=frame_index.astype(np.int64))
-        g.create_dataset("joint_names", data=np.array(motion.joint_names, dtype=h5py.string_dtype()))
-        g.attrs.update(fps=motion.fps, units="m", order=len(names),
-                       provenance=json.dumps(provenance or {}, sort_keys=True, default=str))
-        log.info("added motion %r (%d frames) to %s", motion.name, motion.n_frames, self.path)
+        return self._joint_names(names[0]) if names else None
 
     def _group(self, name: str) -> h5py.Group:
         if name not in self._h5["motions"]:
-            raise KeyError(f"{self.path}: no motion {name!r}; motions are {list(self.motion_names)}")
+            raise NotFoundError(f"no motion {name!r}; motions are {list(self.motion_names)}", self.path)
         return self._h5["motions"][name]
 
     def _joint_names(self, name: str) -> tuple[str, ...]:
-        return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in self._group(name)["joint_names"][()])
+        g = self._group(name)
+        if "joint_names" not in g:
+            raise InputError(f"motion {name!r} is missing ['joint_names']", self.path)
+        return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in g["joint_names"][()])
 
-    def read_motion(self, name: str) -> tuple[Motion3D, np.ndarray, dict]:
-        """Motion ``name`` as stored: ``(Motion3D, frame_index (K,), provenance dict)``.
+    def add_motion(self, motion: Motion3D, frame_index: np.ndarray | None = None, provenance: dict | None = None,
+                   metadata: dict | None = None, quality: dict | None = None,
+                   original_frames: int | None = None) -> None:
+        """Append ``motion`` (its frames as kept; ``frame_index`` maps them to original frames).
+
+        Args:
+            motion: ``(K, J, 3)`` metres; its joint names must equal the set's (see :mod:`teaching.names`).
+            frame_index: ``(K,)`` increasing original frame numbers; default ``0..K-1``.
+            provenance: source files and hashes, calibration, config, version (JSON-safe).
+            metadata: free-form (athlete, motion type, date, notes; JSON-safe).
+            quality: ``{key: (K, J) array}`` per-joint quality from triangulation.
+            original_frames: frames before duplicate removal; default ``frame_index[-1] + 1``.
 
         Raises:
-            InputError: missing datasets or inconsistent shapes in the file.
+            ValueError: read-only set, a bad or duplicate name, joint names unlike the set's, a zero-frame or
+                all-NaN motion, or a ``frame_index``/``quality`` of the wrong shape.
+        """
+        group = self._writable()
+        check_motion_name(motion.name)
+        if motion.name in group:
+            raise ValueError(f"{self.path}: a motion called {motion.name!r} already exists")
+        if motion.n_frames == 0 or not np.isfinite(motion.xyz).any():
+            raise ValueError(f"motion {motion.name!r} has no frames with finite joints")
+        if self.joint_names not in (None, motion.joint_names):
+            raise ValueError(f"motion {motion.name!r} joint names differ from the teaching set's "
+                             f"{list(self.joint_names)}")
+        frame_index = np.arange(motion.n_frames) if frame_index is None else np.asarray(frame_index, np.int64)
+        if frame_index.shape != (motion.n_frames,) or np.any(np.diff(frame_index) <= 0) or frame_index.min() < 0:
+            raise ValueError(f"frame_index must be {motion.n_frames} increasing frame numbers >= 0")
+        quality = {k: np.asarray(v, float) for k, v in (quality or {}).items()}
+        bad = [k for k, v in quality.items() if v.shape != motion.xyz.shape[:2]]
+        if bad:
+            raise ValueError(f"quality {bad[0]!r} must have shape {motion.xyz.shape[:2]}")
+        self._write_group(group, motion, frame_index, provenance or {}, metadata or {}, quality,
+                          int(original_frames if original_frames is not None else frame_index[-1] + 1))
+        log.info("added motion %r (%d frames) to %s", motion.name, motion.n_frames, self.path)
+
+    def _write_group(self, group, motion, frame_index, provenance, metadata, quality, original_frames,
+                     order=None) -> None:
+        g = group.create_group(motion.name)
+        chunks = (min(motion.n_frames, _CHUNK_FRAMES),) + motion.xyz.shape[1:]
+        g.create_dataset("xyz", data=motion.xyz, chunks=chunks, compression="gzip", shuffle=True)
+        g.create_dataset("frame_index", data=frame_index)
+        g.create_dataset("joint_names", data=np.array(motion.joint_names, dtype=h5py.string_dtype()))
+        for key, value in quality.items():
+            g.create_dataset(f"quality/{key}", data=value, compression="gzip", shuffle=True)
+        next_order = 1 + max((int(group[n].attrs.get("order", 0)) for n in group if n != motion.name), default=-1)
+        g.attrs.update(fps=motion.fps, units="m", order=next_order if order is None else order,
+                       original_frames=original_frames,
+                       provenance=json.dumps(provenance, sort_keys=True, default=str),
+                       metadata=json.dumps(metadata, sort_keys=True, default=str))
+
+    def remove_motion(self, name: str) -> None:
+        """Delete motion ``name`` (KeyError if absent)."""
+        self._group(name)
+        del self._writable()[name]
+        self._removed = True
+
+    def rename_motion(self, old: str, new: str) -> None:
+        """Rename motion ``old`` to ``new``, keeping its place in the order."""
+        group = self._writable()
+        self._group(old)
+        check_motion_name(new)
+        if new in group:
+            raise ValueError(f"{self.path}: a motion called {new!r} already exists")
+        group.move(old, new)
+
+    def replace_motion(self, stored: StoredMotion) -> None:
+        """Overwrite a motion with ``stored`` (same name; e.g. after duplicate removal), keeping its order."""
+        group = self._writable()
+        order = int(self._group(stored.motion.name).attrs.get("order", 0))
+        del group[stored.motion.name]
+        self._removed = True
+        self._write_group(group, stored.motion, np.asarray(stored.frame_index, np.int64), stored.provenance,
+                          stored.metadata, stored.quality, stored.original_frames, order)
+
+    def read_motion(self, name: str) -> StoredMotion:
+        """Motion ``name`` as stored.
+
+        Raises:
+            KeyError: no such motion.
+            InputError: missing datasets or inconsistent shapes in the file (names the file and motion).
         """
         g = self._group(name)
         missing = [k for k in ("xyz", "frame_index", "joint_names") if k not in g]
-        if missing or "fps" not in g.attrs:
-            raise InputError(f"motion {name!r} is missing {missing or ['fps attribute']}", self.path)
+        missing += [a for a in ("fps",) if a not in g.attrs]
+        if missing:
+            raise InputError(f"motion {name!r} is missing {missing}", self.path)
         try:
             motion = Motion3D(g["xyz"][()], self._joint_names(name), float(g.attrs["fps"]), name)
+            frame_index = g["frame_index"][()]
+            quality = {k: v[()] for k, v in g["quality"].items()} if "quality" in g else {}
+            extras = {k: json.loads(g.attrs.get(k, "{}")) for k in ("provenance", "metadata")}
         except (ValueError, OSError) as exc:
             raise InputError(f"motion {name!r} is damaged: {exc}", self.path) from None
-        frame_index = g["frame_index"][()]
         if frame_index.shape != (motion.n_frames,):
             raise InputError(f"motion {name!r}: frame_index has shape {frame_index.shape}, "
                              f"expected ({motion.n_frames},)", self.path)
-        return motion, frame_index, json.loads(g.attrs.get("provenance", "{}"))
+        original = int(g.attrs.get("original_frames", frame_index[-1] + 1 if len(frame_index) else 0))
+        return StoredMotion(motion, frame_index, original, extras["provenance"], extras["metadata"], quality)
 
     def library(self) -> Library:
         """All motions as one :class:`Library` for matching.
 
         Raises:
-            InputError: an empty teaching set, or motions with different joint names.
+            InputError: an empty teaching set, damaged motions, or motions with different joint names.
         """
         names = self.motion_names
         if not names:
             raise InputError("teaching set holds no motions", self.path)
-        read = [self.read_motion(n) for n in names]
-        joints = read[0][0].joint_names
-        if any(m.joint_names != joints for m, _, _ in read):
+        stored = [self.read_motion(n) for n in names]
+        joints = stored[0].motion.joint_names
+        if any(s.motion.joint_names != joints for s in stored):
             raise InputError("motions have different joint names", self.path)
-        return Library.from_motions([m for m, _, _ in read], [fi for _, fi, _ in read])
+        return Library.from_motions([s.motion for s in stored], [s.frame_index for s in stored])

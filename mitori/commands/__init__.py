@@ -1,5 +1,5 @@
 """The CLI's commands, in the order ``mitori --help`` lists them."""
 
-from mitori.commands import demo, match, triangulate
+from mitori.commands import demo, match, teach, triangulate
 
-COMMANDS = (demo, triangulate, match)
+COMMANDS = (demo, triangulate, teach, match)

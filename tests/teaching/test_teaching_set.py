@@ -25,8 +25,9 @@ def test_round_trip(tmp_path, rng):
         ts.add_motion(b)
     with TeachingSet(path) as ts:
         assert ts.motion_names == ("a", "b")
-        m, fi, prov = ts.read_motion("a")
+        stored = ts.read_motion("a")
         lib = ts.library()
+    m, fi, prov = stored.motion, stored.frame_index, stored.provenance
     np.testing.assert_array_equal(m.xyz, a.xyz)
     assert m.joint_names == COCO17 and m.fps == 59.94 and m.name == "a"
     np.testing.assert_array_equal(fi, np.arange(0, 40, 2))
@@ -46,7 +47,7 @@ def test_failed_append_leaves_old_file(tmp_path, rng):
             ts.add_motion(_motion(rng, "b"))
             raise RuntimeError("interrupted")
     assert path.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.h5"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".t.h5.lock", "t.h5"]  # no temporary left
 
 
 def test_add_rejects_bad_motions(tmp_path, rng):

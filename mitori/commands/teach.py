@@ -1,0 +1,141 @@
+"""``mitori teach ...``: build, inspect and maintain teaching sets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from capture.errors import ConfigError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("teach", help="build, inspect and maintain teaching sets (HDF5)",
+                       description="Teaching sets hold the 3D motions that broadcast frames are matched against. "
+                                   "Every change is atomic: an interrupted command leaves the old file intact.")
+    ops = p.add_subparsers(dest="operation", metavar="OPERATION")
+    ops.required = True
+    _add_parsers(ops)
+
+
+def _add_parsers(ops) -> None:
+    q = ops.add_parser("create", help="create an empty teaching set")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    q.set_defaults(run=_create)
+
+    q = ops.add_parser("add", help="add a motion file (TRC, C3D, CSV, HDF5, NPZ); creates the set if missing")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("motion", type=Path, help="motion file")
+    q.add_argument("--name", help="motion name (default: from the file)")
+    q.add_argument("--map", dest="mapping", action="append", default=[], metavar="SRC=JOINT",
+                   help="joint-name mapping, e.g. --map LShoulder=left_shoulder (repeatable; common spellings "
+                        "such as LShoulder or L_Shoulder are recognised without it)")
+    q.add_argument("--dedup-mm", type=float, default=0.0,
+                   help="drop frames where every body part moved less than this (mm); default 0 keeps all")
+    q.add_argument("--parts", type=int, choices=(4, 8), default=8, help="body parts compared by --dedup-mm")
+    q.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
+                   help="free-form metadata, e.g. --meta athlete=A.B. --meta date=2026-12-01 (repeatable)")
+    q.add_argument("--raw-axes", action="store_true", help="TRC only: the file is z up already (not OpenSim y up)")
+    q.set_defaults(run=_add)
+
+    q = ops.add_parser("info", help="list the motions: frames, joints, duration, quality")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    q.set_defaults(run=_info)
+
+    q = ops.add_parser("remove", help="remove motions")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("names", nargs="+")
+    q.set_defaults(run=lambda a: _ops().remove(a.teaching, a.names) or print(f"removed {', '.join(a.names)}"))
+
+    q = ops.add_parser("rename", help="rename a motion")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("old")
+    q.add_argument("new")
+    q.set_defaults(run=lambda a: _ops().rename(a.teaching, a.old, a.new) or print(f"renamed {a.old} to {a.new}"))
+
+    q = ops.add_parser("export", help="write a motion's kept frames to TRC, CSV, C3D, HDF5 or NPZ")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("name")
+    q.add_argument("-o", "--output", type=Path, required=True)
+    q.add_argument("--raw-axes", action="store_true", help="TRC only: keep z up (default: OpenSim y up)")
+    q.set_defaults(run=lambda a: print(f"wrote {_ops().export(a.teaching, a.name, a.output, y_up=not a.raw_axes)}"))
+
+    q = ops.add_parser("merge", help="copy the motions of several teaching sets into one")
+    q.add_argument("inputs", type=Path, nargs="+")
+    q.add_argument("-o", "--output", type=Path, required=True)
+    q.set_defaults(run=lambda a: print(f"merged {len(_ops().merge(a.inputs, a.output))} motions into {a.output}"))
+
+    q = ops.add_parser("validate", help="check every motion of a teaching set")
+    q.add_argument("teaching", type=Path)
+    q.set_defaults(run=_validate)
+
+    q = ops.add_parser("dedup", help="remove duplicate frames from stored motions")
+    q.add_argument("teaching", type=Path)
+    q.add_argument("--dedup-mm", type=float, required=True, help="displacement threshold (mm)")
+    q.add_argument("--parts", type=int, choices=(4, 8), default=8)
+    q.add_argument("--motion", dest="names", action="append", help="only this motion (repeatable)")
+    q.set_defaults(run=_dedup)
+
+
+def _ops():
+    from teaching import ops
+
+    return ops
+
+
+def _pairs(items: list[str], flag: str) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise ConfigError(f"{flag} {item!r}: expected KEY=VALUE")
+        out[key] = value
+    return out
+
+
+def _create(args) -> int:
+    print(f"created {_ops().create(args.teaching, overwrite=args.overwrite)}")
+    return 0
+
+
+def _add(args) -> int:
+    if args.dedup_mm < 0:
+        raise ConfigError(f"--dedup-mm must be >= 0, got {args.dedup_mm}")
+    row = _ops().add(args.teaching, args.motion, name=args.name, mapping=_pairs(args.mapping, "--map"),
+                     dedup_threshold_mm=args.dedup_mm, dedup_parts=args.parts, metadata=_pairs(args.meta, "--meta"),
+                     y_up=not args.raw_axes)
+    print(f"added {row['motion']}: kept {row['kept']} of {row['original']} frames")
+    return 0
+
+
+def _info(args) -> int:
+    rows = _ops().info(args.teaching)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    head = ("motion", "frames", "of", "joints", "fps", "duration_s", "missing_%")
+    table = [head] + [(r["motion"], str(r["frames"]), str(r["original_frames"]), str(r["joints"]), f"{r['fps']:g}",
+                       f"{r['duration_s']:.2f}", f"{r['missing_pct']:.1f}") for r in rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    for row in table:
+        print("  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths))))
+    print(f"{len(rows)} motions, {sum(r['frames'] for r in rows)} frames")
+    return 0
+
+
+def _validate(args) -> int:
+    problems = _ops().validate(args.teaching)
+    for problem in problems:
+        print(f"{args.teaching}: {problem}")
+    if problems:
+        return 1
+    print(f"{args.teaching}: ok")
+    return 0
+
+
+def _dedup(args) -> int:
+    for name, kept in _ops().dedup(args.teaching, args.dedup_mm, args.parts, args.names).items():
+        print(f"{name}: {kept} frames kept")
+    return 0
+
