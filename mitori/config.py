@@ -19,6 +19,7 @@ from capture.errors import ConfigError
 from capture.fileio import read_document, write_text_atomic
 from match.config import MatchConfig
 from mitori.demo_config import DemoConfig
+from mitori.session_config import InputsConfig, RunTable
 from teaching.config import TeachConfig
 from triangulate.config import TriangulateConfig
 
@@ -28,7 +29,9 @@ class RunConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
-    demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene")
+    run: RunTable = Field(default_factory=RunTable, description="how the run executes")
+    inputs: InputsConfig = Field(default_factory=InputsConfig, description="the session's input files")
+    demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene (mitori demo)")
     triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
     teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")
     match: MatchConfig = Field(default_factory=MatchConfig, description="broadcast clicks -> pose")
@@ -70,8 +73,10 @@ def _model_at(loc: tuple) -> type[BaseModel] | None:
     """The config class that holds the key at ``loc`` (a pydantic error location)."""
     model: type[BaseModel] = RunConfig
     for part in loc[:-1]:
-        field = model.model_fields.get(part)
-        annotation = getattr(field, "annotation", None)
+        if part.isdigit():  # an index into a list of tables, e.g. inputs.trials.0
+            continue
+        annotation = getattr(model.model_fields.get(part), "annotation", None)
+        annotation = next(iter(getattr(annotation, "__args__", ())), annotation)  # list[Trial] -> Trial
         if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
             return None
         model = annotation
@@ -97,7 +102,8 @@ def validate_config(doc: dict, source: str | os.PathLike | None = None) -> RunCo
     try:
         return RunConfig.model_validate(doc)
     except ValidationError as exc:
-        errors = exc.errors()
+        # an unknown key (a typo) explains the "field required" beside it: report it first
+        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
         more = f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
         raise ConfigError(_describe(errors[0]) + more, source) from None
 

@@ -13,19 +13,18 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from capture.fileio import write_text_atomic
 from capture.skeleton import PARTS_4
 from capture.tracks import save_tracks_npz
-from match import run as match_run
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
 from match.metrics import pa_mpjpe
 from match.result import Clicks
-from mitori.config import RunConfig, save_resolved
+from mitori.config import RunConfig
+from mitori.pipeline import describe, run_session
+from mitori.session_config import InputsConfig, Trial
 from mitori.synthetic import click, demo_scene, observe
-from teaching import run as teach_run
-from triangulate import run as triangulate_run
+from teaching import TeachingSet
 from triangulate.motion import load_motion_npz
 
 log = logging.getLogger(__name__)
@@ -53,24 +52,29 @@ def write_inputs(config: RunConfig, inputs: Path):
     return scene, tracks, inputs / "broadcast_clicks.json"
 
 
+def session_config(config: RunConfig, out: Path, tracks: dict[str, Path], clicks: Path) -> RunConfig:
+    """``config`` with ``[inputs]`` naming the demo's generated files and ``[run] out_dir = out``."""
+    inputs = InputsConfig(calibration=str(out / "inputs" / "calibration.toml"), annotations=[str(clicks)],
+                          trials=[Trial(name=name, keypoints=str(path)) for name, path in tracks.items()])
+    return config.model_copy(update={"inputs": inputs, "run": config.run.model_copy(update={"out_dir": str(out)})})
+
+
 def run_demo(out: Path, config: RunConfig) -> dict:
-    """Run every stage of the demo into ``out``; returns (and writes ``out/summary.json``) the scores."""
+    """Generate the scene's input files into ``out/inputs``, run the session on them through the same runner as
+    ``mitori run``, and score it; returns (and writes ``out/summary.json``) the numbers.
+
+    A second run into the same ``out`` regenerates bit-identical inputs, so every step is skipped.
+    """
     start = time.perf_counter()
-    out = Path(out)
-    save_resolved(config, out / "config.resolved.toml")
-    steps = tqdm(total=4, desc="demo", unit="stage", disable=None, leave=False)
+    out = Path(out).resolve()
     scene, tracks, clicks_path = write_inputs(config, out / "inputs")
-    steps.update()
-    motion_paths = [triangulate_run.main(config.triangulate, out / "inputs" / "calibration.toml", path,
-                                         out / "motions" / f"{name}.npz", name=name)
-                    for name, path in tracks.items()]
-    steps.update()
-    kept = teach_run.main(config.teach, motion_paths, out / "teaching.h5")
-    steps.update()
-    match_path = match_run.main(config.match, out / "teaching.h5", clicks_path, out / "match.json")
-    steps.update()
-    steps.close()
-    summary = score(scene, motion_paths[0], kept, json.loads(match_path.read_text())["results"][0])
+    decisions = run_session(session_config(config, out, tracks, clicks_path), out)
+    log.info("demo steps:\n%s", describe(decisions))
+    with TeachingSet(out / "teaching.h5") as ts:
+        kept = {name: ts.read_motion(name).motion.n_frames for name in ts.motion_names}
+    result = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["results"][0]
+    summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept, result)
+    summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary

@@ -25,5 +25,5 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config, args.overrides)
     summary = run_demo(args.out, config)
     print(summary_table(summary))
-    print(f"outputs in {args.out}/ (summary.json, teaching.h5, match.json, config.resolved.toml)")
+    print(f"outputs in {args.out}/ (summary.json, teaching.h5, match/, motions/, config.resolved.toml)")
     return 0

@@ -57,7 +57,7 @@ def test_demo_known_answers(demo_run):
     assert 0 < summary["teaching"]["frames"] <= summary["teaching"]["original_frames"]
     # a differently proportioned body: the chosen pose is close, not identical (measured 34 mm)
     assert summary["match"]["pa_mpjpe_mm"] < 60.0
-    for name in ("teaching.h5", "match.json", "config.resolved.toml", "inputs/calibration.toml"):
+    for name in ("teaching.h5", "match/broadcast_clicks.json", "config.resolved.toml", "inputs/calibration.toml"):
         assert (out / name).is_file()
 
 
@@ -67,8 +67,8 @@ def test_demo_is_deterministic(demo_run, tmp_path):
     again = json.loads((tmp_path / "summary.json").read_text())
     summary = dict(summary, elapsed_s=0)
     assert dict(again, elapsed_s=0) == summary
-    assert (tmp_path / "match.json").read_text().replace(str(tmp_path), "") == \
-        (out / "match.json").read_text().replace(str(out), "")
+    assert (tmp_path / "match/broadcast_clicks.json").read_text().replace(str(tmp_path), "") == \
+        (out / "match/broadcast_clicks.json").read_text().replace(str(out), "")
     np.testing.assert_array_equal(np.load(tmp_path / "motions/swing.npz")["xyz"],
                                   np.load(out / "motions/swing.npz")["xyz"])
     # provenance records file names and hashes, not directories: the teaching set is bit-identical

@@ -1,0 +1,34 @@
+"""``mitori run CONFIG.toml``: run a session's stages, redoing only what changed."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="run a session from its config file, redoing only what changed",
+                       description="Run triangulate -> teach -> match as CONFIG says. A step is skipped when its "
+                                   "stamp (config, input hashes, output hashes, version) matches; a change "
+                                   "reruns it and everything downstream.")
+    p.add_argument("config_file", type=Path, metavar="CONFIG", help="run config TOML")
+    p.add_argument("--from", dest="from_stage", choices=("calibrate", "triangulate", "teach", "match"),
+                   help="rerun this stage and every later one")
+    p.add_argument("--force", action="store_true", help="rerun every step")
+    p.add_argument("--dry-run", action="store_true", help="say what would run and why; change nothing")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
+                   help="override a config value, e.g. --set triangulate.min_cameras=3 (repeatable)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mitori.config import load_config
+    from mitori.pipeline import describe, run_session
+
+    config = load_config(args.config_file, args.overrides)
+    decisions = run_session(config, args.config_file.resolve().parent, force=args.force,
+                            from_stage=args.from_stage, dry_run=args.dry_run)
+    print(describe(decisions))
+    if not args.dry_run:
+        print(f"{sum(d.run for d in decisions)} of {len(decisions)} steps ran")
+    return 0

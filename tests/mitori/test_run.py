@@ -1,0 +1,97 @@
+"""``mitori run``: stamps skip unchanged steps, a change reruns downstream, --from, --force, --dry-run."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from mitori.cli import main
+from mitori.config import load_config
+from mitori.demo import write_inputs
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """A lab session folder: the demo's input files and a config that names them relatively."""
+    root = tmp_path_factory.mktemp("session")
+    write_inputs(load_config(), root / "inputs")
+    (root / "session.toml").write_text(
+        '[run]\nout_dir = "out"\n\n[inputs]\ncalibration = "inputs/calibration.toml"\n'
+        'annotations = ["inputs/broadcast_clicks.json"]\n\n'
+        '[[inputs.trials]]\nname = "swing"\nkeypoints = "inputs/swing_tracks.npz"\n\n'
+        '[[inputs.trials]]\nname = "squat"\nkeypoints = "inputs/squat_tracks.npz"\n')
+    return root
+
+
+def _run(capsys, *args):
+    assert main(["run", *map(str, args)]) == 0
+    return capsys.readouterr().out
+
+
+def _ran(out: str) -> list[str]:
+    return [line.split()[1] for line in out.splitlines() if line.startswith("run ")]
+
+
+ALL = ["triangulate:swing", "triangulate:squat", "teach", "match:broadcast_clicks"]
+
+
+def test_reruns(session, capsys, tmp_path):
+    work = tmp_path / "s"
+    shutil.copytree(session, work)
+    cfg = work / "session.toml"
+    assert _ran(_run(capsys, cfg)) == ALL
+    first = (work / "out/match/broadcast_clicks.json").read_bytes()
+    assert _ran(_run(capsys, cfg)) == []                        # unchanged: nothing runs
+    out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3")
+    assert _ran(out) == ALL                                     # triangulate changed: it and downstream rerun
+    assert "[triangulate] config changed" in out
+    out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3", "--set", "match.parts=8")
+    assert _ran(out) == ["match:broadcast_clicks"]              # only match changed
+    assert _ran(_run(capsys, cfg)) == ALL                       # back to the file's config
+    assert _ran(_run(capsys, cfg, "--from", "teach")) == ["teach", "match:broadcast_clicks"]
+    assert _ran(_run(capsys, cfg, "--force")) == ALL
+    assert (work / "out/match/broadcast_clicks.json").read_bytes() == first  # same config, same bytes
+
+
+def test_dry_run_changes_nothing(session, capsys, tmp_path):
+    work = tmp_path / "s"
+    shutil.copytree(session, work)
+    cfg = work / "session.toml"
+    out = _run(capsys, cfg, "--dry-run")
+    assert _ran(out) == ALL and "never ran here" in out and not (work / "out").exists()
+    _run(capsys, cfg)
+    (work / "inputs/squat_tracks.npz").write_bytes((work / "inputs/squat_tracks.npz").read_bytes() + b"")
+    assert _ran(_run(capsys, cfg, "--dry-run")) == []
+    shutil.copy(work / "inputs/swing_tracks.npz", work / "inputs/squat_tracks.npz")  # the squat input changed
+    out = _run(capsys, cfg, "--dry-run")
+    assert _ran(out) == ["triangulate:squat", "teach", "match:broadcast_clicks"]
+    assert "changed" in out and "an upstream step reruns" in out
+
+
+def test_resolved_config_reproduces_the_run(session, capsys, tmp_path):
+    work = tmp_path / "s"
+    shutil.copytree(session, work)
+    _run(capsys, work / "session.toml")
+    resolved = work / "out/config.resolved.toml"
+    assert _ran(_run(capsys, resolved)) == []  # absolute paths: the same steps, already done
+    doc = load_config(resolved)
+    assert doc.inputs.trials[0].keypoints == str(work / "inputs/swing_tracks.npz")
+
+
+def test_session_config_errors(tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[inputs]\ncalibration = "c.toml"\n')
+    assert main(["run", str(cfg)]) == 2
+    assert "trials is empty" in capsys.readouterr().err
+    cfg.write_text('[[inputs.trials]]\nnam = "x"\n')
+    assert main(["run", str(cfg)]) == 2
+    assert "did you mean 'inputs.trials.0.name'" in capsys.readouterr().err
+
+
+def test_demo_rerun_skips_everything(tmp_path):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 4
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 0
