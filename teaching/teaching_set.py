@@ -121,6 +121,8 @@ class TeachingSet:
         self.path, self.mode = Path(path), mode
         self._atomic = self._lock = self._h5 = None
         self._removed = False
+        self._order_cache: dict[str, int] | None = None
+        self._joints_cache: tuple[str, ...] | None = None
         if mode == "r":
             self._h5 = open_existing(self.path)
             return
@@ -188,17 +190,25 @@ class TeachingSet:
             raise ValueError(f"{self.path}: teaching set is open read-only")
         return self._h5["motions"]
 
+    def _orders(self) -> dict[str, int]:
+        """``{motion: order}``, read once per open file and kept up to date by the writing methods."""
+        if self._order_cache is None:
+            group = self._h5["motions"]
+            self._order_cache = {n: int(group[n].attrs.get("order", 0)) for n in group}
+        return self._order_cache
+
     @property
     def motion_names(self) -> tuple[str, ...]:
         """Motion names in the order they were added."""
-        group = self._h5["motions"]
-        return tuple(sorted(group, key=lambda n: int(group[n].attrs.get("order", 0))))
+        orders = self._orders()
+        return tuple(sorted(orders, key=orders.get))
 
     @property
     def joint_names(self) -> tuple[str, ...] | None:
         """The set's joint names (those of its motions), or None while it is empty."""
-        names = self.motion_names
-        return self._joint_names(names[0]) if names else None
+        if self._joints_cache is None and self._orders():
+            self._joints_cache = self._joint_names(self.motion_names[0])
+        return self._joints_cache
 
     def _group(self, name: str) -> h5py.Group:
         if name not in self._h5["motions"]:
@@ -257,8 +267,10 @@ class TeachingSet:
         g.create_dataset("joint_names", data=np.array(motion.joint_names, dtype=h5py.string_dtype()))
         for key, value in quality.items():
             g.create_dataset(f"quality/{key}", data=value, compression="gzip", shuffle=True)
-        next_order = 1 + max((int(group[n].attrs.get("order", 0)) for n in group if n != motion.name), default=-1)
-        g.attrs.update(fps=motion.fps, units="m", order=next_order if order is None else order,
+        orders = self._orders()
+        order = 1 + max(orders.values(), default=-1) if order is None else order
+        orders[motion.name] = order
+        g.attrs.update(fps=motion.fps, units="m", order=order,
                        original_frames=original_frames,
                        provenance=json.dumps(provenance, sort_keys=True, default=str),
                        metadata=json.dumps(metadata, sort_keys=True, default=str))
@@ -266,7 +278,10 @@ class TeachingSet:
     def remove_motion(self, name: str) -> None:
         """Delete motion ``name`` (KeyError if absent)."""
         self._group(name)
+        orders = self._orders()
         del self._writable()[name]
+        del orders[name]
+        self._joints_cache = None
         self._removed = True
 
     def rename_motion(self, old: str, new: str) -> None:
@@ -276,12 +291,15 @@ class TeachingSet:
         check_motion_name(new)
         if new in group:
             raise ValueError(f"{self.path}: a motion called {new!r} already exists")
+        orders = self._orders()
         group.move(old, new)
+        orders[new] = orders.pop(old)
 
     def replace_motion(self, stored: StoredMotion) -> None:
         """Overwrite a motion with ``stored`` (same name; e.g. after duplicate removal), keeping its order."""
         group = self._writable()
-        order = int(self._group(stored.motion.name).attrs.get("order", 0))
+        self._group(stored.motion.name)
+        order = self._orders().pop(stored.motion.name)
         del group[stored.motion.name]
         self._removed = True
         self._write_group(group, stored.motion, np.asarray(stored.frame_index, np.int64), stored.provenance,
