@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-_NEWTON_STEPS = 20
+_NEWTON_STEPS = 20  # at most; the iteration stops once converged
+_TOLERANCE = 1e-14  # normalised units: far below 1e-9 px for any focal length
+_QUADRATIC_STOP = 1e-7  # a converging Newton step this small leaves an error of ~its square
 
 
 def distort_pinhole(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -28,7 +30,8 @@ def distort_pinhole(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return np.stack([xd, yd], axis=-1)
 
 
-def _pinhole_jacobian(x, y, dist):
+def pinhole_jacobian(x: np.ndarray, y: np.ndarray, dist: np.ndarray):
+    """Jacobian of :func:`distort_pinhole` at normalised ``(x, y)``: ``(a, b, c, d)`` = d(xd, yd)/d(x, y), row-major."""
     k1, k2, p1, p2, k3 = dist
     r2 = x * x + y * y
     radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -39,20 +42,88 @@ def _pinhole_jacobian(x, y, dist):
     return a, b, b, d  # symmetric: dxd/dy == dyd/dx
 
 
+def _max_step(*steps: np.ndarray) -> float:
+    """Largest finite absolute Newton step (NaN observations never stop or prolong the iteration)."""
+    return max((float(np.max(np.abs(s), where=np.isfinite(s), initial=0.0)) for s in steps), default=0.0)
+
+
 def undistort_pinhole(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """Invert :func:`distort_pinhole` by Newton's method. ``(..., 2)`` -> ``(..., 2)``; NaN stays NaN."""
+    """Invert :func:`distort_pinhole` by Newton's method. ``(..., 2)`` -> ``(..., 2)``; NaN stays NaN.
+
+    ``dist`` is ``(5,)``, or ``(C, 5)`` for ``xy_d (C, ..., 2)``: one lens per leading index, all solved in one
+    vectorised iteration. Starts from the series inverse of the radial part,
+    ``r = r_d (1 - k1 r_d^2 + (3 k1^2 - k2) r_d^4)``, and stops once the largest step is below
+    ``_QUADRATIC_STOP`` while shrinking at least 100-fold: Newton then converges quadratically, so the remaining
+    error is of the order of that step squared (< 1e-14, about 1e-11 px). A typical lens needs 3 steps over
+    the whole image; at most ``_NEWTON_STEPS`` are taken.
+    """
+    dist = np.asarray(dist, dtype=float)
     if not np.any(dist):
         return np.array(xy_d, dtype=float)
-    x, y = xy_d[..., 0].copy(), xy_d[..., 1].copy()
+    shape = dist.shape[:-1] + (1,) * (xy_d.ndim - 1 - dist.ndim + 1)
+    k1, k2, p1, p2, k3 = (dist[..., k].reshape(shape) if dist.ndim > 1 else float(dist[k]) for k in range(5))
+    xd, yd = xy_d[..., 0], xy_d[..., 1]
+    r2 = xd * xd + yd * yd
+    start = 1 + r2 * (-k1 + r2 * (3 * k1 * k1 - k2))
+    x, y = xd * start, yd * start
+    previous = np.inf
     for _ in range(_NEWTON_STEPS):
-        f = distort_pinhole(np.stack([x, y], axis=-1), dist)
-        ex, ey = xy_d[..., 0] - f[..., 0], xy_d[..., 1] - f[..., 1]
-        a, b, c, d = _pinhole_jacobian(x, y, dist)
-        det = a * d - b * c
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = x + (d * ex - b * ey) / det
-            y = y + (a * ey - c * ex) / det
+        dx, dy = _pinhole_newton_step(x, y, xd, yd, k1, k2, p1, p2, k3)
+        x += dx
+        y += dy
+        step = _max_step(dx, dy)
+        if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+            break
+        previous = step
     return np.stack([x, y], axis=-1)
+
+
+def _pinhole_newton_step(x, y, xd, yd, k1, k2, p1, p2, k3):
+    """One Newton step ``(dx, dy)`` of ``distort(x, y) = (xd, yd)``; in-place arithmetic to save allocations."""
+    xx, yy = x * x, y * y
+    xy2 = x * y
+    xy2 *= 2
+    r2 = xx + yy
+    radial = k3 * r2
+    radial += k2
+    radial *= r2
+    radial += k1
+    radial *= r2
+    radial += 1
+    dradial2 = (3 * k3) * r2  # 2 d radial / d r2
+    dradial2 += 2 * k2
+    dradial2 *= r2
+    dradial2 += k1
+    dradial2 *= 2
+    ex = xd - x * radial
+    ex -= p1 * xy2
+    ex -= p2 * (r2 + 2 * xx)
+    ey = yd - y * radial
+    ey -= p2 * xy2
+    ey -= p1 * (r2 + 2 * yy)
+    py, px = (2 * p1) * y, (2 * p2) * x
+    a = xx * dradial2
+    a += radial
+    a += py
+    a += 3 * px
+    b = xy2 * dradial2  # symmetric Jacobian: dxd/dy == dyd/dx
+    b *= 0.5
+    b += (2 * p1) * x
+    b += (2 * p2) * y
+    d = yy * dradial2
+    d += radial
+    d += 3 * py
+    d += px
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = a * d
+        det -= b * b
+        dx = d * ex
+        dx -= b * ey
+        dx /= det
+        dy = a * ey
+        dy -= b * ex
+        dy /= det
+    return dx, dy
 
 
 def distort_fisheye(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -76,7 +147,10 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
         t2 = theta * theta
         f = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
         df = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
-        theta = theta - f / df
+        step = f / df
+        theta = theta - step
+        if _max_step(step) < _TOLERANCE:
+            break
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(theta_d > 1e-12, np.tan(theta) / theta_d, 1.0)
     return xy_d * scale[..., None]

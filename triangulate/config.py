@@ -1,6 +1,8 @@
-"""The ``[triangulate]`` config table."""
+"""The ``[triangulate]`` config table: every default of the triangulate stage lives here."""
 
 from __future__ import annotations
+
+from typing import Literal
 
 from pydantic import Field
 
@@ -10,5 +12,30 @@ from capture.settings import StageConfig
 class TriangulateConfig(StageConfig):
     """How 2D tracks become 3D joints."""
 
-    min_cameras: int = Field(2, ge=2, description="fewest cameras that must see a joint to triangulate it")
+    min_cameras: int = Field(2, ge=2, description="fewest (consistent) cameras that must see a joint to triangulate it")
     min_score: float = Field(0.0, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
+    robust: bool = Field(True, description="drop cameras beyond max_reproj_error_px, keeping the largest "
+                         "consistent set")
+    max_reproj_error_px: float = Field(10.0, gt=0.0, description="robust gate on a camera's reprojection error (px)")
+    gauss_newton_iters: int = Field(1, ge=0, le=20,
+                                    description="Gauss-Newton steps on the pixel reprojection error after the DLT")
+    smooth: bool = Field(False, description="refine the whole clip jointly: reprojection + smoothness (+ bones)")
+    smooth_derivative: Literal["velocity", "acceleration", "jerk"] = Field(
+        "acceleration", description="the derivative whose size the smoothness term penalises")
+    smooth_sigma_mm: float = Field(1.5, gt=0.0, description="expected per-frame finite difference of that "
+                                   "derivative (mm per frame^d); smaller is smoother")
+    huber_px: float = Field(3.0, gt=0.0, description="reprojection errors beyond this count linearly, not "
+                            "quadratically, in the refinement (px)")
+    bone_lengths: bool = Field(False, description="in the refinement, keep each bone near its median length "
+                               "over the clip")
+    bone_sigma_mm: float = Field(10.0, gt=0.0, description="allowed deviation of a bone from its median length (mm)")
+    refine_iterations: int = Field(4, ge=1, le=50, description="Gauss-Newton iterations of the clip-wide refinement")
+    max_gap_frames: int = Field(10, ge=0, description="longest run of missing frames that smoothing or gap "
+                                "filling may bridge (frames); longer gaps stay NaN")
+    fill_gaps: bool = Field(False, description="without smoothing, linearly interpolate gaps up to max_gap_frames")
+    filter: Literal["none", "butterworth", "savgol"] = Field("none", description="low-pass filter of the "
+                                                             "trajectories after triangulation")
+    filter_cutoff_hz: float = Field(6.0, gt=0.0, description="Butterworth cutoff frequency (Hz)")
+    savgol_window_frames: int = Field(9, ge=3, description="Savitzky-Golay window (frames, odd)")
+    pixel_noise_px: float = Field(0.0, ge=0.0, description="2D noise for the 3D uncertainty estimate (px); "
+                                  "0 estimates it from the residuals")

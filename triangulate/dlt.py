@@ -1,38 +1,192 @@
-"""Linear triangulation: the confidence-weighted DLT on undistorted, normalised coordinates."""
+"""Linear triangulation: the confidence-weighted DLT on undistorted, normalised coordinates.
+
+Camera ``c`` with pose ``P = cam_from_world (3, 4)`` and weight ``w`` observing normalised ``(x, y)`` gives the
+rows ``w (x P3 - P1)`` and ``w (y P3 - P2)``. The point is the least-squares solution with homogeneous
+coordinate 1 (metric points are never at infinity), i.e. of the 3x3 normal equations ``A X = -b``. Their
+entries are linear in ``(w^2 (x^2 + y^2), w^2 x, w^2 y, w^2)`` per camera, so the whole batch is one matrix
+product followed by a closed-form symmetric 3x3 solve: no SVD, no loop over points.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from capture.camera import CameraGroup
 from capture.errors import ShapeError
+from triangulate.observations import (
+    Observations, check_xy, matmul_rows, normal_equations, prepare, squared_errors, to_cameras_first, whitening,
+)
+
+# Upper triangle of the symmetric 4x4 normal matrix that the inhomogeneous solve needs: A (6) and b (3).
+_ROWS = np.array([0, 0, 0, 1, 1, 2, 0, 1, 2])
+_COLS = np.array([0, 1, 2, 1, 2, 2, 3, 3, 3])
+_DEGENERATE = 1e-12  # relative determinant below which the normal equations count as singular
 
 
-def _check_xy(cameras: CameraGroup, xy, score):
-    xy = np.asarray(xy, dtype=float)
-    if xy.ndim < 2 or xy.shape[0] != len(cameras) or xy.shape[-1] != 2:
-        raise ShapeError("xy", f"({len(cameras)}, ..., 2)", xy.shape)
-    if score is None:
-        score = np.ones(xy.shape[:-1])
-    score = np.asarray(score, dtype=float)
-    if score.shape != xy.shape[:-1]:
-        raise ShapeError("score", str(xy.shape[:-1]), score.shape)
-    return xy, score
+@dataclass(frozen=True, eq=False)
+class Triangulation:
+    """Triangulated points with what each camera contributed.
+
+    Attributes:
+        xyz: ``(..., 3)`` world points, metres; NaN where too few consistent cameras saw the point.
+        used: ``(C, ...)`` True where the camera's observation was used.
+        error_px: ``(C, ...)`` reprojection error of every observation against ``xyz``, pixels (to first order
+            in the lens model); NaN where unobserved or ``xyz`` is NaN.
+        covariance: ``(..., 3, 3)`` covariance of ``xyz`` for 1 px observation noise (scaled by 1/score),
+            m^2 per px^2 (Gauss-Newton: the inverse of the normal matrix of the used observations).
+    """
+
+    xyz: np.ndarray
+    used: np.ndarray
+    error_px: np.ndarray
+    covariance: np.ndarray
+
+    @property
+    def cameras_used(self) -> np.ndarray:
+        """``(...)`` number of cameras used per point."""
+        return self.used.sum(0)
 
 
-def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
-                min_cameras: int = 2) -> np.ndarray:
-    """Triangulate 2D observations by the weighted linear DLT.
+def camera_terms(cameras: CameraGroup, obs: Observations) -> np.ndarray:
+    """``(N, C, 9)`` each camera's contribution to the normal equations (A's upper triangle, then b)."""
+    n, c = obs.w.shape
+    basis, coef = _basis(cameras), _coefficients(obs)
+    terms = np.empty((n, c, 9))
+    for k in range(c):
+        terms[:, k] = matmul_rows(coef[:, k], basis[k])
+    return terms
 
-    Each observation is undistorted to normalised coordinates (x, y), giving the two rows
-    ``x P3 - P1`` and ``y P3 - P2`` of the camera's ``cam_from_world`` P, weighted by its score. The point is
-    the right singular vector of the stacked system with the smallest singular value.
+
+def summed_terms(cameras: CameraGroup, obs: Observations) -> np.ndarray:
+    """``(N, 9)`` the normal-equation terms summed over cameras: one ``(N, 4C) @ (4C, 9)`` product."""
+    n, c = obs.w.shape
+    return matmul_rows(_coefficients(obs).reshape(n, 4 * c), _basis(cameras).reshape(4 * c, 9))
+
+
+def _basis(cameras: CameraGroup) -> np.ndarray:
+    """``(C, 4, 9)`` normal-equation terms per unit coefficient (see :func:`_coefficients`)."""
+    P1, P2, P3 = (cameras.cam_from_world[:, k] for k in range(3))   # (C, 4) rows of each pose
+
+    def outer(p, q):
+        return p[:, :, None] * q[:, None, :]
+
+    return np.stack([outer(P3, P3),                                    # * w^2 (x^2 + y^2)
+                     -(outer(P3, P1) + outer(P1, P3)),                 # * w^2 x
+                     -(outer(P3, P2) + outer(P2, P3)),                 # * w^2 y
+                     outer(P1, P1) + outer(P2, P2)], axis=1)[:, :, _ROWS, _COLS]  # * w^2 -> (C, 4, 9)
+
+
+def _coefficients(obs: Observations) -> np.ndarray:
+    """``(N, C, 4)``: ``w^2 (x^2 + y^2), w^2 x, w^2 y, w^2`` per observation."""
+    w2 = obs.w * obs.w
+    x, y = obs.u[..., 0], obs.u[..., 1]
+    coef = np.empty(w2.shape + (4,))
+    coef[..., 3] = w2
+    np.multiply(w2, x, out=coef[..., 1])
+    np.multiply(w2, y, out=coef[..., 2])
+    np.multiply(coef[..., 1], x, out=coef[..., 0])
+    coef[..., 0] += coef[..., 2] * y
+    return coef
+
+
+def solve_normal(terms: np.ndarray) -> np.ndarray:
+    """``(N, 9)`` summed normal-equation terms -> ``(N, 3)`` points; NaN where singular."""
+    a, b, c, d, e, f, r0, r1, r2 = np.moveaxis(terms, -1, 0)
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = -1.0 / np.where(np.abs(det) > _DEGENERATE * np.abs(a * d * f), det, np.nan)
+        X = np.stack([c00 * r0 + c01 * r1 + c02 * r2,
+                      c01 * r0 + c11 * r1 + c12 * r2,
+                      c02 * r0 + c12 * r1 + c22 * r2], axis=-1) * inv[:, None]
+    return X
+
+
+def sym3(H6: np.ndarray) -> np.ndarray:
+    """``(N, 6)`` unique entries -> ``(N, 3, 3)`` symmetric matrices."""
+    return H6[..., [[0, 1, 2], [1, 3, 4], [2, 4, 5]]]
+
+
+def inverse_sym3(H6: np.ndarray) -> np.ndarray:
+    """``(N, 3, 3)`` inverses of the symmetric matrices with unique entries ``H6 (N, 6)``; NaN where singular."""
+    eye = np.broadcast_to(np.eye(3)[:, None, :], (3,) + H6.shape[:1] + (3,))
+    return -np.stack([solve_normal(np.concatenate([H6, eye[k]], axis=-1)) for k in range(3)], axis=-1)
+
+
+def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray, weight: np.ndarray,
+                 iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """Refine ``X (N, 3)`` by Gauss-Newton on the pixel reprojection error, weighted by ``weight (C, N)``.
+
+    Returns:
+        The refined points ``(N, 3)`` and the unique entries ``(N, 6)`` of the normal matrices at them
+        (px^2 per m^2).
+    """
+    weight2 = weight * weight
+    for step in range(iterations + 1):
+        _, H, g = normal_equations(cameras, X, obs.u, M, weight2)
+        if step == iterations:
+            return X, H
+        delta = solve_normal(np.concatenate([H, g], axis=-1))          # -H^-1 g
+        X = np.where(np.isfinite(delta), X + delta, X)
+    return X, H
+
+
+def _finish(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: np.ndarray, min_cameras: int,
+            gauss_newton_iters: int, M: np.ndarray | None = None) -> Triangulation:
+    """Gauss-Newton on the used observations, then errors and covariances; NaN with too few cameras."""
+    M = whitening(cameras, obs.u) if M is None else M
+    weight = np.where(used, obs.w, 0.0)
+    X, H = gauss_newton(cameras, X, obs, M, weight, gauss_newton_iters)
+    bad = (used.sum(1) < min_cameras) | ~np.isfinite(X).all(-1)
+    X[bad] = np.nan
+    used = used & ~bad[:, None]
+    err = np.sqrt(squared_errors(cameras, X, obs.u, M))
+    err[~obs.seen] = np.nan
+    cov = inverse_sym3(H)
+    cov[bad] = np.nan
+    batch = obs.batch
+    return Triangulation(X.reshape(batch + (3,)), to_cameras_first(used, batch), to_cameras_first(err, batch),
+                         cov.reshape(batch + (3, 3)))
+
+
+def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
+                       min_cameras: int = 2, gauss_newton_iters: int = 0) -> Triangulation:
+    """Weighted DLT of every point (all observing cameras), with errors, cameras used and covariances.
+
+    Args and raises: as :func:`triangulate`. Returns a :class:`Triangulation`.
+    """
+    obs = prepare(cameras, xy, score)
+    X = _dlt(cameras, obs, min_cameras)
+    return _finish(cameras, X, obs, obs.seen & np.isfinite(X).all(-1)[:, None], min_cameras, gauss_newton_iters)
+
+
+def _dlt(cameras: CameraGroup, obs: Observations, min_cameras: int) -> np.ndarray:
+    """``(N, 3)`` weighted DLT points of prepared observations; NaN with fewer than ``min_cameras``."""
+    X = solve_normal(summed_terms(cameras, obs))
+    X[obs.seen.sum(1) < max(min_cameras, 2)] = np.nan
+    return X
+
+
+def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, min_cameras: int = 2,
+                *, robust: bool = False, max_reproj_error_px: float = 10.0, gauss_newton_iters: int = 0) -> np.ndarray:
+    """Triangulate 2D observations by the confidence-weighted linear DLT.
+
+    Each observation is undistorted to normalised coordinates; the weighted DLT is solved in closed form for
+    the whole batch at once. Optionally the result is refined by Gauss-Newton on the pixel reprojection error
+    (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``robust`` drops
+    cameras that disagree (:func:`triangulate.robust.triangulate_robust`).
 
     Args:
         cameras: the C calibrated cameras.
         xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
         score: ``(C, ...)`` confidences >= 0 (weights); default all 1. Zero weight means unused.
-        min_cameras: fewer observing cameras (with positive weight) than this gives NaN.
+        min_cameras: fewer observing (robust: consistent) cameras than this gives NaN; at least 2 are needed.
+        robust: gate each camera on its reprojection error, keeping the largest consistent camera set.
+        max_reproj_error_px: the robust gate, pixels.
+        gauss_newton_iters: Gauss-Newton steps on the reprojection error after the DLT (0: plain DLT).
 
     Returns:
         ``(..., 3)`` world points, metres; NaN where fewer than ``min_cameras`` cameras saw the point.
@@ -40,28 +194,20 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     Raises:
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
-    xy, score = _check_xy(cameras, xy, score)
-    batch = xy.shape[1:-1]
-    norm = cameras.undistort(xy).reshape(len(cameras), -1, 2)            # (C, N, 2)
-    w = np.where(np.isnan(norm).any(-1), 0.0, np.nan_to_num(score.reshape(len(cameras), -1)))
-    w = np.clip(w, 0.0, None)
-    norm = np.nan_to_num(norm)
-    P = cameras.cam_from_world                                            # (C, 3, 4)
-    rows_x = norm[..., 0, None] * P[:, None, 2] - P[:, None, 0]           # (C, N, 4)
-    rows_y = norm[..., 1, None] * P[:, None, 2] - P[:, None, 1]
-    w2 = (w * w)[..., None, None]
-    M = (w2 * (rows_x[..., :, None] * rows_x[..., None, :] + rows_y[..., :, None] * rows_y[..., None, :])).sum(0)
-    _, vecs = np.linalg.eigh(M)                                           # ascending eigenvalues
-    Xh = vecs[..., :, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        X = Xh[:, :3] / Xh[:, 3:4]
-    seen = (w > 0).sum(0)
-    X[(seen < min_cameras) | ~np.isfinite(X).all(-1)] = np.nan
-    return X.reshape(batch + (3,))
+    if robust:
+        from triangulate.robust import triangulate_robust
+
+        return triangulate_robust(cameras, xy, score, min_cameras=min_cameras, gauss_newton_iters=gauss_newton_iters,
+                                  max_reproj_error_px=max_reproj_error_px).xyz
+    if gauss_newton_iters > 0:
+        return triangulate_points(cameras, xy, score, min_cameras=min_cameras,
+                                  gauss_newton_iters=gauss_newton_iters).xyz
+    obs = prepare(cameras, xy, score)
+    return _dlt(cameras, obs, min_cameras).reshape(obs.batch + (3,))
 
 
 def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Pixel distance between observations and the projections of ``xyz``.
+    """Pixel distance between observations and the projections of ``xyz`` (with distortion).
 
     Args:
         xyz: ``(..., 3)`` world points, metres.
@@ -71,7 +217,7 @@ def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) ->
         ``(C, ...)`` pixels; NaN where either side is missing.
     """
     proj = cameras.project(xyz)
-    xy = np.asarray(xy, dtype=float)
+    xy, _ = check_xy(cameras, xy, None)
     if xy.shape != proj.shape:
         raise ShapeError("xy", str(proj.shape), xy.shape)
     return np.linalg.norm(proj - xy, axis=-1)

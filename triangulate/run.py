@@ -1,40 +1,61 @@
-"""The triangulate stage as a step of a run: calibration + 2D tracks files -> motion file."""
+"""The triangulate stage as a step of a run: calibration + 2D keypoints -> motion file (+ quality JSON)."""
 
 from __future__ import annotations
 
 import json
 import logging
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from capture.camera import CameraGroup
 from capture.fileio import write_text_atomic
-from capture.tracks import Tracks2D, load_tracks_npz
+from capture.keypoints import read_tracks
 from triangulate.config import TriangulateConfig
 from triangulate.motion import save_motion_npz
 from triangulate.tracks import triangulate_tracks
 
 log = logging.getLogger(__name__)
 
+KeypointSources = str | os.PathLike | Sequence[str | os.PathLike] | Mapping[str, str | os.PathLike]
 
-def main(conf: TriangulateConfig, calibration: Path, tracks: Path, output: Path, name: str = "motion") -> Path:
-    """Triangulate the tracks file ``tracks`` with the cameras of ``calibration``; write ``output`` (.npz).
 
-    The output holds the motion (``xyz (F, J, 3)`` metres, ``joint_names``, ``fps``, ``name``) and the
-    per-joint number of cameras used (``cameras_used (F, J)``); a ``.json`` beside it holds the quality
-    summary.
+def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, output: Path, name: str = "motion",
+         *, layout: str | None = None, fps: float = 30.0) -> Path:
+    """Triangulate keypoints with the cameras of ``calibration``; write ``output`` and ``output`` + ``.json``.
+
+    Args:
+        conf: the ``[triangulate]`` settings.
+        calibration: Anipose/Pose2Sim calibration TOML.
+        tracks: one tracks ``.npz`` holding every camera, or keypoint sources per camera (a sequence in the
+            calibration's camera order, or ``{camera name: path}``; see :func:`capture.keypoints.read_tracks`).
+        output: the motion file; ``.npz`` holds ``xyz (F, J, 3)`` metres, ``joint_names``, ``fps``, ``name``
+            and the quality arrays (``cameras_used (F, J)``, ``reproj_error_px (C, F, J)``,
+            ``uncertainty_mm (F, J)``); other suffixes (``.trc``, ``.csv``, ``.c3d``, ``.h5``) are written by
+            :func:`triangulate.formats.write_motion`. The ``.json`` beside it holds the quality summary and
+            the resolved config.
+        name: the motion's name.
+        layout: keypoint layout of OpenPose / COCO-style sources (default: by keypoint count).
+        fps: frame rate of detector outputs, which do not record it (tracks ``.npz`` files do).
 
     Raises:
         FileNotFoundError, ConfigError, InputError: unreadable or inconsistent inputs (names the file).
     """
     cameras = CameraGroup.load(calibration)
-    tr = load_tracks_npz(tracks)
-    if conf.min_score > 0:
-        tr = Tracks2D(np.where((tr.score >= conf.min_score)[..., None], tr.xy, np.nan), tr.score,
-                      tr.joint_names, tr.camera_names, tr.fps)
-    motion, quality = triangulate_tracks(cameras, tr, name=name, min_cameras=conf.min_cameras)
-    save_motion_npz(motion, output, cameras_used=quality.pop("cameras_used"))
-    write_text_atomic(Path(output).with_suffix(".json"), json.dumps(quality, indent=2) + "\n")
+    tr = read_tracks(tracks, fps=fps, layout=layout, cameras=cameras)
+    motion, quality = triangulate_tracks(cameras, tr, name=name, conf=conf)
+    output = Path(output)
+    report = dict(quality["summary"], camera_names=list(tr.camera_names), config=conf.model_dump(mode="json"))
+    if output.suffix.lower() == ".npz":
+        save_motion_npz(motion, output, cameras_used=quality["cameras_used"],
+                        reproj_error_px=quality["reproj_error_px"].astype(np.float32),
+                        uncertainty_mm=quality["uncertainty_mm"].astype(np.float32))
+    else:
+        from triangulate.formats import write_motion
+
+        write_motion(motion, output)
+    write_text_atomic(output.with_suffix(".json"), json.dumps(report, indent=2) + "\n")
     log.info("wrote %s", output)
-    return Path(output)
+    return output

@@ -1,0 +1,134 @@
+"""Keypoint layouts of common 2D detectors, mapped onto mitori's canonical joint names.
+
+Canonical names are COCO's 17 (:data:`capture.skeleton.COCO17`) plus the extras below (``neck``,
+``pelvis``, ``head_top``, feet). A layout lists, for each index of a detector's keypoint array, its canonical
+name, or ``None`` for a keypoint mitori has no name for.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from capture.skeleton import COCO17
+
+#: Joints beyond COCO-17 that some layouts provide, in the order they follow COCO-17 in outputs.
+EXTRA_JOINTS: tuple[str, ...] = (
+    "neck", "pelvis", "head_top", "left_big_toe", "left_small_toe", "left_heel",
+    "right_big_toe", "right_small_toe", "right_heel",
+)
+CANONICAL_ORDER: tuple[str, ...] = COCO17 + EXTRA_JOINTS
+
+_FEET = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
+
+
+@dataclass(frozen=True)
+class KeypointLayout:
+    """A detector's keypoint order. ``joints[i]`` is the canonical name of keypoint ``i`` (or None)."""
+
+    name: str
+    joints: tuple[str | None, ...]
+
+    def __post_init__(self):
+        named = [j for j in self.joints if j is not None]
+        if len(set(named)) != len(named):
+            raise ValueError(f"layout {self.name}: a joint name is used twice")
+
+    @property
+    def size(self) -> int:
+        return len(self.joints)
+
+    def output_joints(self, joints=None) -> tuple[str, ...]:
+        """The joints a reader returns: ``joints`` if given (each must be in the layout), else all named ones
+        in canonical order (COCO-17 first)."""
+        have = set(j for j in self.joints if j is not None)
+        if joints is None:
+            return tuple(j for j in CANONICAL_ORDER if j in have)
+        missing = [j for j in joints if j not in have]
+        if missing:
+            raise ValueError(f"layout {self.name} has no joints {missing}; it has {sorted(have)}")
+        return tuple(joints)
+
+    def indices(self, joints) -> list[int]:
+        """Keypoint indices of ``joints`` in this layout."""
+        return [self.joints.index(j) for j in joints]
+
+
+BODY_25 = KeypointLayout("BODY_25", (
+    "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
+    "pelvis", "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle",
+    "right_eye", "left_eye", "right_ear", "left_ear",
+    "left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel"))
+
+BODY_25B = KeypointLayout("BODY_25B", COCO17 + ("neck", "head_top") + _FEET)  # 17 = upper neck
+
+COCO_18 = KeypointLayout("COCO_18", (
+    "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
+    "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle",
+    "right_eye", "left_eye", "right_ear", "left_ear"))
+
+COCO_17 = KeypointLayout("COCO_17", COCO17)
+
+HALPE_26 = KeypointLayout("HALPE_26", COCO17 + (
+    "head_top", "neck", "pelvis", "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe",
+    "left_heel", "right_heel"))
+
+LAYOUTS: dict[str, KeypointLayout] = {layout.name: layout for layout in (BODY_25, BODY_25B, COCO_18, COCO_17, HALPE_26)}
+
+# When a file does not say, the keypoint count decides; 25 means OpenPose's default model, BODY_25.
+_BY_SIZE = {25: BODY_25, 18: COCO_18, 17: COCO_17, 26: HALPE_26}
+
+
+def _key(name: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", name.lower())
+
+
+def get_layout(name: str | KeypointLayout) -> KeypointLayout:
+    """The layout called ``name`` (case and separators ignored: ``body25b``, ``COCO-17``); ValueError otherwise."""
+    if isinstance(name, KeypointLayout):
+        return name
+    for layout in LAYOUTS.values():
+        if _key(layout.name) == _key(str(name)):
+            return layout
+    raise ValueError(f"unknown keypoint layout {name!r}; known layouts: {', '.join(LAYOUTS)}")
+
+
+def layout_for_size(size: int, name: str | KeypointLayout | None = None) -> KeypointLayout:
+    """``name``'s layout (checking it has ``size`` keypoints), or the default layout of that size.
+
+    Raises:
+        ValueError: the named layout has another size, or no layout has ``size`` keypoints.
+    """
+    if name is not None:
+        layout = get_layout(name)
+        if layout.size != size:
+            raise ValueError(f"layout {layout.name} has {layout.size} keypoints, the file has {size}")
+        return layout
+    if size not in _BY_SIZE:
+        raise ValueError(f"no known layout has {size} keypoints (known: "
+                         f"{', '.join(f'{n} ({l.size})' for n, l in LAYOUTS.items())})")
+    return _BY_SIZE[size]
+
+
+_SIDES = {"l": "left", "left": "left", "r": "right", "right": "right"}
+
+
+def canonical_name(name: str) -> str:
+    """A free-form joint name (``LShoulder``, ``Left Shoulder``, ``shoulder_l``, ``MidHip``) -> canonical.
+
+    Names that match no canonical joint come back lower-case with underscores, so they are kept, not lost.
+    """
+    spaced = re.sub(r"([a-z])([A-Z])", r"\1_\2", re.sub(r"^([LR])(?=[A-Z][a-z])", r"\1_", name.strip()))
+    parts = [p for p in re.split(r"[^a-z0-9]+", spaced.lower()) if p]
+    if not parts:
+        return name
+    aliases = {"midhip": "pelvis", "mid_hip": "pelvis", "hip_centre": "pelvis", "hip_center": "pelvis",
+               "head": "head_top", "upper_neck": "neck"}
+    side = None
+    if parts[0] in _SIDES and len(parts) > 1:
+        side, parts = _SIDES[parts[0]], parts[1:]
+    elif parts[-1] in _SIDES and len(parts) > 1:
+        side, parts = _SIDES[parts[-1]], parts[:-1]
+    base = "_".join(parts)
+    base = aliases.get(base, base)
+    return f"{side}_{base}" if side else base
