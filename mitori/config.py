@@ -15,6 +15,7 @@ from typing import Any
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from capture.calibrate_config import CalibrateConfig
 from capture.errors import ConfigError
 from capture.fileio import read_document, write_text_atomic
 from match.config import MatchConfig
@@ -31,6 +32,7 @@ class RunConfig(BaseModel):
 
     run: RunTable = Field(default_factory=RunTable, description="how the run executes")
     inputs: InputsConfig = Field(default_factory=InputsConfig, description="the session's input files")
+    calibrate: CalibrateConfig = Field(default_factory=CalibrateConfig, description="board images -> calibrated cameras")
     demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene (mitori demo)")
     triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
     teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")

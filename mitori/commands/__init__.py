@@ -1,5 +1,5 @@
 """The CLI's commands, in the order ``mitori --help`` lists them."""
 
-from mitori.commands import demo, match, run, teach, triangulate
+from mitori.commands import calibrate, demo, match, run, teach, triangulate
 
-COMMANDS = (demo, run, triangulate, teach, match)
+COMMANDS = (calibrate, demo, run, triangulate, teach, match)
