@@ -34,9 +34,17 @@ from capture.fileio import read_document, write_text_atomic
 _REQUIRED = ("size", "matrix", "distortions", "rotation", "translation")
 
 
+def _leaves_are_numbers(value) -> bool:
+    if isinstance(value, list):
+        return all(_leaves_are_numbers(v) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _numbers(path, table, key, value, shape) -> np.ndarray:
     """``value`` as a float array of ``shape``, or a ConfigError naming the key."""
     where = f"[{table}].{key}"
+    if not _leaves_are_numbers(value):  # numpy would quietly turn the string "0.5" into a number
+        raise ConfigError(f"{where} must be numbers of shape {shape}, got {value!r}", path)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):

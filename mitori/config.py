@@ -136,6 +136,11 @@ def save_resolved(config: BaseModel, path: str | os.PathLike) -> Path:
 
 
 def _toml_value(value) -> str:
+    """``value`` as a one-line TOML literal (tables inline)."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return tomli_w.dumps({"v": value}).strip()[len("v = "):]
 
 

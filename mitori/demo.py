@@ -1,8 +1,10 @@
 """``mitori demo``: the whole pipeline on the built-in synthetic capture, scored against its ground truth.
 
 The scene (a batting swing filmed by a 6-camera ring, and a second motion) is written to ``OUT/inputs`` as the
-files a lab would have: a calibration TOML, 2D track files, and a broadcast annotation file with 8 clicks of a
-differently proportioned batter. Then each stage runs on those files, exactly as on real data.
+files a lab would have: ChArUco board images per camera (rendered with the lenses' distortion, blur and noise),
+2D track files, and a broadcast annotation file with 8 clicks of a differently proportioned batter. Then the
+session runs on those files through the same runner as ``mitori run``, exactly as on real data: calibrate,
+triangulate, teach, match. ``OUT/truth/calibration.toml`` holds the true cameras, for comparison only.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.fileio import write_text_atomic
+from capture.camera import CameraGroup
+from capture.fileio import atomic_path, write_text_atomic
 from capture.skeleton import PARTS_4
 from capture.tracks import save_tracks_npz
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
@@ -32,11 +35,39 @@ log = logging.getLogger(__name__)
 CLICKED_JOINTS = tuple(dict.fromkeys(j for p in PARTS_4 for j in (p.proximal, p.distal)))  # the paper's 8
 
 
-def write_inputs(config: RunConfig, inputs: Path):
-    """Generate the scene and write the lab's input files; returns (scene, {motion name: tracks path}, clicks path)."""
+#: The demo's board: large enough for the 4.5 m ring to see it lying on the floor (view 0, the world frame).
+#: A board moved through a capture volume covers ~21 % of each image, so the coverage warning is set below that.
+DEMO_BOARD = {"board": "charuco", "squares_x": 10, "squares_y": 7, "square_m": 0.15, "marker_m": 0.1125,
+              "dictionary": "DICT_4X4_50", "floor_view": 0, "min_coverage": 0.15}
+
+
+def write_board_images(scene, config: RunConfig, folder: Path) -> dict[str, list[str]]:
+    """Render the demo board's synchronised views for every rig camera as PNG files; camera -> its folder."""
+    import cv2
+
+    from capture.calibrate_run import board_from_config
+    from mitori.synthetic.boards import render_charuco_views
+
+    board = board_from_config(config.calibrate.model_copy(update=DEMO_BOARD))
+    views = render_charuco_views(scene.rig, board, config.demo.board_views, seed=config.demo.seed, blur=0.8,
+                                 noise=2.0, floor_view=True)
+    for name, images in views.images.items():
+        for v in range(len(images)):
+            ok, png = cv2.imencode(".png", images[v], [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            with atomic_path(folder / name / f"view_{v:03d}.png") as tmp:
+                tmp.write_bytes(png.tobytes())
+    return {name: [str(folder / name)] for name in views.images}
+
+
+def write_inputs(config: RunConfig, root: Path, boards: bool = True):
+    """Generate the scene; write the lab's input files into ``root/inputs`` and the true cameras into
+    ``root/truth/calibration.toml``. Returns (scene, {motion: tracks path}, clicks path, {camera: board folder}).
+    """
     conf = config.demo
     scene = demo_scene(conf.seed)
-    scene.rig.save(inputs / "calibration.toml", {"source": "mitori demo (true synthetic cameras)"})
+    inputs = root / "inputs"
+    scene.rig.save(root / "truth" / "calibration.toml", {"source": "mitori demo (true synthetic cameras)"})
+    board_folders = write_board_images(scene, config, inputs / "boards") if boards else {}
     tracks = {}
     for k, motion in enumerate((scene.motion, scene.second_motion)):
         observed = observe(scene.rig, motion, noise_px=conf.noise_px, dropout=conf.dropout,
@@ -49,14 +80,17 @@ def write_inputs(config: RunConfig, inputs: Path):
     clicks = Clicks.from_dict(points, camera.image_wh[0], frame=scene.query_frame)
     annotations = Annotations(tuple(camera.image_wh[0]), scene.query_motion.fps, (AnnotatedFrame(clicks, "demo"),))
     save_annotations(annotations, inputs / "broadcast_clicks.json")
-    return scene, tracks, inputs / "broadcast_clicks.json"
+    return scene, tracks, inputs / "broadcast_clicks.json", board_folders
 
 
-def session_config(config: RunConfig, out: Path, tracks: dict[str, Path], clicks: Path) -> RunConfig:
-    """``config`` with ``[inputs]`` naming the demo's generated files and ``[run] out_dir = out``."""
-    inputs = InputsConfig(calibration=str(out / "inputs" / "calibration.toml"), annotations=[str(clicks)],
+def session_config(config: RunConfig, out: Path, tracks: dict[str, Path], clicks: Path,
+                   boards: dict[str, list[str]]) -> RunConfig:
+    """``config`` with ``[inputs]`` naming the demo's generated files, the demo board in ``[calibrate]``, and
+    ``[run] out_dir = out``."""
+    inputs = InputsConfig(boards=boards, annotations=[str(clicks)],
                           trials=[Trial(name=name, keypoints=str(path)) for name, path in tracks.items()])
-    return config.model_copy(update={"inputs": inputs, "run": config.run.model_copy(update={"out_dir": str(out)})})
+    return config.model_copy(update={"inputs": inputs, "calibrate": config.calibrate.model_copy(update=DEMO_BOARD),
+                                     "run": config.run.model_copy(update={"out_dir": str(out)})})
 
 
 def run_demo(out: Path, config: RunConfig) -> dict:
@@ -67,13 +101,14 @@ def run_demo(out: Path, config: RunConfig) -> dict:
     """
     start = time.perf_counter()
     out = Path(out).resolve()
-    scene, tracks, clicks_path = write_inputs(config, out / "inputs")
-    decisions = run_session(session_config(config, out, tracks, clicks_path), out)
+    scene, tracks, clicks_path, boards = write_inputs(config, out)
+    decisions = run_session(session_config(config, out, tracks, clicks_path, boards), out)
     log.info("demo steps:\n%s", describe(decisions))
     with TeachingSet(out / "teaching.h5") as ts:
         kept = {name: ts.read_motion(name).motion.n_frames for name in ts.motion_names}
     result = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["results"][0]
     summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept, result)
+    summary["calibration"] = calibration_score(scene, out)
     summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
@@ -100,10 +135,22 @@ def score(scene, swing_path: Path, kept: dict[str, int], result: dict) -> dict:
     }
 
 
+def calibration_score(scene, out: Path) -> dict:
+    """The calibrated rig against the true one: worst-camera focal, rotation and centre errors, and RMS."""
+    from capture.calib_metrics import compare_cameras
+
+    rms = json.loads((out / "calibration_report" / "report.json").read_text())["rms_px"]
+    numbers = compare_cameras(CameraGroup.load(out / "calibration.toml"), scene.rig, rms)
+    return {k: round(float(v), 4) for k, v in numbers.items()}
+
+
 def summary_table(summary: dict) -> str:
     """A short human-readable table of the demo's numbers."""
     t, te, m = summary["triangulation"], summary["teaching"], summary["match"]
+    c = summary["calibration"]
     rows = [
+        ("calibration", f"reprojection RMS {c['rms_px']:.2f} px; worst camera: focal {c['focal_error_pct']:.3f} %, "
+                        f"rotation {c['rotation_error_deg']:.3f} deg, centre {c['center_error_mm']:.1f} mm"),
         ("triangulation", f"mean 3D error {t['mean_error_mm']:.1f} mm (p95 {t['p95_error_mm']:.1f} mm), "
                           f"{100 * t['reconstructed_fraction']:.1f}% of joints reconstructed"),
         ("teaching set", f"{te['motions']} motions, {te['frames']} frames kept of {te['original_frames']}"),

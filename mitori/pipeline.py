@@ -19,6 +19,7 @@ from pathlib import Path
 from capture.errors import ConfigError
 from match import run as match_run
 from mitori.config import RunConfig, save_resolved
+from mitori.executors import open_executor
 from mitori.runner import Decision, Step, execute, plan
 from teaching import run as teach_run
 from triangulate import run as triangulate_run
@@ -38,15 +39,27 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
         ConfigError: no calibration, no trials, or two trials with one name.
     """
     inputs = config.inputs
-    if not inputs.calibration:
-        raise ConfigError("[inputs] calibration is not set: give the rig's calibration TOML")
+    if not inputs.calibration and not inputs.boards:
+        raise ConfigError("[inputs] needs calibration (a calibration TOML) or boards (board footage per camera)")
     if not inputs.trials:
         raise ConfigError("[inputs] trials is empty: give at least one trial with name and keypoints")
     names = [t.name for t in inputs.trials]
     if len(set(names)) != len(names):
         raise ConfigError(f"[inputs] trials: names must be unique, got {names}")
-    calibration = _path(base, inputs.calibration)
     steps, motions = [], []
+    if inputs.calibration:
+        calibration = _path(base, inputs.calibration)
+    else:
+        from capture import calibrate_run  # OpenCV, only when there is board footage to calibrate from
+
+        calibration, report = out / "calibration.toml", out / "calibration_report"
+        sources = {cam: [str(p) for p in calibrate_run.expand_sources([_path(base, s) for s in paths])]
+                   for cam, paths in inputs.boards.items()}
+        steps.append(Step("calibrate", "calibrate", config.calibrate,
+                          tuple(Path(p) for paths in sources.values() for p in paths),
+                          (calibration, report / "report.json"),
+                          functools.partial(calibrate_run.main_rig, config.calibrate, sources, calibration, report),
+                          {"cameras": list(sources)}))
     for trial in inputs.trials:
         tracks, motion = _path(base, trial.keypoints), out / "motions" / f"{trial.name}.npz"
         steps.append(Step(f"triangulate:{trial.name}", "triangulate", config.triangulate, (calibration, tracks),
@@ -69,10 +82,11 @@ def with_absolute_paths(config: RunConfig, base: Path) -> RunConfig:
     """``config`` with every path of ``[run]`` and ``[inputs]`` made absolute (relative ones are to ``base``)."""
     base = Path(base).resolve()
     inputs = config.inputs
+    boards = {cam: [str(_path(base, s)) for s in sources] for cam, sources in inputs.boards.items()}
     trials = [t.model_copy(update={"keypoints": str(_path(base, t.keypoints))}) for t in inputs.trials]
     new_inputs = inputs.model_copy(update={
         "calibration": str(_path(base, inputs.calibration)) if inputs.calibration else "",
-        "trials": trials, "annotations": [str(_path(base, a)) for a in inputs.annotations]})
+        "boards": boards, "trials": trials, "annotations": [str(_path(base, a)) for a in inputs.annotations]})
     run = config.run.model_copy(update={"out_dir": str(_path(base, config.run.out_dir))})
     return config.model_copy(update={"inputs": new_inputs, "run": run})
 
@@ -91,7 +105,8 @@ def run_session(config: RunConfig, base: Path, *, force: bool = False, from_stag
     if dry_run:
         return plan(steps, stamps, force, from_stage)
     save_resolved(config, out / "config.resolved.toml")
-    return execute(steps, stamps, force, from_stage, submit=None)
+    with open_executor(config.run.scheduler, config.run.workers) as submit:
+        return execute(steps, stamps, force, from_stage, submit=submit)
 
 
 def describe(decisions: Sequence[Decision]) -> str:

@@ -20,7 +20,8 @@ class Trial(StageConfig):
 class InputsConfig(StageConfig):
     """The session's input files."""
 
-    calibration: str = Field("", description="calibration TOML (Anipose/Pose2Sim); required until board footage is supported here")
+    calibration: str = Field("", description="calibration TOML (Anipose/Pose2Sim) of the rig; when set, [inputs] boards is not used")
+    boards: dict[str, list[str]] = Field(default_factory=dict, description="board footage per camera, calibrated by [calibrate]: {cam_0 = [\"boards/cam_0/\"], ...} (images, folders, globs or videos)")
     trials: list[Trial] = Field(default_factory=list, description="trials to triangulate, each becomes a motion")
     annotations: list[str] = Field(default_factory=list, description="broadcast annotation files (.json) to match")
 

@@ -47,8 +47,8 @@ def demo_run(tmp_path_factory):
 
 
 def test_demo_known_answers(demo_run):
-    # Measured on the default scene: mean 3D error 6.5 mm (1 px noise, 1 % gross outliers, plain DLT);
-    # the query frame (mid-swing) is found exactly. Bounds are the issue's.
+    # Measured on the default scene: mean 3D error 2.8 mm (1 px noise, 1 % gross outliers, robust DLT on the
+    # calibrated rig); the query frame (mid-swing) is found within a frame. Bounds are the issue's.
     out, summary = demo_run
     assert summary["triangulation"]["mean_error_mm"] < 10.0
     assert summary["match"]["ok"] and summary["match"]["chosen_motion"] == "swing"
@@ -57,7 +57,13 @@ def test_demo_known_answers(demo_run):
     assert 0 < summary["teaching"]["frames"] <= summary["teaching"]["original_frames"]
     # a differently proportioned body: the chosen pose is close, not identical (measured 34 mm)
     assert summary["match"]["pa_mpjpe_mm"] < 60.0
-    for name in ("teaching.h5", "match/broadcast_clicks.json", "config.resolved.toml", "inputs/calibration.toml"):
+    # calibrated from rendered ChArUco boards (blur, noise, lens distortion); measured 0.11 px, 0.07 %, 0.058 deg,
+    # 3.4 mm worst camera against the true rig; bounds with ~2-3x room
+    c = summary["calibration"]
+    assert c["rms_px"] < 0.3 and c["focal_error_pct"] < 0.2 and c["rotation_error_deg"] < 0.15
+    assert c["center_error_mm"] < 10.0
+    for name in ("teaching.h5", "match/broadcast_clicks.json", "config.resolved.toml", "calibration.toml",
+                 "calibration_report/report.json", "truth/calibration.toml"):
         assert (out / name).is_file()
 
 

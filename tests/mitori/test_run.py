@@ -16,9 +16,9 @@ from mitori.demo import write_inputs
 def session(tmp_path_factory):
     """A lab session folder: the demo's input files and a config that names them relatively."""
     root = tmp_path_factory.mktemp("session")
-    write_inputs(load_config(), root / "inputs")
+    write_inputs(load_config(), root, boards=False)
     (root / "session.toml").write_text(
-        '[run]\nout_dir = "out"\n\n[inputs]\ncalibration = "inputs/calibration.toml"\n'
+        '[run]\nout_dir = "out"\n\n[inputs]\ncalibration = "truth/calibration.toml"\n'
         'annotations = ["inputs/broadcast_clicks.json"]\n\n'
         '[[inputs.trials]]\nname = "swing"\nkeypoints = "inputs/swing_tracks.npz"\n\n'
         '[[inputs.trials]]\nname = "squat"\nkeypoints = "inputs/squat_tracks.npz"\n')
@@ -92,6 +92,6 @@ def test_session_config_errors(tmp_path, capsys):
 
 def test_demo_rerun_skips_everything(tmp_path):
     assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 4
+    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 5  # calibrate, 2 x triangulate, ...
     assert main(["demo", "--out", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 0

@@ -1,0 +1,51 @@
+"""Steps give bit-identical outputs in this process, in local worker processes and on a Dask cluster."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from mitori.config import load_config
+from mitori.demo import write_inputs
+from mitori.pipeline import run_session
+
+OUTPUTS = ("motions/swing.npz", "motions/squat.npz", "teaching.h5", "match/broadcast_clicks.json")
+SESSION = ('[inputs]\ncalibration = "truth/calibration.toml"\nannotations = ["inputs/broadcast_clicks.json"]\n'
+           '[[inputs.trials]]\nname = "swing"\nkeypoints = "inputs/swing_tracks.npz"\n'
+           '[[inputs.trials]]\nname = "squat"\nkeypoints = "inputs/squat_tracks.npz"\n')
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("inputs")
+    write_inputs(load_config(), root, boards=False)
+    (root / "session.toml").write_text(SESSION)
+    return root
+
+
+def _run(inputs, tmp_path, name, *overrides):
+    work = tmp_path / name
+    shutil.copytree(inputs, work)
+    config = load_config(work / "session.toml", [f"run.out_dir={str(work / 'out')!r}", *overrides])
+    decisions = run_session(config, work)
+    assert all(d.run for d in decisions)
+    return {k: (work / "out" / k).read_bytes().replace(str(work).encode(), b"") for k in OUTPUTS}
+
+
+def test_local_processes_match_in_process(inputs, tmp_path):
+    assert _run(inputs, tmp_path, "a", "run.workers=1") == _run(inputs, tmp_path, "b", "run.workers=2")
+
+
+def test_dask_cluster_matches_in_process(inputs, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        on_dask = _run(inputs, tmp_path, "d", f"run.scheduler={cluster.scheduler_address!r}")
+    assert on_dask == _run(inputs, tmp_path, "a", "run.workers=1")
+
+
+def test_unreachable_scheduler_is_a_config_error(inputs, tmp_path):
+    from capture.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="cannot be reached"):
+        _run(inputs, tmp_path, "x", "run.scheduler='tcp://127.0.0.1:9'")
