@@ -1,31 +1,31 @@
 """Scoring every teaching frame against one broadcast frame's clicks, smoothing, and choosing the best.
 
-``e_n = sum_k e'_k`` per teaching frame from :func:`match.viewpoint.fit_viewpoint`, then (paper) the 3-tap mean
-``e_w(n) = (e(n-1) + e(n) + e(n+1)) / 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and
-never win.
+``e_n = sum_k e'_k`` per teaching frame from :func:`match.viewpoint.fit_viewpoint` (with ``swap``: the lower of
+the clicks as labelled and left/right-swapped), then (paper) the 3-tap mean ``e_w(n) = (e(n-1) + e(n) + e(n+1))
+/ 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and never win. With a coarse index
+(:mod:`match.index`) only its candidates and their neighbours are fitted, and only candidates may win.
 """
 
 from __future__ import annotations
 
 import collections
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
 from capture.errors import InputError
-from capture.skeleton import PARTS_4, LimbPart
-from match.residuals import build_targets
-from match.result import Clicks, MatchResult, WeakPerspectiveCamera
-from match.viewpoint import FitOptions, ViewpointFit, fit_viewpoint
+from match.presets import DEFAULT, SMOOTHING, MatchSettings
+from match.residuals import Targets, build_targets, parts_for
+from match.result import Clicks, MatchResult, RunnerUp
+from match.viewpoint import ViewpointFit, fit_viewpoint
 from teaching.library import Library
 
 log = logging.getLogger(__name__)
 
-SMOOTHING = ("3tap", "none")
-#: The paper's settings: the 4 parts (upper arms, thighs), the line residual and 3-tap smoothing.
-PAPER_PRESET = {"parts": PARTS_4, "residual": "line", "smoothing": "3tap"}
 #: Frames within this many library rows of the choice (same motion) do not count as rivals for ``ambiguity``.
 AMBIGUITY_WINDOW = 3
+NOT_PROPOSED = "not proposed by the coarse index"
 
 
 def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str = "3tap") -> np.ndarray:
@@ -34,7 +34,8 @@ def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str = "3ta
     Args:
         e: ``(N,)`` scores, pixels; +inf (or NaN) marks a failed frame.
         motion_index: ``(N,)`` motion of each frame, frames grouped motion after motion.
-        smoothing: ``"3tap"`` (mean of the finite taps among n-1, n, n+1 of the same motion) or ``"none"``.
+        smoothing: ``"3tap"`` (mean of the finite taps among n-1, n, n+1 of the same motion); ``"none"`` and
+            ``"viterbi"`` (which smooths over the clip instead) return ``e``.
 
     Returns:
         ``(N,)`` smoothed scores; a failed centre stays +inf.
@@ -42,7 +43,7 @@ def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str = "3ta
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}, got {smoothing!r}")
     e = np.where(np.isfinite(e), e, np.inf)
-    if smoothing == "none" or len(e) == 0:
+    if smoothing != "3tap" or len(e) == 0:
         return e.copy()
     motion = np.asarray(motion_index)
     pad_e = np.concatenate([[np.inf], e, [np.inf]])
@@ -54,79 +55,194 @@ def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str = "3ta
     return np.where(np.isfinite(e), mean, np.inf)
 
 
+def runner_up(e_w: np.ndarray, motion_index: np.ndarray, best: int, window: int = AMBIGUITY_WINDOW) -> int:
+    """Row of the lowest finite ``e_w`` outside ``best +- window`` frames of the same motion; -1 if none."""
+    rows = np.arange(len(e_w))
+    near = (motion_index == motion_index[best]) & (np.abs(rows - best) <= window)
+    rivals = np.where(~near & np.isfinite(e_w), e_w, np.inf)
+    return int(np.argmin(rivals)) if len(rivals) and np.isfinite(rivals.min()) else -1
+
+
 def ambiguity(e_w: np.ndarray, motion_index: np.ndarray, best: int, window: int = AMBIGUITY_WINDOW) -> float:
-    """Runner-up ``e_w`` outside ``best +- window`` frames (same motion) divided by ``e_w[best]``; >= 1.
+    """Runner-up ``e_w`` (see :func:`runner_up`) divided by ``e_w[best]``; >= 1.
 
     inf when there is no finite runner-up (or the best is exactly 0 and the runner-up is not).
     """
-    rows = np.arange(len(e_w))
-    near = (motion_index == motion_index[best]) & (np.abs(rows - best) <= window)
-    rivals = e_w[~near & np.isfinite(e_w)]
-    if rivals.size == 0:
+    rival = runner_up(e_w, motion_index, best, window)
+    if rival < 0:
         return np.inf
-    runner, top = rivals.min(), e_w[best]
+    runner, top = e_w[rival], e_w[best]
     if top == 0:
         return 1.0 if runner == 0 else np.inf
     return float(runner / top)
 
 
-def match_clicks(library: Library, clicks: Clicks, *, parts: tuple[LimbPart, ...] = PARTS_4,
-                 residual: str = "line", smoothing: str = "3tap", options: FitOptions = FitOptions()) -> MatchResult:
-    """Fit every teaching frame to the clicks and return the best one (paper §3, vectorised over frames).
+@dataclass(frozen=True, eq=False)
+class FrameScores:
+    """Every teaching frame's score for one clicked frame, before a choice is made.
+
+    Attributes:
+        clicks: the clicked frame.
+        targets: ``(plain,)`` or ``(plain, swapped)`` readings of the clicks.
+        fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
+        pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
+        reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
+        e: ``(N,)`` ``e_n`` pixels (inf: failed or not fitted); e_w: ``(N,)`` smoothed.
+        eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
+        reasons: ``(N,)`` why a row has no score.
+    """
+
+    clicks: Clicks
+    targets: tuple[Targets, ...]
+    fits: tuple[ViewpointFit, ...]
+    pos: np.ndarray
+    reading: np.ndarray
+    e: np.ndarray
+    e_w: np.ndarray
+    eligible: np.ndarray
+    reasons: tuple[str, ...]
+
+    @property
+    def ranked(self) -> np.ndarray:
+        """``(N,)`` ``e_w`` where eligible, else inf: what the argmin runs over."""
+        return np.where(self.eligible, self.e_w, np.inf)
+
+
+def readings(clicks: Clicks, settings: MatchSettings) -> tuple[Targets, ...]:
+    """The clicks as labelled and (``settings.swap``) left/right-swapped, as fit targets.
+
+    Raises:
+        InputError: fewer than 3 usable parts.
+    """
+    parts = parts_for(settings.parts)
+    plain = build_targets(clicks, parts, settings.residual, tangential_weight=settings.tangential_weight)
+    if not settings.swap:
+        return (plain,)
+    return plain, build_targets(clicks.swapped(), parts, settings.residual,
+                                tangential_weight=settings.tangential_weight)
+
+
+def score_frames(library: Library, clicks: Clicks, settings: MatchSettings = DEFAULT, index=None) -> FrameScores:
+    """Fit the teaching frames (all, or the index's candidates and their neighbours) to ``clicks``.
 
     Args:
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
         clicks: one broadcast frame's clicked joints, pixels.
-        parts: limb parts to use, ``PARTS_4`` (paper) or ``PARTS_8``; a part counts when both joints are clicked.
-        residual: ``"line"`` (paper: distance to the clicked centreline) or ``"point"`` (joint to joint).
-        smoothing: ``"3tap"`` (paper) or ``"none"``.
-        options: the viewpoint fit's settings.
+        settings: parts, residual, swap, fit and smoothing.
+        index: a :class:`match.index.CoarseIndex` of ``library`` to search through, or None to fit every frame.
+
+    Raises:
+        InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
+    """
+    targets = readings(clicks, settings)
+    absent = [j for j in targets[0].joint_names if j not in library.joint_names]
+    if absent:
+        raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
+    n = len(library)
+    eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
+    fits, e_r, reasons_r, pos_r = [], np.full((len(targets), n), np.inf), [], np.full((len(targets), n), -1)
+    sims = None if index is None else index.similarity([(t.joint_names, t.xy) for t in targets])
+    for r, t in enumerate(targets):
+        if index is None:
+            rows = np.arange(n)
+        else:
+            proposed = index.candidates((t,), settings.index.candidates, sims[r:r + 1])
+            rows = _with_neighbours(library, proposed, settings.smoothing == "3tap")
+            eligible[proposed] = True
+        fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
+                            settings.fit)
+        fits.append(fit)
+        e_r[r, rows] = fit.e + (settings.swap_penalty_px if r == 1 else 0.0)
+        pos_r[r, rows] = np.arange(len(rows))
+        reasons = np.full(n, NOT_PROPOSED if index is not None else "", dtype=object)
+        reasons[rows] = np.array(fit.reasons, dtype=object)
+        reasons_r.append(reasons)
+    reading = np.argmin(e_r, axis=0)
+    cols = np.arange(n)
+    e, pos = e_r[reading, cols], pos_r[reading, cols]
+    reading = np.where(pos >= 0, reading, 0)
+    pos = pos_r[reading, cols]
+    reasons = np.array(reasons_r, dtype=object)[reading, cols]
+    e_w = smooth_scores(e, library.motion_index, settings.smoothing)
+    return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
+                       tuple(reasons.tolist()))
+
+
+def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np.ndarray:
+    """``rows`` and (``neighbours``) the rows right before and after each within its motion, sorted, unique."""
+    if not neighbours:
+        return np.unique(rows)
+    home, near = np.tile(rows, 3), np.concatenate([rows - 1, rows, rows + 1])
+    inside = (near >= 0) & (near < len(library))
+    near, home = near[inside], home[inside]
+    return np.unique(near[library.motion_index[near] == library.motion_index[home]])
+
+
+def choose(library: Library, scores: FrameScores, settings: MatchSettings, best: int | None = None,
+           clip: str = "") -> MatchResult:
+    """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible ``e_w``)."""
+    ranked = scores.ranked
+    if best is None:
+        if len(ranked) == 0 or not np.isfinite(ranked).any():
+            return _failed(library, scores, settings, _failure_summary(scores.reasons), clip)
+        best = int(np.argmin(ranked))
+    fit = scores.fits[scores.reading[best]]
+    i = scores.pos[best]
+    camera = fit.camera(i)
+    xyz = library.xyz[best]
+    rival = runner_up(ranked, library.motion_index, best)
+    log.debug("clicks frame %d: library row %d, score %.3g px", scores.clicks.frame, best, ranked[best])
+    return MatchResult(
+        ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
+        frame=int(library.frame_index[best]), library_index=best, score=float(scores.e_w[best]), e=scores.e,
+        e_w=scores.e_w, frame_reasons=scores.reasons, part_names=scores.targets[0].part_names,
+        part_residuals_px=fit.part_rms_px[i], camera=camera, mirrored=bool(fit.mirrored[i]),
+        swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
+        joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
+        ambiguity=ambiguity(ranked, library.motion_index, best), mirror_ambiguity=fit.mirror_ambiguity(i),
+        runner_up=_runner(library, ranked, best, rival), residual=settings.residual, smoothing=settings.smoothing,
+        query_frame=scores.clicks.frame, clip=clip)
+
+
+def _runner(library: Library, ranked: np.ndarray, best: int, rival: int) -> RunnerUp | None:
+    if rival < 0:
+        return None
+    ratio = ranked[rival] / ranked[best] if ranked[best] > 0 else np.inf
+    return RunnerUp(library.motion_names[library.motion_index[rival]], int(library.frame_index[rival]), rival,
+                    float(ranked[rival]), float(ratio))
+
+
+def match_clicks(library: Library, clicks: Clicks, settings: MatchSettings = DEFAULT, index=None,
+                 clip: str = "") -> MatchResult:
+    """Fit the teaching frames to one frame's clicks and return the best one (paper §3, vectorised over frames).
+
+    Args:
+        library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
+        clicks: one broadcast frame's clicked joints, pixels.
+        settings: :data:`match.presets.DEFAULT` (ours) or :data:`match.presets.PAPER`, or any other
+            :class:`MatchSettings`; ``"viterbi"`` smoothing acts as ``"none"`` on a single frame.
+        index: a :class:`match.index.CoarseIndex` of ``library``, or None to fit every frame.
+        clip: the clip id to record in the result.
 
     Returns:
         A :class:`MatchResult`; ``ok=False`` with a reason when no teaching frame could be fitted.
 
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
-        ValueError: unknown ``residual`` or ``smoothing``.
     """
-    if smoothing not in SMOOTHING:
-        raise ValueError(f"smoothing must be one of {SMOOTHING}, got {smoothing!r}")
-    targets = build_targets(clicks, tuple(parts), residual)
-    absent = [j for j in targets.joint_names if j not in library.joint_names]
-    if absent:
-        raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
-    cols = [library.joint_names.index(j) for j in targets.joint_names]
-    fit = fit_viewpoint(library.xyz[:, cols], targets, options)
-    e_w = smooth_scores(fit.e, library.motion_index, smoothing)
-    settings = dict(residual=residual, smoothing=smoothing, query_frame=clicks.frame, part_names=targets.part_names)
-    if len(e_w) == 0 or not np.isfinite(e_w).any():
-        return _failed(library, fit, e_w, _failure_summary(fit.reasons), settings)
-    best = int(np.argmin(e_w))
-    log.debug("clicks frame %d: library row %d, e_w %.3g px", clicks.frame, best, e_w[best])
-    return _chosen(library, fit, e_w, best, settings)
+    return choose(library, score_frames(library, clicks, settings, index), settings, clip=clip)
 
 
-def _chosen(library: Library, fit: ViewpointFit, e_w: np.ndarray, best: int, settings: dict) -> MatchResult:
-    """MatchResult for library row ``best``."""
-    camera = WeakPerspectiveCamera(fit.R[best], fit.scale_px_per_m[best], fit.t_px[best])
-    xyz = library.xyz[best]
-    return MatchResult(
-        ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
-        frame=int(library.frame_index[best]), library_index=best, score=float(e_w[best]), e=fit.e, e_w=e_w,
-        frame_reasons=fit.reasons, part_residuals_px=fit.part_rms_px[best], camera=camera,
-        mirrored=bool(fit.mirrored[best]), joint_names=library.joint_names, joints3d=xyz,
-        joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
-        ambiguity=ambiguity(e_w, library.motion_index, best), **settings)
-
-
-def _failed(library: Library, fit: ViewpointFit, e_w: np.ndarray, reason: str, settings: dict) -> MatchResult:
+def _failed(library: Library, scores: FrameScores, settings: MatchSettings, reason: str, clip: str) -> MatchResult:
     """Falsy MatchResult when no teaching frame could be fitted."""
-    j, p = len(library.joint_names), len(settings["part_names"])
+    j, p = len(library.joint_names), len(scores.targets[0].part_names)
     return MatchResult(
-        ok=False, reason=reason, motion="", frame=-1, library_index=-1, score=np.inf, e=fit.e, e_w=e_w,
-        frame_reasons=fit.reasons, part_residuals_px=np.full(p, np.nan), camera=None, mirrored=False,
-        joint_names=library.joint_names, joints3d=np.full((j, 3), np.nan), joints2d=np.full((j, 2), np.nan),
-        joints_cam=np.full((j, 3), np.nan), ambiguity=np.nan, **settings)
+        ok=False, reason=reason, motion="", frame=-1, library_index=-1, score=np.inf, e=scores.e, e_w=scores.e_w,
+        frame_reasons=scores.reasons, part_names=scores.targets[0].part_names, part_residuals_px=np.full(p, np.nan),
+        camera=None, mirrored=False, swapped=False, joint_names=library.joint_names,
+        joints3d=np.full((j, 3), np.nan), joints2d=np.full((j, 2), np.nan), joints_cam=np.full((j, 3), np.nan),
+        ambiguity=np.nan, mirror_ambiguity=np.nan, runner_up=None, residual=settings.residual,
+        smoothing=settings.smoothing, query_frame=scores.clicks.frame, clip=clip)
 
 
 def _failure_summary(reasons: tuple[str, ...]) -> str:

@@ -7,6 +7,9 @@ Two residuals, both in pixels:
   along the projected segment (as a mean over it) is ``(e1^2 + e1 e2 + e2^2) / 3``; its Cholesky factor gives two
   rows ``((e1 + e2/2)/sqrt(3), e2/2)``, so Gauss-Newton minimises exactly that integral.
 - ``point`` (ours): projected joint minus clicked joint, 2 rows per clicked joint.
+- ``normal_tangential`` (ours): per part, each endpoint's point residual split into its component across the
+  clicked part (normal) and along it (tangential, times ``tangential_weight``): 4 rows per part. Clicks are
+  usually better across a limb than along it (where exactly is the elbow?), which the weight expresses.
 
 Rows are weighted by sqrt(confidence) (a part's confidence is the lower of its joints'); with the default
 confidence 1 this is the unweighted paper objective.
@@ -20,10 +23,29 @@ import numpy as np
 
 from capture.camera import frozen_array
 from capture.errors import InputError
-from capture.skeleton import LimbPart
+from capture.skeleton import PARTS_4, PARTS_8, LimbPart
 
-RESIDUALS = ("line", "point")
+RESIDUALS = ("line", "point", "normal_tangential")
 _SQRT3 = np.sqrt(3.0)
+
+#: The torso's sides: not limbs, but clicked joints span them too (used by ``parts = "all"``).
+PARTS_TORSO: tuple[LimbPart, ...] = (
+    LimbPart("shoulders", "left_shoulder", "right_shoulder"), LimbPart("hips", "left_hip", "right_hip"),
+    LimbPart("left_side", "left_shoulder", "left_hip"), LimbPart("right_side", "right_shoulder", "right_hip"),
+)
+#: Every part a fit can use: the 8 limb parts and the torso's 4 sides.
+PARTS_ALL: tuple[LimbPart, ...] = PARTS_8 + PARTS_TORSO
+
+
+def parts_for(parts) -> tuple[LimbPart, ...]:
+    """``4`` (paper: upper arms, thighs), ``8`` (+ forearms, shins) or ``"all"`` (+ the torso's sides), or a tuple
+    of :class:`LimbPart` as is."""
+    if isinstance(parts, tuple):
+        return parts
+    table = {4: PARTS_4, 8: PARTS_8, "all": PARTS_ALL}
+    if parts not in table:
+        raise ValueError(f"parts must be 4, 8 or 'all', got {parts!r}")
+    return table[parts]
 
 
 def hesse_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,13 +82,15 @@ class Targets:
     """What a fit is pulled towards: the clicked joints of the usable parts (both endpoints clicked).
 
     Attributes:
-        kind: ``"line"`` or ``"point"``.
+        kind: one of :data:`RESIDUALS`.
         part_names: ``(P,)`` usable parts.
         joint_names: ``(K,)`` joints the fit uses, in the order model points must be given.
         xy: ``(K, 2)`` their clicked positions, pixels.
         ends: ``(P, 2)`` (proximal, distal) positions of each part's joints in ``joint_names``.
         joint_weight: ``(K,)`` click confidences.
         part_weight: ``(P,)`` lower confidence of each part's two joints; weighs ``e'_k`` in ``e_n``.
+        tangential_weight: weight of the along-part component (``normal_tangential`` only), in (0, 1].
+        image_wh: ``(2,)`` image size, pixels (the principal point of a perspective fit is its centre), or None.
     """
 
     kind: str
@@ -76,7 +100,10 @@ class Targets:
     ends: np.ndarray
     joint_weight: np.ndarray
     part_weight: np.ndarray
+    tangential_weight: float = 1.0
+    image_wh: np.ndarray | None = None
     lines: tuple = field(init=False, repr=False)
+    basis: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         if self.kind not in RESIDUALS:
@@ -86,16 +113,28 @@ class Targets:
         object.__setattr__(self, "ends", frozen_array(self.ends, "Targets.ends", (p, 2), int))
         object.__setattr__(self, "joint_weight", frozen_array(self.joint_weight, "Targets.joint_weight", (k,)))
         object.__setattr__(self, "part_weight", frozen_array(self.part_weight, "Targets.part_weight", (p,)))
+        if not 0 < self.tangential_weight <= 1:
+            raise ValueError(f"tangential_weight must be in (0, 1], got {self.tangential_weight}")
+        if self.image_wh is not None:
+            object.__setattr__(self, "image_wh", frozen_array(self.image_wh, "Targets.image_wh", (2,)))
         a, b = self.xy[self.ends[:, 0]], self.xy[self.ends[:, 1]]
-        if self.kind == "line" and np.any(np.hypot(*(b - a).T) < 1e-6):
+        if self.kind != "point" and np.any(np.hypot(*(b - a).T) < 1e-6):
             bad = [n for n, ab in zip(self.part_names, b - a) if np.hypot(*ab) < 1e-6]
             raise InputError(f"clicks: both joints of {bad} were clicked at the same pixel, so no line is defined")
-        object.__setattr__(self, "lines", hesse_line(a, b) if self.kind == "line" else ())
+        object.__setattr__(self, "lines", hesse_line(a, b) if self.kind != "point" else ())
+        if self.kind == "normal_tangential":
+            cos_th, sin_th, _ = self.lines                             # the normal; the direction is (-sin, cos)
+            basis = np.stack([np.stack([cos_th, sin_th], -1),
+                              self.tangential_weight * np.stack([-sin_th, cos_th], -1)], axis=1)   # (P, 2, 2)
+            object.__setattr__(self, "basis", basis * np.sqrt(self.part_weight)[:, None, None])
+        else:
+            object.__setattr__(self, "basis", np.zeros((0, 2, 2)))
 
     @property
     def n_rows(self) -> int:
-        """Residual rows per frame: 2 per part (line) or 2 per joint (point)."""
-        return 2 * (len(self.part_names) if self.kind == "line" else len(self.joint_names))
+        """Residual rows per frame: 2 per part (line), 2 per joint (point), 4 per part (normal_tangential)."""
+        return {"line": 2, "point": 2, "normal_tangential": 4}[self.kind] * (
+            len(self.joint_names) if self.kind == "point" else len(self.part_names))
 
     def residuals(self, u: np.ndarray, du: np.ndarray | None = None):
         """Weighted residual rows (model - target) and, when ``du`` is given, their Jacobian.
@@ -111,6 +150,12 @@ class Targets:
             w = np.sqrt(self.joint_weight)[:, None]
             r = ((u - self.xy) * w).reshape(len(u), self.n_rows)
             return r if du is None else (r, (du * w[..., None]).reshape(len(u), self.n_rows, du.shape[-1]))
+        if self.kind == "normal_tangential":
+            r = np.einsum("npec,pbc->npeb", u[:, self.ends] - self.xy[self.ends], self.basis)
+            if du is None:
+                return r.reshape(len(u), self.n_rows)
+            dr = np.einsum("npecq,pbc->npebq", du[:, self.ends], self.basis)
+            return r.reshape(len(u), self.n_rows), dr.reshape(len(u), self.n_rows, du.shape[-1])
         cos_th, sin_th, _ = self.lines
         e = line_distances(u[:, self.ends], *self.lines)
         r = self._cholesky_rows(e).reshape(len(u), self.n_rows)
@@ -130,24 +175,31 @@ class Targets:
         """``(N, K, 2)`` projected joints, pixels -> ``(N, P)`` unweighted per-part residuals ``e'_k``, RMS pixels.
 
         line: ``sqrt((e1^2 + e1 e2 + e2^2) / 3)``, the RMS distance along the projected segment to the clicked line;
-        point: ``sqrt(mean of the two endpoints' squared distances)``.
+        point: ``sqrt(mean of the two endpoints' squared distances)``; normal_tangential: the same with the
+        tangential component weighted.
         """
         if self.kind == "line":
             e = line_distances(u[:, self.ends], *self.lines)
             rows = np.stack([(e[..., 0] + 0.5 * e[..., 1]) / _SQRT3, 0.5 * e[..., 1]], axis=-1)
             return np.sqrt((rows ** 2).sum(-1))
+        if self.kind == "normal_tangential":
+            w = np.sqrt(self.part_weight)[:, None, None]
+            r = np.einsum("npec,pbc->npeb", u[:, self.ends] - self.xy[self.ends], self.basis / w)
+            return np.sqrt((r ** 2).sum(-1).mean(-1))
         sq = ((u - self.xy) ** 2).sum(-1)                             # (N, K)
         return np.sqrt(sq[:, self.ends].mean(-1))
 
 
-def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_parts: int = 3) -> Targets:
+def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_parts: int = 3,
+                  tangential_weight: float = 1.0) -> Targets:
     """Select the parts whose two joints were both clicked and gather what the fit needs.
 
     Args:
         clicks: a ``match.Clicks``.
         parts: candidate limb parts, e.g. ``PARTS_4`` (paper) or ``PARTS_8``.
-        kind: ``"line"`` or ``"point"``.
+        kind: one of :data:`RESIDUALS`.
         min_parts: fewest usable parts accepted.
+        tangential_weight: see :class:`Targets`.
 
     Raises:
         InputError: fewer than ``min_parts`` usable parts (the message lists what each part lacks), or a part
@@ -169,4 +221,4 @@ def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_p
     conf = clicks.confidence[rows]
     ends = np.array([[joints.index(p.proximal), joints.index(p.distal)] for p in usable], dtype=int)
     return Targets(kind, tuple(p.name for p in usable), joints, clicks.xy[rows], ends, conf,
-                   np.minimum(conf[ends[:, 0]], conf[ends[:, 1]]))
+                   np.minimum(conf[ends[:, 0]], conf[ends[:, 1]]), tangential_weight, clicks.image_wh)

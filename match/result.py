@@ -1,5 +1,5 @@
-"""Stage 4's types: the clicks a user gives (``Clicks``), the fitted camera (``WeakPerspectiveCamera``) and the
-answer (``MatchResult``).
+"""Stage 4's types: the clicks a user gives (``Clicks``) and the answer (``MatchResult``); the fitted cameras live
+in :mod:`match.cameras` (re-exported here).
 
 Pixels follow OpenCV's convention: the centre of the top-left pixel is (0, 0), x right, y down.
 """
@@ -12,8 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from capture.camera import frozen_array
-from capture.errors import InputError, ShapeError
-from capture.skeleton import LIMB_JOINTS
+from capture.errors import InputError
+from capture.skeleton import LIMB_JOINTS, mirror_name
+from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
+
+__all__ = ["Clicks", "MatchResult", "PerspectiveCamera", "RunnerUp", "WeakPerspectiveCamera"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,45 +84,29 @@ class Clicks:
     def __len__(self) -> int:
         return len(self.joint_names)
 
+    def swapped(self) -> "Clicks":
+        """The same clicks with every left/right label exchanged (a mislabelled frame's other reading)."""
+        return Clicks(tuple(mirror_name(n) for n in self.joint_names), self.xy, self.image_wh, self.confidence,
+                      self.frame)
 
-@dataclass(frozen=True, eq=False)
-class WeakPerspectiveCamera:
-    """Weak perspective (scaled orthographic) camera: ``u = s * (R @ X)[:2] + t``.
+
+@dataclass(frozen=True)
+class RunnerUp:
+    """The best rival of a choice: the lowest score more than ``AMBIGUITY_WINDOW`` frames away (or in another motion).
 
     Attributes:
-        R: ``(3, 3)`` rotation cam_from_world; OpenCV camera axes (x right, y down, z forward).
-        scale_px_per_m: ``s``, pixels per metre at the subject's depth.
-        t_px: ``(2,)`` image translation, pixels.
+        motion: its motion's name; frame: its original frame index; library_index: its library row.
+        score: its score, pixels; ratio: ``score / chosen score`` (>= 1; inf when the choice scores 0).
     """
 
-    R: np.ndarray
-    scale_px_per_m: float
-    t_px: np.ndarray
-
-    def __post_init__(self):
-        R = frozen_array(self.R, "WeakPerspectiveCamera.R", (3, 3))
-        if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
-            raise ValueError("WeakPerspectiveCamera: R must be a proper rotation")
-        if not (np.isfinite(self.scale_px_per_m) and self.scale_px_per_m > 0):
-            raise ValueError(f"WeakPerspectiveCamera: scale must be positive, got {self.scale_px_per_m}")
-        object.__setattr__(self, "R", R)
-        object.__setattr__(self, "scale_px_per_m", float(self.scale_px_per_m))
-        object.__setattr__(self, "t_px", frozen_array(self.t_px, "WeakPerspectiveCamera.t_px", (2,)))
-
-    def to_camera(self, xyz: np.ndarray) -> np.ndarray:
-        """``(..., 3)`` world points, metres -> ``(..., 3)`` camera-frame ``R @ X`` (depth up to an offset)."""
-        xyz = np.asarray(xyz, dtype=float)
-        if xyz.shape[-1:] != (3,):
-            raise ShapeError("xyz", "(..., 3)", xyz.shape)
-        return xyz @ self.R.T
-
-    def project(self, xyz: np.ndarray) -> np.ndarray:
-        """``(..., 3)`` world points, metres -> ``(..., 2)`` pixels; NaN in, NaN out."""
-        return self.scale_px_per_m * self.to_camera(xyz)[..., :2] + self.t_px
+    motion: str
+    frame: int
+    library_index: int
+    score: float
+    ratio: float
 
     def to_dict(self) -> dict:
-        """JSON-safe ``{"R", "scale_px_per_m", "t_px"}``."""
-        return {"R": self.R.tolist(), "scale_px_per_m": self.scale_px_per_m, "t_px": self.t_px.tolist()}
+        return {k: _json_safe(getattr(self, k)) for k in self.__dataclass_fields__}
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,20 +119,25 @@ class MatchResult:
         motion: chosen motion's name (``""`` when failed).
         frame: chosen frame's original index in its motion (-1 when failed).
         library_index: chosen row of the library (-1 when failed).
-        score: ``e_w`` at the chosen frame, pixels (inf when failed).
-        e: ``(N,)`` per-frame ``e_n = sum_k e'_k``, pixels; inf for failed fits.
-        e_w: ``(N,)`` smoothed ``e``, pixels.
-        frame_reasons: ``(N,)`` why each teaching frame's fit failed (``""`` when it did not).
+        score: the chosen row's score (``e_w``, or ``e`` for viterbi), pixels (inf when failed).
+        e: ``(N,)`` per-frame ``e_n = sum_k e'_k``, pixels; inf for failed or unevaluated frames.
+        e_w: ``(N,)`` smoothed ``e`` (3-tap), or ``e`` itself, pixels.
+        frame_reasons: ``(N,)`` why a teaching frame has no score (``""`` when it has one).
         part_names: ``(P,)`` the parts used.
         part_residuals_px: ``(P,)`` ``e'_k`` at the chosen frame, RMS pixels.
         camera: fitted camera at the chosen frame (None when failed).
         mirrored: True when the depth-flipped start won at the chosen frame.
+        swapped: True when the left/right-swapped reading of the clicks won at the chosen frame.
         joint_names: ``(J,)`` the library's joint names.
         joints3d: ``(J, 3)`` chosen pose, teaching coordinates, metres.
         joints2d: ``(J, 2)`` chosen pose reprojected with ``camera``, pixels.
-        joints_cam: ``(J, 3)`` chosen pose in camera axes, ``R @ X``, metres.
-        ambiguity: best ``e_w`` more than 3 frames away from the choice divided by ``score`` (>= 1; inf if none).
-        residual, smoothing: the settings used; query_frame: ``Clicks.frame``.
+        joints_cam: ``(J, 3)`` chosen pose in camera axes, metres (``R @ X`` for weak perspective, ``R @ X + t``
+            for perspective).
+        ambiguity: ``runner_up.score / score`` (>= 1; near 1: another pose explains the clicks as well; inf if none).
+        mirror_ambiguity: the other depth-flip solution's ``e`` divided by the chosen ``e`` at the chosen frame
+            (near 1: the depth flip cannot be told apart; inf when both starts reached the same solution).
+        runner_up: the best rival, or None.
+        residual, smoothing: the settings used; query_frame: ``Clicks.frame``; clip: the annotation's clip id.
     """
 
     ok: bool
@@ -159,16 +151,20 @@ class MatchResult:
     frame_reasons: tuple[str, ...]
     part_names: tuple[str, ...]
     part_residuals_px: np.ndarray
-    camera: WeakPerspectiveCamera | None
+    camera: WeakPerspectiveCamera | PerspectiveCamera | None
     mirrored: bool
+    swapped: bool
     joint_names: tuple[str, ...]
     joints3d: np.ndarray
     joints2d: np.ndarray
     joints_cam: np.ndarray
     ambiguity: float
+    mirror_ambiguity: float
+    runner_up: RunnerUp | None
     residual: str
     smoothing: str
     query_frame: int
+    clip: str = ""
 
     def __post_init__(self):
         n, p, j = len(self.frame_reasons), len(self.part_names), len(self.joint_names)
@@ -180,12 +176,32 @@ class MatchResult:
         return self.ok
 
     def to_dict(self) -> dict:
-        """JSON-safe dict: arrays become lists, inf and NaN become None."""
+        """JSON-safe dict of every attribute: arrays become lists, inf and NaN become None."""
         out = {}
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
-            out[name] = value.to_dict() if isinstance(value, WeakPerspectiveCamera) else _json_safe(value)
+            out[name] = value.to_dict() if hasattr(value, "to_dict") else _json_safe(value)
         return out
+
+    def to_entry(self, curves: bool = True) -> dict:
+        """The results-file entry: ``{"clip", "frame", "motion", "teaching_frame", "score", "camera",
+        "joints3d": {name: [x, y, z]}, "runner_up", ...}`` (``frame`` is the annotated frame; joints in metres,
+        teaching coordinates); ``curves`` adds ``e`` and ``e_w`` over all library rows."""
+        named = lambda arr: {n: _json_safe(v) for n, v in zip(self.joint_names, arr)}  # noqa: E731
+        entry = {"clip": self.clip, "frame": self.query_frame, "ok": self.ok, "reason": self.reason,
+                 "motion": self.motion if self.ok else None, "teaching_frame": self.frame if self.ok else None,
+                 "library_index": self.library_index if self.ok else None, "score": _json_safe(self.score),
+                 "camera": None if self.camera is None else self.camera.to_dict(),
+                 "joints3d": named(self.joints3d), "joints2d": named(self.joints2d),
+                 "joints_cam": named(self.joints_cam),
+                 "runner_up": None if self.runner_up is None else self.runner_up.to_dict(),
+                 "ambiguity": _json_safe(self.ambiguity), "mirror_ambiguity": _json_safe(self.mirror_ambiguity),
+                 "mirrored": self.mirrored, "swapped": self.swapped,
+                 "part_residuals_px": dict(zip(self.part_names, _json_safe(self.part_residuals_px))),
+                 "residual": self.residual, "smoothing": self.smoothing}
+        if curves:
+            entry.update(e=_json_safe(self.e), e_w=_json_safe(self.e_w))
+        return entry
 
 
 def _json_safe(value):

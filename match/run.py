@@ -1,4 +1,15 @@
-"""The match stage as a step of a run: teaching set + annotation file -> results JSON."""
+"""The match stage as a step of a run: teaching set + annotation file -> results JSON (and optional pictures).
+
+Results file::
+
+    {"frames": [{"clip": "...", "frame": 0, "motion": "...", "teaching_frame": 123, "score": 1.2,
+                 "camera": {...}, "joints3d": {"left_shoulder": [x, y, z], ...}, "runner_up": {...}, ...}, ...],
+     "config": {...}, "teaching_set": "...", "annotations": "..."}
+
+``frame`` echoes the annotated frame and ``clip`` its clip; ``teaching_frame`` is the chosen frame's original
+index in ``motion``; ``joints3d`` holds every joint of the chosen teaching pose in the teaching set's
+coordinates, metres.
+"""
 
 from __future__ import annotations
 
@@ -6,48 +17,101 @@ import json
 import logging
 from pathlib import Path
 
-from tqdm import tqdm
-
 from capture.errors import InputError
 from capture.fileio import write_text_atomic
-from match.annotations import load_annotations
-from match.config import MatchConfig
-from match.matcher import match_clicks
+from match.annotations import Annotations, load_annotations
+from match.config import PRESET_KEYS, MatchConfig
+from match.index import cache_path, load_or_build
+from match.presets import MatchSettings
 from match.result import MatchResult
-from teaching.dedup import parts_for
+from match.viterbi import match_clip
+from teaching.library import Library
 from teaching.teaching_set import TeachingSet
 
 log = logging.getLogger(__name__)
 
 
-def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path) -> list[tuple[dict, MatchResult]]:
-    """Match every annotated frame of ``annotations`` against the teaching set ``teaching``.
+def prepare_index(library: Library, settings: MatchSettings, cache: Path | None = None):
+    """The coarse index when ``settings.index`` asks for one on a library this size (cached at ``cache``), else
+    None."""
+    if not settings.index.use(len(library)):
+        return None
+    return load_or_build(library, settings.index.views, cache)
+
+
+def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Annotations,
+                      library: Library | None = None) -> list[MatchResult]:
+    """Match every annotated frame against the teaching set ``teaching``, clip by clip.
+
+    Args:
+        conf: the ``[match]`` table.
+        teaching: the teaching set (.h5); its coarse index is cached beside it when ``conf.index_cache``.
+        annotations: an annotation file, or already loaded annotations.
+        library: the set's library when already read (skips reading ``teaching``).
 
     Returns:
-        One ``(frame info, MatchResult)`` per annotated frame, in file order.
+        One :class:`MatchResult` per annotated frame, in file order.
 
     Raises:
         FileNotFoundError, InputError: unreadable files, or clicks that cannot be fitted (names the file).
     """
-    with TeachingSet(teaching) as ts:
-        library = ts.library()
-    notes = load_annotations(annotations)
-    out = []
-    for f in tqdm(notes.frames, desc="matching frames", unit="frame", disable=None, leave=False):
+    if library is None:
+        with TeachingSet(teaching) as ts:
+            library = ts.library()
+    notes = annotations if isinstance(annotations, Annotations) else load_annotations(annotations)
+    settings = conf.settings()
+    index = prepare_index(library, settings, cache_path(teaching) if conf.index_cache else None)
+    clips: dict[str, list[int]] = {}
+    for i, f in enumerate(notes.frames):
+        clips.setdefault(f.clip, []).append(i)
+    out: list[MatchResult | None] = [None] * len(notes.frames)
+    for clip, rows in clips.items():
         try:
-            result = match_clicks(library, f.clicks, parts=parts_for(conf.parts), residual=conf.residual,
-                                  smoothing=conf.smoothing, options=conf.fit_options())
+            results = match_clip(library, [notes.frames[i].clicks for i in rows], notes.fps, settings, index, clip)
         except InputError as exc:
-            raise InputError(f"frame {f.clicks.frame}: {exc.detail}", annotations) from None
-        out.append(({"query_frame": f.clicks.frame, "clip": f.clip, "image": f.image}, result))
+            where = annotations if not isinstance(annotations, Annotations) else None
+            raise InputError(exc.detail, where) from None
+        for i, r in zip(rows, results):
+            out[i] = r
     return out
 
 
-def main(conf: MatchConfig, teaching: Path, annotations: Path, output: Path) -> Path:
-    """Match ``annotations`` against ``teaching``; write ``output`` (JSON: one entry per annotated frame)."""
-    results = match_annotations(conf, teaching, annotations)
-    doc = {"teaching_set": str(teaching), "annotations": str(annotations), "config": conf.model_dump(mode="json"),
-           "results": [{**result.to_dict(), **info} for info, result in results]}
+def results_document(conf: MatchConfig, results: list[MatchResult], teaching: Path, annotations: Path) -> dict:
+    """The results file's JSON document (see the module docstring)."""
+    return {"frames": [r.to_entry() for r in results], "config": conf.model_dump(mode="json"),
+            "teaching_set": str(teaching), "annotations": str(annotations)}
+
+
+def main(conf: MatchConfig, teaching: Path, annotations: Path, output: Path, figures: Path | None = None) -> Path:
+    """Match ``annotations`` against ``teaching``; write ``output`` (JSON) and, with ``figures``, PNG pictures.
+
+    Nothing is written unless every frame was matched (failed fits are results, not errors).
+    """
+    with TeachingSet(teaching) as ts:
+        library = ts.library()
+    notes = load_annotations(annotations)
+    results = match_annotations(conf, teaching, notes, library)
+    if figures is not None:
+        from match.figures import save_figures
+
+        save_figures(results, library, notes, Path(figures), base=Path(annotations).parent)
+    doc = results_document(conf, results, teaching, annotations)
     write_text_atomic(output, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     log.info("wrote %s (%d frames)", output, len(results))
     return Path(output)
+
+
+def with_preset(conf: MatchConfig, preset: str) -> MatchConfig:
+    """``conf`` with ``preset`` deciding every preset key (:data:`match.config.PRESET_KEYS`); other keys kept."""
+    data = {k: v for k, v in conf.model_dump().items() if k not in PRESET_KEYS}
+    return MatchConfig.model_validate({**data, "preset": preset})
+
+
+def paper_and_default(conf: MatchConfig, teaching: Path, annotations: Path) -> dict[str, list[MatchResult]]:
+    """The paper's method and ours on the same clicks: ``{"paper": [...], "default": [...]}``, one
+    :class:`MatchResult` per annotated frame each (``conf`` supplies the keys no preset decides)."""
+    with TeachingSet(teaching) as ts:
+        library = ts.library()
+    notes = load_annotations(annotations)
+    return {name: match_annotations(with_preset(conf, name), teaching, notes, library)
+            for name in ("paper", "default")}

@@ -1,14 +1,13 @@
-"""Fitting a weak-perspective viewpoint to clicks for every teaching frame at once (Lowe 1991), batched.
+"""Fitting a viewpoint to clicks for every teaching frame at once (Lowe 1991), batched over frames.
 
-Camera: ``u = s * (R @ (X - c))[:2] + t_c`` with ``c`` the centroid of the frame's fitted joints (rotating about
-the model centroid, as Lowe does, decorrelates rotation from translation); the result is converted to act on
-uncentred world points, ``t = t_c - s * (R @ c)[:2]``.
-
-Parameters q = (phi_x, phi_y, phi_z, log s, t_x, t_y): incremental rotations about the camera axes (R <- R(phi) R),
-log scale and image translation (pixels). Lowe's stabilised Gauss-Newton minimises
-``|r|^2 + |W (q - q_prior)|^2`` with ``W = diag(sigma_img / sigma_j)`` and ``q_prior`` the closed-form start
-(rotation increments accumulate from 0), damping the prior by Levenberg-Marquardt:
-``(J^T J + (1 + lambda) W^T W) h = -(J^T r + W^T W (q - q_prior))``; accept -> lambda / 10, reject -> 10 lambda.
+Model points are centred on the centroid c of each frame's fitted joints (rotating about the model centroid, as
+Lowe does, decorrelates rotation from translation); the camera models are in :mod:`match.perspective`.
+Parameters q = (phi_x, phi_y, phi_z, p): incremental rotations about the camera axes (R <- R(phi) R) and the
+model's vector p ((log s, t) for weak perspective, plus log f for perspective). Lowe's stabilised Gauss-Newton
+minimises ``sum rho(r) + |W (q - q_prior)|^2`` with ``W = diag(sigma_img / sigma_j)`` and ``q_prior`` the
+closed-form start (rotation increments accumulate from 0), damping the prior by Levenberg-Marquardt:
+``(J^T Omega J + (1 + lambda) W^T W) h = -(J^T Omega r + W^T W (q - q_prior))`` with ``Omega`` the robust loss's
+IRLS weights (identity for least squares); accept -> lambda / 10, reject -> 10 lambda.
 """
 
 from __future__ import annotations
@@ -19,19 +18,30 @@ import numpy as np
 
 from capture.camera import frozen_array
 from capture.errors import ShapeError
+from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
+from match.perspective import depth_ratio, make_project_perspective, project_weak, skew
 from match.residuals import Targets
+from match.robust import check_loss, irls_weights, rho
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
+CAMERAS = ("weak", "perspective")
+#: Two solutions whose rotations differ by less than this are the same solution (no mirror ambiguity), degrees.
+SAME_SOLUTION_DEG = 5.0
 
 
 @dataclass(frozen=True)
 class FitOptions:
     """Defaults of the viewpoint fit; the only place they live."""
 
+    camera: str = "weak"                 # "weak" (rotation, log-scale, 2D translation) or "perspective" (+ log f)
     sigma_img_px: float = 2.0            # expected click error, px: the unit every prior is weighed against
-    sigma_rot_rad: float = 0.5           # prior std of the rotation about the closed-form start, rad (~29 deg)
+    sigma_rot_deg: float = 30.0          # prior std of the rotation about the closed-form start, degrees
     sigma_log_scale: float = 0.3         # prior std of log(scale) about the start (~ x/÷ 1.35)
     sigma_t_px: float = 50.0             # prior std of the image translation about the start, px
+    focal_prior_px: float = 20000.0      # perspective: prior mean of the focal length, px (broadcast telephoto)
+    sigma_log_focal: float = 1.0         # perspective: prior std of log(focal length) (~ x/÷ 2.7)
+    robust: str = "none"                 # robust loss of the residual rows: "none", "huber" or "cauchy"
+    robust_scale_px: float = 10.0        # where the robust loss starts to discount a residual, px
     lambda0: float = 1.0                 # initial LM damping, multiplies the prior W^T W (dimensionless)
     lambda_min: float = 1e-12            # floor of the damping, so that 10 x lambda can always grow again
     lambda_max: float = 1e8              # a frame whose damping exceeds this is stuck: no step lowers its cost
@@ -42,8 +52,11 @@ class FitOptions:
     mirror_start: bool = True            # also fit from the depth-flipped start and keep the lower final cost
 
     def __post_init__(self):
-        for name in ("sigma_img_px", "sigma_rot_rad", "sigma_log_scale", "sigma_t_px", "lambda0", "lambda_min",
-                     "lambda_max"):
+        if self.camera not in CAMERAS:
+            raise ValueError(f"FitOptions.camera must be one of {CAMERAS}, got {self.camera!r}")
+        check_loss(self.robust)
+        for name in ("sigma_img_px", "sigma_rot_deg", "sigma_log_scale", "sigma_t_px", "focal_prior_px",
+                     "sigma_log_focal", "robust_scale_px", "lambda0", "lambda_min", "lambda_max"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"FitOptions.{name} must be positive and finite, got {value}")
@@ -54,9 +67,15 @@ class FitOptions:
             raise ValueError(f"FitOptions.max_iter must be a non-negative integer, got {self.max_iter}")
 
     @property
+    def n_params(self) -> int:
+        """6 (weak perspective) or 7 (perspective)."""
+        return 6 if self.camera == "weak" else 7
+
+    @property
     def prior_weights(self) -> np.ndarray:
-        """``(6,)`` diagonal of W = sigma_img / sigma_j, in px per parameter unit."""
-        sig = [self.sigma_rot_rad] * 3 + [self.sigma_log_scale] + [self.sigma_t_px] * 2
+        """``(Q,)`` diagonal of W = sigma_img / sigma_j, in px per parameter unit."""
+        sig = [np.deg2rad(self.sigma_rot_deg)] * 3 + [self.sigma_log_scale] + [self.sigma_t_px] * 2
+        sig += [self.sigma_log_focal] if self.camera == "perspective" else []
         return self.sigma_img_px / np.array(sig)
 
 
@@ -66,28 +85,50 @@ class ViewpointFit:
 
     Attributes:
         R: ``(N, 3, 3)`` rotations cam_from_world.
-        scale_px_per_m: ``(N,)``.
-        t_px: ``(N, 2)`` translations acting on uncentred world points, pixels.
-        cost: ``(N,)`` final objective ``|r|^2 + |W (q - q_prior)|^2``, px^2.
+        scale_px_per_m: ``(N,)`` pixels per metre at the centroid's depth.
+        t_px: ``(N, 2)`` weak perspective: translation acting on uncentred world points, pixels.
+        focal_px: ``(N,)`` perspective: focal length, pixels (inf for weak perspective).
+        t_m: ``(N, 3)`` perspective: cam_from_world translation, metres (NaN for weak perspective).
+        principal_px: ``(2,)`` perspective: the principal point, pixels.
+        cost: ``(N,)`` final objective ``sum rho(r) + |W (q - q_prior)|^2``, px^2.
         mirrored: ``(N,)`` True where the depth-flipped start gave the lower cost.
         part_rms_px: ``(N, P)`` ``e'_k``, RMS pixels.
         e: ``(N,)`` ``e_n = sum_k w_k e'_k``, pixels; +inf for failed frames.
+        e_other: ``(N,)`` ``e_n`` of the other start's solution (inf without a mirror start or if it failed).
+        other_angle_deg: ``(N,)`` rotation between the two starts' solutions, degrees.
         reasons: ``(N,)`` ``""`` or why the frame failed.
     """
 
     R: np.ndarray
     scale_px_per_m: np.ndarray
     t_px: np.ndarray
+    focal_px: np.ndarray
+    t_m: np.ndarray
+    principal_px: np.ndarray
     cost: np.ndarray
     mirrored: np.ndarray
     part_rms_px: np.ndarray
     e: np.ndarray
+    e_other: np.ndarray
+    other_angle_deg: np.ndarray
     reasons: tuple[str, ...]
 
     @property
     def ok(self) -> np.ndarray:
         """``(N,)`` True where the fit succeeded."""
         return np.array([r == "" for r in self.reasons], dtype=bool)
+
+    def camera(self, i: int) -> WeakPerspectiveCamera | PerspectiveCamera:
+        """The fitted camera of frame ``i``."""
+        if np.isfinite(self.focal_px[i]):
+            return PerspectiveCamera(self.R[i], self.t_m[i], self.focal_px[i], self.principal_px)
+        return WeakPerspectiveCamera(self.R[i], self.scale_px_per_m[i], self.t_px[i])
+
+    def mirror_ambiguity(self, i: int) -> float:
+        """``e_other / e`` at frame ``i`` when the two starts reached different solutions, else inf."""
+        if self.other_angle_deg[i] < SAME_SOLUTION_DEG or not np.isfinite(self.e_other[i]):
+            return np.inf
+        return float(self.e_other[i] / self.e[i]) if self.e[i] > 0 else np.inf
 
 
 def rotation_exp(phi: np.ndarray) -> np.ndarray:
@@ -99,13 +140,6 @@ def rotation_exp(phi: np.ndarray) -> np.ndarray:
     a = np.where(small, 1.0 - theta ** 2 / 6, np.sin(safe) / safe)
     b = np.where(small, 0.5 - theta ** 2 / 24, (1 - np.cos(safe)) / safe ** 2)
     return np.eye(3) + a * K + b * (K @ K)
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` -> ``(..., 3, 3)`` cross-product matrices, ``skew(v) @ w = v x w``."""
-    z = np.zeros_like(v[..., 0])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
 def closed_form_start(xyz_c: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -144,87 +178,77 @@ def mirror_rotation(R: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return _DEPTH_FLIP @ R @ house
 
 
-def project_centred(xyz_c: np.ndarray, R: np.ndarray, log_s: np.ndarray, t_c: np.ndarray, jacobian: bool = False):
-    """``u = exp(log_s) * (R @ X)[:2] + t_c`` for N frames and, optionally, ``du/dq`` at phi = 0.
-
-    Args:
-        xyz_c: ``(N, K, 3)`` centred model points, metres.
-        R: ``(N, 3, 3)``; log_s: ``(N,)``; t_c: ``(N, 2)`` pixels.
-
-    Returns:
-        ``u (N, K, 2)`` pixels, or ``(u, du)`` with ``du (N, K, 2, 6)``: ``d(R(phi) R X)/dphi = -[R X]x``,
-        ``du/dlog_s = s (R X)[:2]``, ``du/dt = I``.
-    """
-    P = xyz_c @ R.transpose(0, 2, 1)
-    s = np.exp(log_s)[:, None, None]
-    u = s * P[..., :2] + t_c[:, None]
-    if not jacobian:
-        return u
-    dP = -skew(P)[..., :2, :]                                            # (N, K, 2, 3)
-    du = np.zeros(u.shape + (6,))
-    du[..., :3] = s[..., None] * dP
-    du[..., 3] = s * P[..., :2]
-    du[..., 0, 4] = 1.0
-    du[..., 1, 5] = 1.0
-    return u, du
+def project_centred(xyz_c, R, log_s, t_c, jacobian=False):
+    """Weak perspective with separate ``log_s (N,)`` and ``t_c (N, 2)``; see :func:`match.perspective.project_weak`."""
+    return project_weak(xyz_c, R, np.concatenate([log_s[:, None], t_c], axis=1), jacobian)
 
 
-def _objective(xyz_c, targets, R, log_s, t_c, dq, w2) -> np.ndarray:
-    """``(N,)`` ``|r|^2 + |W dq|^2``, px^2; NaN -> inf."""
-    r = targets.residuals(project_centred(xyz_c, R, log_s, t_c))
-    cost = (r ** 2).sum(-1) + (w2 * dq ** 2).sum(-1)
+def _objective(project, xyz_c, targets, R, p, dq, w2, options) -> np.ndarray:
+    """``(N,)`` ``sum rho(r) + |W dq|^2``, px^2; NaN -> inf."""
+    r = targets.residuals(project(xyz_c, R, p))
+    cost = rho(r, options.robust, options.robust_scale_px).sum(-1) + (w2 * dq ** 2).sum(-1)
     return np.where(np.isfinite(cost), cost, np.inf)
 
 
-def lowe_fit(xyz_c, targets: Targets, R, log_s, t_c, options: FitOptions):
+def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitOptions):
+    """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched."""
+    r, J = targets.residuals(u, du)
+    Jt = J.transpose(0, 2, 1)
+    if options.robust != "none":
+        omega = irls_weights(r, options.robust, options.robust_scale_px)
+        J, r = J * omega[..., None], r * omega
+    A = Jt @ J + (1 + lam)[:, None, None] * np.diag(w2)
+    g = (Jt @ r[..., None])[..., 0] + w2 * dq
+    return A, g
+
+
+def lowe_fit(xyz_c, targets: Targets, R, p, options: FitOptions, project=project_weak):
     """Lowe's stabilised Gauss-Newton from the given start, all N frames at once.
 
     Args:
         xyz_c: ``(N, K, 3)`` centred model points, metres, in ``targets.joint_names`` order.
-        R, log_s, t_c: ``(N, 3, 3)``, ``(N,)``, ``(N, 2)`` the start (also the prior's mean).
+        R, p: ``(N, 3, 3)`` and ``(N, Q - 3)`` the start (also the prior's mean).
+        project: the camera model, :func:`match.perspective.project_weak` or a perspective projection.
 
     Returns:
-        ``(R, log_s, t_c, cost)`` after the fit, same shapes; ``cost (N,)`` px^2, inf where non-finite.
+        ``(R, p, cost)`` after the fit, same shapes; ``cost (N,)`` px^2, inf where non-finite.
     """
-    R, log_s, t_c = R.copy(), log_s.copy(), t_c.copy()
+    R, p = R.copy(), p.copy()
     n, w2 = len(R), options.prior_weights ** 2
-    dq, lam = np.zeros((n, 6)), np.full(n, float(options.lambda0))
-    cost = _objective(xyz_c, targets, R, log_s, t_c, dq, w2)
+    dq, lam = np.zeros((n, len(w2))), np.full(n, float(options.lambda0))
+    cost = _objective(project, xyz_c, targets, R, p, dq, w2, options)
     done = ~np.isfinite(cost)
     for _ in range(int(options.max_iter)):
         idx = np.flatnonzero(~done)
         if idx.size == 0:
             break
-        u, du = project_centred(xyz_c[idx], R[idx], log_s[idx], t_c[idx], jacobian=True)
-        r, J = targets.residuals(u, du)
-        Jt = J.transpose(0, 2, 1)
-        A = Jt @ J + (1 + lam[idx])[:, None, None] * np.diag(w2)
-        g = (Jt @ r[..., None])[..., 0] + w2 * dq[idx]
+        u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
+        A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new = rotation_exp(h[:, :3]) @ R[idx]
-        ls_new, t_new, dq_new = log_s[idx] + h[:, 3], t_c[idx] + h[:, 4:], dq[idx] + h
-        c_new = _objective(xyz_c[idx], targets, R_new, ls_new, t_new, dq_new, w2)
+        R_new, p_new, dq_new = rotation_exp(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
+        c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < cost[idx]
         small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
         a = idx[acc]
-        R[a], log_s[a], t_c[a], dq[a], cost[a] = R_new[acc], ls_new[acc], t_new[acc], dq_new[acc], c_new[acc]
+        R[a], p[a], dq[a], cost[a] = R_new[acc], p_new[acc], dq_new[acc], c_new[acc]
         lam[idx] = np.where(acc, np.maximum(lam[idx] / 10, options.lambda_min), lam[idx] * 10)
         done[idx] = small | (lam[idx] > options.lambda_max)
-    return R, log_s, t_c, cost
+    return R, p, cost
 
 
 def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitOptions = FitOptions()) -> ViewpointFit:
-    """Fit a weak-perspective camera to ``targets`` for each of N model frames, from the closed-form start and
+    """Fit a camera to ``targets`` for each of N model frames, from the closed-form start and
     (``options.mirror_start``) its depth-flipped mirror, keeping the lower final cost per frame.
 
     Args:
         xyz: ``(N, K, 3)`` model joints in ``targets.joint_names`` order, metres, uncentred (teaching coordinates).
-        targets: from :func:`match.residuals.build_targets`.
-        options: priors, damping, iteration count and plausible scale bounds.
+        targets: from :func:`match.residuals.build_targets` (perspective needs ``targets.image_wh``).
+        options: camera model, priors, robust loss, damping, iteration count and plausible scale bounds.
 
     Returns:
-        A :class:`ViewpointFit`. Frames with NaN joints, degenerate points, a non-finite cost or a scale outside
-        ``[min_scale_px_per_m, max_scale_px_per_m]`` are failed: a reason, and ``e = +inf``.
+        A :class:`ViewpointFit`. Frames with NaN joints, degenerate points, a non-finite cost, a scale outside
+        ``[min_scale_px_per_m, max_scale_px_per_m]`` or (perspective) points behind the camera are failed: a
+        reason, and ``e = +inf``.
     """
     xyz = np.asarray(xyz, dtype=float)
     if xyz.ndim != 3 or xyz.shape[1:] != (len(targets.joint_names), 3):
@@ -233,45 +257,88 @@ def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitOptions = FitOp
     xyz = np.where(missing[:, None, None], 0.0, xyz)            # reported failed below; keeps arithmetic finite
     centroid = xyz.mean(axis=1)
     xyz_c = xyz - centroid[:, None]
+    principal = _principal_point(targets, options)
+    project = project_weak if options.camera == "weak" else make_project_perspective(principal)
     with np.errstate(all="ignore"):
-        R, log_s, t_c, cost, mirrored, degenerate = _fit_from_both_starts(xyz_c, targets, options)
-        scale = np.exp(log_s)
-        rms = targets.part_rms(project_centred(xyz_c, R, log_s, t_c))
+        sol, degenerate = _fit_from_both_starts(xyz_c, targets, options, project)
+        R, p, cost, mirrored = sol["R"], sol["p"], sol["cost"], sol["mirrored"]
+        rms = targets.part_rms(project(xyz_c, R, p))
         e = (rms * targets.part_weight).sum(-1)
-    reasons = _reasons(missing, degenerate, cost, e, scale, options)
-    e = np.where([r == "" for r in reasons], e, np.inf)
-    t = t_c - scale[:, None] * np.einsum("nij,nj->ni", R, centroid)[:, :2]
-    return ViewpointFit(frozen_array(R, "R", (None, 3, 3)), frozen_array(scale, "scale", (None,)),
-                        frozen_array(t, "t_px", (None, 2)), frozen_array(cost, "cost", (None,)),
-                        frozen_array(mirrored, "mirrored", (None,), bool), frozen_array(rms, "rms", (None, None)),
-                        frozen_array(e, "e", (None,)), reasons)
+        behind = (depth_ratio(xyz_c, R, p).min(-1) <= 0) if options.camera == "perspective" else np.zeros(len(R), bool)
+    scale = np.exp(p[:, 0])
+    reasons = _reasons(missing, degenerate, behind, cost, e, scale, options)
+    failed = np.array([r != "" for r in reasons], dtype=bool)
+    e = np.where(failed, np.inf, e)
+    t_px, focal, t_m = _world_translation(R, p, centroid, principal, options)
+    arr = frozen_array
+    return ViewpointFit(arr(R, "R", (None, 3, 3)), arr(scale, "scale", (None,)), arr(t_px, "t_px", (None, 2)),
+                        arr(focal, "focal", (None,)), arr(t_m, "t_m", (None, 3)), arr(principal, "pp", (2,)),
+                        arr(cost, "cost", (None,)), arr(mirrored, "mirrored", (None,), bool),
+                        arr(rms, "rms", (None, None)), arr(e, "e", (None,)),
+                        arr(np.where(failed, np.inf, sol["e_other"]), "e_other", (None,)),
+                        arr(sol["angle"], "angle", (None,)), reasons)
 
 
-def _fit_from_both_starts(xyz_c, targets: Targets, options: FitOptions):
-    """Lowe fits of ``(N, K, 3)`` centred points from the closed-form start and its mirror, stacked as one batch
-    of 2N; per frame the lower final cost wins (ties keep the plain start).
+def _principal_point(targets: Targets, options: FitOptions) -> np.ndarray:
+    """The image centre (OpenCV convention) for perspective fits; the clicks' centroid without an image size."""
+    if targets.image_wh is None:
+        return targets.xy.mean(0)
+    return (targets.image_wh - 1.0) / 2.0
 
-    Returns ``(R (N, 3, 3), log_s (N,), t_c (N, 2), cost (N,), mirrored (N,), degenerate (N,))``.
-    """
-    n = len(xyz_c)
+
+def _world_translation(R, p, centroid, principal, options: FitOptions):
+    """Weak: ``t = t_c - s (R c)_xy`` px; perspective: ``t = T - R c`` with ``T = ((t_c - c_img) / s, f / s)`` m."""
+    n = len(R)
+    s, Rc = np.exp(p[:, 0]), np.einsum("nij,nj->ni", R, centroid)
+    if options.camera == "weak":
+        return p[:, 1:3] - s[:, None] * Rc[:, :2], np.full(n, np.inf), np.full((n, 3), np.nan)
+    focal = np.exp(p[:, 3])
+    T = np.concatenate([(p[:, 1:3] - principal) / s[:, None], (focal / s)[:, None]], axis=1)
+    return np.full((n, 2), np.nan), focal, T - Rc
+
+
+def _start(xyz_c, targets: Targets, options: FitOptions):
+    """Closed-form starts ``R (N, 3, 3)``, ``p (N, Q - 3)`` and the ``(N,)`` mask of degenerate frames."""
     R, s0, t_c = closed_form_start(xyz_c, targets.xy)
     degenerate = ~(np.isfinite(s0) & (s0 > 0) & np.isfinite(R).all(axis=(1, 2)))
     R[degenerate], s0[degenerate] = np.eye(3), 1.0              # reported failed; keeps arithmetic finite
+    p = np.concatenate([np.log(s0)[:, None], t_c], axis=1)
+    if options.camera == "perspective":
+        p = np.concatenate([p, np.full((len(p), 1), np.log(options.focal_prior_px))], axis=1)
+    return R, p, degenerate
+
+
+def _fit_from_both_starts(xyz_c, targets: Targets, options: FitOptions, project):
+    """Lowe fits of ``(N, K, 3)`` centred points from the closed-form start and its mirror, stacked as one batch
+    of 2N; per frame the lower final cost wins (ties keep the plain start).
+
+    Returns ``({"R", "p", "cost", "mirrored", "e_other", "angle"}, degenerate (N,))``.
+    """
+    n = len(xyz_c)
+    R, p, degenerate = _start(xyz_c, targets, options)
     starts = [R] + ([mirror_rotation(R, plane_normal(xyz_c))] if options.mirror_start else [])
     k = len(starts)
-    fit = lowe_fit(np.concatenate([xyz_c] * k), targets, np.concatenate(starts), np.tile(np.log(s0), k),
-                   np.concatenate([t_c] * k), options)
-    R, log_s, t_c, cost = (a.reshape((k, n) + a.shape[1:]) for a in fit)
+    fit = lowe_fit(np.concatenate([xyz_c] * k), targets, np.concatenate(starts), np.tile(p, (k, 1)), options,
+                   project)
+    R, p, cost = (a.reshape((k, n) + a.shape[1:]) for a in fit)
     best, rows = np.argmin(cost, axis=0), np.arange(n)
-    return R[best, rows], log_s[best, rows], t_c[best, rows], cost[best, rows], best == 1, degenerate
+    out = {"R": R[best, rows], "p": p[best, rows], "cost": cost[best, rows], "mirrored": best == 1,
+           "e_other": np.full(n, np.inf), "angle": np.zeros(n)}
+    if k == 2:
+        other = 1 - best
+        R_o, p_o = R[other, rows], p[other, rows]
+        out["e_other"] = (targets.part_rms(project(xyz_c, R_o, p_o)) * targets.part_weight).sum(-1)
+        cos = (np.einsum("nij,nij->n", out["R"], R_o) - 1) / 2
+        out["angle"] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return out, degenerate
 
 
-def _reasons(missing, degenerate, cost, e, scale, options: FitOptions) -> tuple[str, ...]:
+def _reasons(missing, degenerate, behind, cost, e, scale, options: FitOptions) -> tuple[str, ...]:
     """``(N,)`` failure reasons, most basic first; ``""`` for a good fit."""
     lo, hi = options.min_scale_px_per_m, options.max_scale_px_per_m
     finite = np.isfinite(cost) & np.isfinite(e) & np.isfinite(scale)
     scale_msg = np.char.mod(f"implausible scale %.3g px/m outside [{lo:g}, {hi:g}]", scale)
-    out = np.select([missing, degenerate, ~finite, ~((scale >= lo) & (scale <= hi))],
+    out = np.select([missing, degenerate, ~finite, behind, ~((scale >= lo) & (scale <= hi))],
                     ["missing joint in teaching frame", "degenerate teaching frame: the fitted joints coincide",
-                     "non-finite cost", scale_msg], default="")
+                     "non-finite cost", "points behind the camera", scale_msg], default="")
     return tuple(str(r) for r in out)

@@ -23,6 +23,7 @@ from capture.tracks import save_tracks_npz
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
 from match.metrics import pa_mpjpe
 from match.result import Clicks
+from match.run import match_annotations, with_preset
 from mitori.config import RunConfig
 from mitori.pipeline import describe, run_session
 from mitori.session_config import InputsConfig, Trial
@@ -106,32 +107,40 @@ def run_demo(out: Path, config: RunConfig) -> dict:
     log.info("demo steps:\n%s", describe(decisions))
     with TeachingSet(out / "teaching.h5") as ts:
         kept = {name: ts.read_motion(name).motion.n_frames for name in ts.motion_names}
-    result = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["results"][0]
-    summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept, result)
+    entry = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["frames"][0]
+    paper = match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)[0]
+    summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept)
     summary["calibration"] = calibration_score(scene, out)
+    summary["match"] = match_score(scene, entry)
+    summary["match_paper"] = match_score(scene, paper.to_entry(curves=False))
     summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 
-def score(scene, swing_path: Path, kept: dict[str, int], result: dict) -> dict:
-    """The demo's numbers, each measured against the scene's ground truth."""
+def match_score(scene, entry: dict) -> dict:
+    """One results-file entry scored against the query's true frame and true 3D pose."""
+    ok, truth = bool(entry["ok"]), scene.query_motion.xyz[scene.query_frame]
+    right = ok and entry["motion"] == scene.motion.name
+    pose = np.array([entry["joints3d"][n] for n in scene.query_motion.joint_names], float) if ok else None
+    return {"ok": ok, "reason": entry["reason"], "chosen_motion": entry["motion"],
+            "chosen_frame": entry["teaching_frame"], "true_motion": scene.motion.name,
+            "true_frame": scene.query_frame,
+            "frame_error": abs(entry["teaching_frame"] - scene.query_frame) if right else None,
+            "pa_mpjpe_mm": round(pa_mpjpe(pose, truth) * 1000, 2) if ok else None}
+
+
+def score(scene, swing_path: Path, kept: dict[str, int]) -> dict:
+    """Triangulation and teaching-set numbers, measured against the scene's ground truth."""
     swing = load_motion_npz(swing_path)
     err = np.linalg.norm(swing.xyz - scene.motion.xyz, axis=-1)
-    truth = scene.query_motion.xyz[scene.query_frame]
-    ok = bool(result["ok"])
-    frame_error = abs(result["frame"] - scene.query_frame) if ok and result["motion"] == scene.motion.name else None
     return {
         "triangulation": {"mean_error_mm": round(float(np.nanmean(err)) * 1000, 3),
                           "p95_error_mm": round(float(np.nanpercentile(err, 95)) * 1000, 3),
                           "reconstructed_fraction": round(float(np.isfinite(err).mean()), 4)},
         "teaching": {"motions": len(kept), "frames": int(sum(kept.values())),
                      "original_frames": scene.motion.n_frames + scene.second_motion.n_frames},
-        "match": {"ok": ok, "reason": result["reason"], "chosen_motion": result["motion"],
-                  "chosen_frame": result["frame"], "true_motion": scene.motion.name, "true_frame": scene.query_frame,
-                  "frame_error": frame_error,
-                  "pa_mpjpe_mm": round(pa_mpjpe(np.array(result["joints3d"], float), truth) * 1000, 2) if ok else None},
     }
 
 
@@ -146,17 +155,23 @@ def calibration_score(scene, out: Path) -> dict:
 
 def summary_table(summary: dict) -> str:
     """A short human-readable table of the demo's numbers."""
-    t, te, m = summary["triangulation"], summary["teaching"], summary["match"]
-    c = summary["calibration"]
+    t, te, c = summary["triangulation"], summary["teaching"], summary["calibration"]
+
+    def match_row(m: dict) -> str:
+        if not m["ok"]:
+            return f"failed: {m['reason']}"
+        error = f"error {m['frame_error']} frames" if m["frame_error"] is not None else "wrong motion"
+        return (f"chose {m['chosen_motion']} frame {m['chosen_frame']} (true: {m['true_motion']} frame "
+                f"{m['true_frame']}, {error}), PA-MPJPE {m['pa_mpjpe_mm']} mm")
+
     rows = [
         ("calibration", f"reprojection RMS {c['rms_px']:.2f} px; worst camera: focal {c['focal_error_pct']:.3f} %, "
                         f"rotation {c['rotation_error_deg']:.3f} deg, centre {c['center_error_mm']:.1f} mm"),
         ("triangulation", f"mean 3D error {t['mean_error_mm']:.1f} mm (p95 {t['p95_error_mm']:.1f} mm), "
                           f"{100 * t['reconstructed_fraction']:.1f}% of joints reconstructed"),
         ("teaching set", f"{te['motions']} motions, {te['frames']} frames kept of {te['original_frames']}"),
-        ("match", f"chose {m['chosen_motion']} frame {m['chosen_frame']} (true: {m['true_motion']} frame "
-                  f"{m['true_frame']}, error {m['frame_error']} frames), PA-MPJPE {m['pa_mpjpe_mm']} mm"
-         if m["ok"] else f"failed: {m['reason']}"),
+        ("match", match_row(summary["match"])),
+        ("match (paper)", match_row(summary["match_paper"]) + "  [4 parts, line residual, 3-tap]"),
         ("elapsed", f"{summary['elapsed_s']:.1f} s"),
     ]
     width = max(len(r[0]) for r in rows)

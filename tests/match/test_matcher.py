@@ -7,10 +7,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from capture.errors import InputError
-from capture.skeleton import COCO17, LIMB_JOINTS, PARTS_4, PARTS_8
-from match.matcher import PAPER_PRESET, ambiguity, match_clicks, smooth_scores
+from capture.skeleton import COCO17, LIMB_JOINTS
+from match.matcher import ambiguity, match_clicks, smooth_scores
+from match.presets import DEFAULT, PAPER
 from match.result import Clicks, WeakPerspectiveCamera
-from match.viewpoint import FitOptions
 from teaching.library import Library
 
 N_FRAMES = 48
@@ -49,6 +49,11 @@ def synthetic_motion(n_frames=N_FRAMES):
     return np.stack([J[name] for name in COCO17], 1)
 
 
+def paper_with(**changes):
+    """The paper's settings (no swap, least squares, no index) with ``changes``."""
+    return PAPER.with_(**changes)
+
+
 def make_library(*motions):
     """Library of ``(F_m, 17, 3)`` motions; original frame numbers 2 f + 5 as if duplicate removal dropped some."""
     return Library(np.concatenate(motions), COCO17, tuple(f"m{i}" for i in range(len(motions))),
@@ -71,13 +76,12 @@ def test_synthetic_frames_are_distinct():
 
 
 @pytest.mark.parametrize("seed,k", [(0, 6), (2, 24), (3, 40)])
-@pytest.mark.parametrize("parts,residual", [(PARTS_4, "line"), (PARTS_8, "line"), (PARTS_4, "point"),
-                                            (PARTS_8, "point")])
+@pytest.mark.parametrize("parts,residual", [(4, "line"), (8, "line"), (4, "point"), (8, "point")])
 def test_noise_free_query_selects_its_teaching_frame(seed, k, parts, residual):
     motion = synthetic_motion()
     library = make_library(motion)
     camera, clicks = broadcast_view(motion[k], seed)
-    exact = match_clicks(library, clicks, parts=parts, residual=residual, smoothing="none")
+    exact = match_clicks(library, clicks, paper_with(parts=parts, residual=residual, smoothing="none"))
     assert exact.ok and exact.library_index == k and exact.frame == 2 * k + 5 and exact.motion == "m0"
     # Frame k fits exactly (measured e < 5e-12 px); every other frame is off by more (measured min 0.25 px, 4 lines).
     assert exact.score < 1e-8 and np.all(np.delete(exact.e, k) > 0.1)
@@ -89,16 +93,18 @@ def test_noise_free_query_selects_its_teaching_frame(seed, k, parts, residual):
     # 3-tap smoothing may move the minimum to a neighbour. Measured over 8 views x k in {6, 24, 40}: "none" exact in
     # 96/96; 3-tap within +-1 in all but 2/24 of the paper's 4-part line cases (a far frame won: 8 residual rows
     # leave only 2 beyond the 6 camera DOF). Those views are not among the ones tested here.
-    smoothed = match_clicks(library, clicks, parts=parts, residual=residual, smoothing="3tap")
+    smoothed = match_clicks(library, clicks, paper_with(parts=parts, residual=residual, smoothing="3tap"))
     assert abs(smoothed.library_index - k) <= 1
 
 
-def test_paper_preset_is_the_default():
-    assert PAPER_PRESET == {"parts": PARTS_4, "residual": "line", "smoothing": "3tap"}
+def test_presets():
+    assert (PAPER.parts, PAPER.residual, PAPER.smoothing, PAPER.swap, PAPER.fit.robust, PAPER.fit.camera,
+            PAPER.index.mode) == (4, "line", "3tap", False, "none", "weak", "off")
+    assert (DEFAULT.parts, DEFAULT.residual) == (8, "point")
     motion = synthetic_motion()
     _, clicks = broadcast_view(motion[20], seed=4)
-    a, b = match_clicks(make_library(motion), clicks), match_clicks(make_library(motion), clicks, **PAPER_PRESET)
-    assert a.library_index == b.library_index and np.array_equal(a.e_w, b.e_w)
+    a, b = match_clicks(make_library(motion), clicks), match_clicks(make_library(motion), clicks, PAPER)
+    assert a.library_index == b.library_index == 20 and not np.array_equal(a.e_w, b.e_w)
 
 
 @pytest.mark.parametrize("smoothing", ["none", "3tap"])
@@ -113,23 +119,22 @@ def test_nan_and_failed_fits_never_win(smoothing):
     library = make_library(broken)
     # 8 parts, point residual: with the true frame gone its neighbours are the clear runners-up (the paper's 4-line
     # residual picks frame 0 here: measured e 2.9 px vs 3.3 and 4.2 px for k -+ 1).
-    settings = dict(parts=PARTS_8, residual="point", smoothing=smoothing)
-    result = match_clicks(library, clicks, **settings)
+    result = match_clicks(library, clicks, paper_with(parts=8, residual="point", smoothing=smoothing))
     assert result.ok and result.library_index not in (k, j) and abs(result.library_index - k) <= 1
     assert result.e[k] == np.inf and result.frame_reasons[k] == "missing joint in teaching frame"
     assert result.e[j] == np.inf and "implausible scale" in result.frame_reasons[j]
     assert np.isfinite(result.e[j + 5]) and result.frame_reasons[j + 5] == ""
     assert np.isinf(result.e_w[[k, j]]).all()
     # Without the scale bound the toy-sized copy explains the clicks exactly (2.5e6 px/m) and would win.
-    loose = match_clicks(library, clicks, parts=PARTS_8, residual="point", smoothing="none",
-                         options=FitOptions(max_scale_px_per_m=1e9))
+    loose = match_clicks(library, clicks, paper_with(parts=8, residual="point", smoothing="none",
+                                                     max_scale_px_per_m=1e9))
     assert loose.library_index == j and loose.e[j] < 1e-6 and loose.frame_reasons[j] == ""
 
 
 def test_all_failed_library_is_a_falsy_result():
     motion = synthetic_motion()
     _, clicks = broadcast_view(motion[10], seed=0)
-    result = match_clicks(make_library(np.full_like(motion, np.nan)), clicks)
+    result = match_clicks(make_library(np.full_like(motion, np.nan)), clicks, PAPER)
     assert not result and not result.ok and "missing joint in teaching frame" in result.reason
     assert result.camera is None and result.library_index == -1 and np.isinf(result.e_w).all()
     as_dict = result.to_dict()
@@ -151,7 +156,7 @@ def test_matching_two_motions_never_smooths_across_the_boundary():
     first, second = synthetic_motion(), synthetic_motion()[::-1].copy()   # second starts where first ends
     library = make_library(first, second)
     _, clicks = broadcast_view(first[-1], seed=2)
-    result = match_clicks(library, clicks, residual="point")
+    result = match_clicks(library, clicks, paper_with(residual="point"))
     e, last = result.e, N_FRAMES - 1
     assert result.e_w[last] == pytest.approx((e[last - 1] + e[last]) / 2, rel=1e-12)
     assert result.e_w[last + 1] == pytest.approx((e[last + 1] + e[last + 2]) / 2, rel=1e-12)
@@ -188,11 +193,11 @@ def test_too_few_usable_parts_and_bad_settings_raise():
     keep = [i for i, j in enumerate(clicks.joint_names) if j not in ("left_knee", "right_knee")]
     two_parts = Clicks(tuple(clicks.joint_names[i] for i in keep), clicks.xy[keep], IMAGE_WH)
     with pytest.raises(InputError, match="2 usable parts"):
-        match_clicks(library, two_parts)
-    assert match_clicks(library, two_parts, parts=PARTS_8).part_names == (
+        match_clicks(library, two_parts, PAPER)
+    assert match_clicks(library, two_parts, paper_with(parts=8)).part_names == (
         "left_upper_arm", "right_upper_arm", "left_forearm", "right_forearm")
     with pytest.raises(ValueError, match="residual"):
-        match_clicks(library, clicks, residual="plane")
+        paper_with(residual="plane")
     no_knees = Library(motion[:, keep_cols(), :], tuple(j for j in COCO17 if "knee" not in j), ("m",),
                        np.zeros(N_FRAMES, int), np.arange(N_FRAMES), [30.0])
     with pytest.raises(InputError, match="teaching set has no joints"):

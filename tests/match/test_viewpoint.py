@@ -175,3 +175,34 @@ def test_paper_line_residual_by_hand():
     rows = targets.residuals(u)[0].reshape(4, 2)
     simpson = (e_hand[:, 0] ** 2 + 4 * e_hand.mean(1) ** 2 + e_hand[:, 1] ** 2) / 6
     np.testing.assert_allclose((rows ** 2).sum(1), simpson, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["line", "point", "normal_tangential"])
+@pytest.mark.parametrize("camera", ["weak", "perspective"])
+def test_jacobians_of_every_residual_and_camera_match_central_differences(kind, camera):
+    from match.perspective import make_project_perspective, project_weak
+
+    rng = np.random.default_rng(12)
+    X = np.stack([random_pose(rng, len(JOINTS_8)) for _ in range(3)])
+    xy, _ = render(X[0], Rotation.random(random_state=4).as_matrix())
+    clicks = Clicks(JOINTS_8, xy + rng.normal(scale=5, size=xy.shape), (1920, 1080))
+    targets = build_targets(clicks, PARTS_8, kind, tangential_weight=0.4)
+    Xc = X - X.mean(1, keepdims=True)
+    R = Rotation.random(3, random_state=5).as_matrix()
+    p = np.concatenate([np.log([[200.0], [260.0], [300.0]]), rng.normal(960, 30, size=(3, 2))], axis=1)
+    project = project_weak
+    if camera == "perspective":                                   # f ~ 3 body heights in px: strongly perspective
+        p = np.concatenate([p, np.log([[600.0], [800.0], [1000.0]])], axis=1)
+        project = make_project_perspective(np.array([959.5, 539.5]))
+
+    def rows(q):
+        return targets.residuals(project(Xc, rotation_exp(q[:, :3]) @ R, p + q[:, 3:]))
+
+    _, J = targets.residuals(*project(Xc, R, p, jacobian=True))
+    h, J_fd = 1e-6, np.zeros_like(J)
+    for j in range(J.shape[-1]):
+        step = np.zeros((3, J.shape[-1]))
+        step[:, j] = h
+        J_fd[:, :, j] = (rows(step) - rows(-step)) / (2 * h)
+    # As above: central differences agree to ~1e-9 of |J| (measured <= 3e-9 over kinds and cameras).
+    assert np.abs(J - J_fd).max() / np.abs(J).max() < 1e-6

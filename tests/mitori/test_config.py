@@ -16,8 +16,8 @@ def _write(tmp_path, text):
 
 def test_defaults_and_file_values(tmp_path):
     assert load_config() == RunConfig()
-    conf = load_config(_write(tmp_path, "[match]\nparts = 8\nresidual = 'point'\n[triangulate]\nmin_cameras = 3\n"))
-    assert conf.match.parts == 8 and conf.match.residual == "point" and conf.triangulate.min_cameras == 3
+    conf = load_config(_write(tmp_path, "[match]\nparts = 4\nresidual = 'line'\n[triangulate]\nmin_cameras = 3\n"))
+    assert conf.match.parts == 4 and conf.match.residual == "line" and conf.triangulate.min_cameras == 3
     assert conf.teach == RunConfig().teach
 
 
@@ -42,8 +42,8 @@ def test_override_beats_file(tmp_path):
     ("[tirangulate]\nmin_cameras = 3\n", r"unknown key 'tirangulate' \(did you mean 'triangulate'\?\)"),
     ("[triangulate]\nmin_cameras = '3'\n", r"triangulate\.min_cameras: Input should be a valid integer.*got '3'"),
     ("[triangulate]\nmin_cameras = 1\n", r"triangulate\.min_cameras: Input should be greater than or equal to 2"),
-    ("[match]\nparts = 5\n", r"match\.parts: Input should be 4 or 8"),
-    ("[match]\nresidual = 'points'\n", r"match\.residual: Input should be 'line' or 'point'"),
+    ("[match]\nparts = 5\n", r"match\.parts: Input should be 4, 8 or 'all'"),
+    ("[match]\nresidual = 'points'\n", r"match\.residual: Input should be 'line', 'point' or 'normal_tangential'"),
     ("[match]\nsigma_img_px = nan\n", r"match\.sigma_img_px"),
     ("match = 3\n", r"match: Input should be"),
     ("[match\nparts = 8\n", r"not a valid TOML file"),

@@ -47,7 +47,7 @@ def test_reruns(session, capsys, tmp_path):
     out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3")
     assert _ran(out) == ALL                                     # triangulate changed: it and downstream rerun
     assert "[triangulate] config changed" in out
-    out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3", "--set", "match.parts=8")
+    out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3", "--set", "match.parts=4")
     assert _ran(out) == ["match:broadcast_clicks"]              # only match changed
     assert _ran(_run(capsys, cfg)) == ALL                       # back to the file's config
     assert _ran(_run(capsys, cfg, "--from", "teach")) == ["teach", "match:broadcast_clicks"]

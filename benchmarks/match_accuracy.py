@@ -1,0 +1,244 @@
+"""Accuracy and speed of matching clicks against a teaching set (METHOD.md, "How accuracy is measured").
+
+Library: three synthetic motions (batting swing, squat, jumping jack) by the reference body, even frames only.
+Queries at odd frames: "held_out" (the same performances) and "other_body" (another performance by a body with
+segments x0.85-1.15). Random broadcast cameras (azimuth 0-360, elevation -10..30 deg, 50-150 m, body 300-600 px,
+full perspective), Gaussian click noise, 0-2 missing clicks, 5 % left/right-swapped frames. Per mode: right motion,
+frame within +-1 (strict; and "pose", counting a frame whose true pose is as close as the +-1 neighbours', as in
+static phases or poses a motion passes twice), PA-MPJPE of the chosen pose and the oracle (best library frame in
+3D), mm, and ms per query. Then speed: 1 000 and 100 000-frame libraries, with a per-frame
+``scipy.optimize.least_squares`` loop as the baseline.
+
+    python benchmarks/match_accuracy.py [--quick] [--queries N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+# benchmarks/teaching.py would shadow the teaching package when this directory is on the path.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.insert(0, str(_HERE.parent / "tests" / "match"))
+from match_scenes import frame_hit, held_out_scene, make_query, performances  # noqa: E402
+
+from capture.errors import InputError  # noqa: E402
+from match.matcher import match_clicks  # noqa: E402
+from match.presets import DEFAULT, PAPER  # noqa: E402
+from match.residuals import build_targets, parts_for  # noqa: E402
+from match.result import Clicks  # noqa: E402
+from match.run import prepare_index  # noqa: E402
+from match.viewpoint import closed_form_start, project_centred  # noqa: E402
+from match.viterbi import match_clip  # noqa: E402
+from mitori.synthetic.posing import REFERENCE_BODY  # noqa: E402
+from teaching.library import Library  # noqa: E402
+
+MODES = {
+    "paper (4 line 3tap)": PAPER,
+    "default": DEFAULT,
+    "4 point 3tap": DEFAULT.with_(parts=4),
+    "8 line 3tap": DEFAULT.with_(residual="line"),
+    "8 point none": DEFAULT.with_(smoothing="none"),
+    "8 point, no swap/robust": DEFAULT.with_(swap=False, robust="none"),
+    "all point": DEFAULT.with_(parts="all"),
+    "8 normal_tangential": DEFAULT.with_(residual="normal_tangential"),
+    "8 point cauchy": DEFAULT.with_(robust="cauchy"),
+    "8 point perspective": DEFAULT.with_(camera="perspective"),
+}
+NOISE_ALL = (0.0, 2.0, 5.0, 10.0)
+
+
+def batched_pa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``(N, J, 3)`` poses vs ``(J, 3)`` truth -> ``(N,)`` Procrustes-aligned mean joint errors, metres."""
+    p = pred - pred.mean(1, keepdims=True)
+    t = truth - truth.mean(0)
+    U, S, Vt = np.linalg.svd(np.einsum("jc,njd->ncd", t, p))
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.stack([np.ones_like(d), np.ones_like(d), d], -1)
+    R = U @ (D[..., None] * Vt)
+    scale = (S * D).sum(-1) / (p ** 2).sum((1, 2))
+    aligned = scale[:, None, None] * np.einsum("nij,nkj->nki", R, p)
+    return np.linalg.norm(aligned - t, axis=-1).mean(-1)
+
+
+def make_library(lib) -> Library:
+    return Library.from_motions([m for m, _ in lib], [f for _, f in lib])
+
+
+def draw_queries(motions, n, noise, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        m = int(rng.integers(len(motions)))
+        k = int(rng.integers(0, (motions[m].n_frames - 1) // 2)) * 2 + 1
+        out.append((m, make_query(rng, motions[m], k, noise)))
+    return out
+
+
+def evaluate(library, motions, queries, settings, index=None):
+    """Metrics of one mode over ``queries``."""
+    hits, t0 = [], time.perf_counter()
+    for m, q in queries:
+        try:
+            r = match_clicks(library, Clicks(q.names, q.xy, q.image_wh), settings, index)
+        except InputError:                       # fewer than 3 usable parts for this mode: a miss
+            hits.append((False, False, False, np.nan, batched_pa_mpjpe(library.xyz, q.truth).min()))
+            continue
+        right = r.ok and r.motion == q.motion
+        strict, pose = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+        err = batched_pa_mpjpe(r.joints3d[None], q.truth)[0] if r.ok else np.nan
+        hits.append((right, strict, pose, err, batched_pa_mpjpe(library.xyz, q.truth).min()))
+    ms = 1000 * (time.perf_counter() - t0) / len(queries)
+    h = np.array(hits, float)
+    return {"right": h[:, 0].mean(), "strict": h[:, 1].mean(), "pose": h[:, 2].mean(),
+            "pa": 1000 * np.nanmean(h[:, 3]), "oracle": 1000 * np.nanmean(h[:, 4]), "ms": ms}
+
+
+def accuracy_table(n_queries: int, modes: dict) -> list[str]:
+    lib, scenarios = held_out_scene(0)
+    library = make_library(lib)
+    lines = [f"library: {len(library)} frames of {list(library.motion_names)} (even frames); {n_queries} queries "
+             "per row", "",
+             f"| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | ms/query |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for scenario, motions in scenarios.items():
+        for name, settings in modes.items():
+            noises = NOISE_ALL if name in ("paper (4 line 3tap)", "default") else (5.0,)
+            for noise in noises:
+                queries = draw_queries(motions, n_queries, noise, seed=hash((scenario, noise)) % 2 ** 32)
+                r = evaluate(library, motions, queries, settings)
+                lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % | {100 * r['strict']:.1f} % "
+                             f"| {100 * r['pose']:.1f} % | {r['pa']:.1f} | {r['oracle']:.1f} | {r['ms']:.1f} |")
+                print(lines[-1], flush=True)
+    return lines
+
+
+def clip_table(n_clips: int) -> list[str]:
+    """Clips of 6 annotated frames 2 frames apart (other body, 5 px): 3-tap per frame vs viterbi jointly."""
+    lib, scenarios = held_out_scene(0)
+    library, motions = make_library(lib), scenarios["other_body"]
+    lines = ["", "| clips (other_body, σ 5 px, 6 frames 2 apart) | right motion | ±1 frame | ±1 (pose) |", "|---|---|---|---|"]
+    for name, settings in (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi"))):
+        tally = np.zeros(3)
+        sub = np.random.default_rng(11)
+        for _ in range(n_clips):
+            m = int(sub.integers(len(motions)))
+            start = int(sub.integers(0, (motions[m].n_frames - 14) // 2)) * 2 + 1
+            qs = [make_query(sub, motions[m], start + 2 * i, 5.0, swap_rate=0.0) for i in range(6)]
+            try:
+                res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs], 60.0, settings)
+            except InputError:
+                continue
+            for q, r in zip(qs, res):
+                right = r.motion == q.motion
+                s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+                tally += (right, s, p)
+        t = 100 * tally / (6 * n_clips)
+        lines.append(f"| {name} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def big_library(n_frames: int, seed: int = 0) -> Library:
+    """``n_frames`` rows: performances of the three motions (seeds 0..), each copy turned by a random yaw."""
+    rng = np.random.default_rng(seed)
+    base = np.concatenate([m.xyz for s in range(3) for m in performances(REFERENCE_BODY, s)])
+    reps = -(-n_frames // len(base))
+    yaw = rng.uniform(0, 2 * np.pi, reps)
+    c, s = np.cos(yaw), np.sin(yaw)
+    Rz = np.stack([np.stack([c, -s, 0 * c], -1), np.stack([s, c, 0 * c], -1), np.stack([0 * c, 0 * c, 1 + 0 * c], -1)], -2)
+    xyz = np.einsum("rij,nkj->rnki", Rz, base).reshape(-1, 17, 3)[:n_frames]
+    xyz = xyz + rng.normal(0, 0.002, xyz.shape)
+    names = tuple(performances(REFERENCE_BODY, 0)[0].joint_names)
+    return Library(xyz, names, ("all",), np.zeros(n_frames, int), np.arange(n_frames), [60.0])
+
+
+def scipy_loop(library: Library, clicks: Clicks) -> int:
+    """The speed baseline: one ``scipy.optimize.least_squares`` per teaching frame (weak perspective, point
+    residuals of the 8 parts, from the closed-form start), then the argmin of the final costs."""
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    targets = build_targets(clicks, parts_for(8), "point")
+    cols = [library.joint_names.index(j) for j in targets.joint_names]
+    costs = np.full(len(library), np.inf)
+    for n in range(len(library)):
+        X = library.xyz[n, cols]
+        Xc = (X - X.mean(0))[None]
+        R0, s0, t0 = closed_form_start(Xc, targets.xy)
+
+        def fun(q):
+            R = Rotation.from_rotvec(q[:3]).as_matrix()[None] @ R0
+            return targets.residuals(project_centred(Xc, R, q[3:4], q[None, 4:]))[0]
+
+        res = least_squares(fun, np.concatenate([np.zeros(3), np.log(s0), t0[0]]))
+        costs[n] = res.cost
+    return int(np.argmin(costs))
+
+
+def speed_table(n_queries: int, big: int) -> list[str]:
+    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB |", "|---|---|---|---|---|---|"]
+    rng = np.random.default_rng(3)
+    for n_frames in (1000, big):
+        library = big_library(n_frames)
+        t0 = time.perf_counter()
+        tracemalloc.start()
+        index = prepare_index(library, DEFAULT)
+        peak = tracemalloc.get_traced_memory()[1] / 1e6
+        tracemalloc.stop()
+        build_s = time.perf_counter() - t0
+        rows = rng.integers(0, n_frames, n_queries)
+        queries = [make_query(rng, _as_motion(library), int(k), 5.0, swap_rate=0.0) for k in rows]
+        clicks = [Clicks(q.names, q.xy, q.image_wh) for q in queries]
+        match_clicks(library, clicks[0], DEFAULT, index)              # warm-up
+        t0 = time.perf_counter()
+        found = [match_clicks(library, c, DEFAULT, index).library_index for c in clicks]
+        ours = 1000 * (time.perf_counter() - t0) / n_queries
+        hit = np.mean([abs(f - k) <= 1 for f, k in zip(found, rows)])
+        lines.append(f"| {n_frames} | default (index, {DEFAULT.index.candidates} candidates; own frame ±1 found in "
+                     f"{100 * hit:.0f} %) | {ours:.1f} | | {build_s:.1f} | {index.nbytes / 1e6:.0f} (peak build {peak:.0f}) |")
+        print(lines[-1], flush=True)
+        if n_frames == 1000:
+            t0 = time.perf_counter()
+            for c in clicks[:5]:
+                match_clicks(library, c, DEFAULT)
+            full = 1000 * (time.perf_counter() - t0) / 5
+            t0 = time.perf_counter()
+            for c in clicks[:2]:
+                scipy_loop(library, c)
+            base = 1000 * (time.perf_counter() - t0) / 2
+            lines.append(f"| 1000 | default without index (every frame, 2 readings x 2 starts) | {full:.1f} | "
+                         f"{base / full:.0f}x | | |")
+            lines.append(f"| 1000 | scipy least_squares loop (1 reading, 1 start) | {base:.0f} | 1x | | |")
+            lines.append(f"| 1000 | default with index: speed-up over the scipy loop | | {base / ours:.0f}x | | |")
+            print("\n".join(lines[-3:]), flush=True)
+    return lines
+
+
+def _as_motion(library: Library):
+    from triangulate.motion import Motion3D
+
+    return Motion3D(library.xyz, library.joint_names, 60.0, library.motion_names[0])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer queries and a 20 000-frame big library")
+    parser.add_argument("--queries", type=int, help="queries per table row (default 60, quick 20)")
+    args = parser.parse_args(argv)
+    n = args.queries or (20 if args.quick else 60)
+    lines = accuracy_table(n, MODES)
+    lines += clip_table(8 if args.quick else 20)
+    lines += speed_table(5 if args.quick else 10, 20_000 if args.quick else 100_000)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""Clips matched jointly (Viterbi), the coarse index and its cache."""
+
+import numpy as np
+import pytest
+
+from match.index import CoarseIndex, cache_path, load_or_build, save_index
+from match.matcher import match_clicks, readings
+from match.presets import DEFAULT, IndexOptions, ViterbiOptions
+from match.result import Clicks
+from match.viterbi import best_path, match_clip, transition_cost
+from match_scenes import held_out_scene, make_query
+from teaching.library import Library
+from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
+
+
+def test_transition_cost_respects_time_order_motions_and_the_frame_rate():
+    motion = synthetic_motion(10)
+    library = make_library(motion, motion)                           # frame_index 2 f + 5, two motions
+    cost = transition_cost(library, np.array([2]), np.arange(20), dq=4, clip_fps=60.0,
+                           options=ViterbiOptions(jump_px=1.0, slack_frames=0.0, speed_tolerance=0.0))
+    # teaching fps 30, clip 60: 4 clip frames = 2 teaching frames = one library row ahead (frames step by 2).
+    assert cost[0, 3] == 0 and cost[0, 4] == 2.0 and cost[0, 2] == 2.0
+    assert np.isinf(cost[0, :2]).all() and np.isinf(cost[0, 10:]).all()   # backwards; the other motion
+
+
+def test_viterbi_path_follows_the_clip():
+    e = np.full((3, 20), 10.0)
+    e[0, 4], e[1, 6], e[2, 8] = 1.0, 1.0, 1.0
+    e[1, 15] = 0.0                                                    # a lone better frame far off the path
+    library = make_library(synthetic_motion(20))
+    path = best_path(library, e, [0, 4, 8], 60.0, ViterbiOptions(jump_px=5.0))
+    assert path.tolist() == [4, 6, 8]
+    assert best_path(library, np.full((2, 20), np.inf), [0, 1], 60.0).tolist() == [-1, -1]
+
+
+def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
+    motion = synthetic_motion()
+    library = make_library(motion)
+    rng = np.random.default_rng(8)
+    frames = []
+    for i, k in enumerate((10, 12, 14, 16, 18)):
+        _, c = broadcast_view(motion[k], seed=6)
+        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=4 * i))
+    single = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="none"))]
+    joint = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="viterbi"))]
+    # 12 px noise: frame by frame the choice wanders (measured errors up to 3 rows); the path keeps the order.
+    assert np.all(np.diff(joint) >= 0) and max(abs(j - k) for j, k in zip(joint, range(10, 20, 2))) <= 1
+    assert joint != single or max(abs(j - k) for j, k in zip(single, range(10, 20, 2))) <= 1
+    alone = match_clip(library, frames[:1], 60.0, DEFAULT.with_(smoothing="viterbi"), clip="b")
+    assert alone[0].library_index == single[0] and alone[0].clip == "b"
+
+
+@pytest.fixture(scope="module")
+def scene_library():
+    lib, scenarios = held_out_scene(0)
+    return Library.from_motions([m for m, _ in lib], [f for _, f in lib]), scenarios["other_body"]
+
+
+def test_index_proposes_the_true_frame(scene_library):
+    library, motions = scene_library
+    index = CoarseIndex.build(library, 64)
+    rng = np.random.default_rng(21)
+    found = []
+    for _ in range(30):
+        m = int(rng.integers(3))
+        k = int(rng.integers(0, (motions[m].n_frames - 1) // 2)) * 2 + 1
+        q = make_query(rng, motions[m], k, 5.0, swap_rate=0.0)
+        cand = index.candidates(readings(Clicks(q.names, q.xy, q.image_wh), DEFAULT), 32)
+        near = np.flatnonzero((library.motion_index == m) & (np.abs(library.frame_index - k) <= 1))
+        found.append(np.isin(near, cand).any())
+    # Another body, random cameras, 5 px, 0-2 missing clicks: measured 30/30 with 32 candidates of 225.
+    assert np.mean(found) >= 0.9
+
+
+def test_index_match_equals_the_full_match_when_the_truth_is_proposed():
+    motion = synthetic_motion()
+    library = make_library(motion)
+    _, clicks = broadcast_view(motion[30], seed=2)
+    index = CoarseIndex.build(library, 64)
+    via = match_clicks(library, clicks, DEFAULT.with_(index=IndexOptions(mode="on", candidates=8)), index)
+    full = match_clicks(library, clicks, DEFAULT)
+    assert via.library_index == full.library_index == 30 and via.score == pytest.approx(full.score, abs=1e-9)
+    assert "not proposed by the coarse index" in via.frame_reasons
+
+
+def test_cache_is_reused_rebuilt_when_stale_or_broken_and_bit_identical(tmp_path, monkeypatch):
+    library = make_library(synthetic_motion())
+    path = cache_path(tmp_path / "set.h5")
+    assert path.name == "set.index.npz"
+    first = load_or_build(library, 16, path)
+    data = path.read_bytes()
+    save_index(CoarseIndex.build(library, 16), tmp_path / "again.npz")
+    assert (tmp_path / "again.npz").read_bytes() == data            # deterministic, fixed zip times
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("rebuilt although the cache is current")
+
+    monkeypatch.setattr(CoarseIndex, "build", classmethod(no_build))
+    reused = load_or_build(library, 16, path)
+    assert np.array_equal(reused.features, first.features) and reused.key == first.key
+    monkeypatch.undo()
+    other = make_library(synthetic_motion()[::-1].copy())
+    stale = load_or_build(other, 16, path)                          # different content: rebuilt and rewritten
+    assert stale.key != first.key and path.read_bytes() != data
+    path.write_bytes(b"not a zip")
+    assert load_or_build(library, 16, path).key == first.key        # broken: rebuilt
