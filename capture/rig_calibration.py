@@ -93,7 +93,11 @@ class RigResult:
 def _detect_all(views: Mapping, board, every_n: int) -> dict[str, list[BoardDetection]]:
     if not isinstance(views, Mapping) or not views:
         raise InputError("views: expected a mapping of camera name -> images, got nothing")
-    detections = {str(name): detect_views(images, board, every_n)[0] for name, images in views.items()}
+    from tqdm import tqdm
+
+    detections = {str(name): detect_views(images, board, every_n)[0]
+                  for name, images in tqdm(views.items(), desc="detecting boards", unit="camera", disable=None,
+                                           leave=False)}
     counts = {name: len(d) for name, d in detections.items()}
     if len(set(counts.values())) > 1:
         raise InputError(f"cameras must have the same number of synchronised views, got {counts}")

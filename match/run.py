@@ -17,6 +17,8 @@ import json
 import logging
 from pathlib import Path
 
+from tqdm import tqdm
+
 from capture.errors import InputError
 from capture.fileio import write_text_atomic
 from match.annotations import Annotations, load_annotations
@@ -65,7 +67,7 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)
     out: list[MatchResult | None] = [None] * len(notes.frames)
-    for clip, rows in clips.items():
+    for clip, rows in tqdm(clips.items(), desc="matching clips", unit="clip", disable=None, leave=False):
         try:
             results = match_clip(library, [notes.frames[i].clicks for i in rows], notes.fps, settings, index, clip)
         except InputError as exc:

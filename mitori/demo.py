@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from capture.camera import CameraGroup
 from capture.fileio import atomic_path, write_text_atomic
@@ -34,6 +35,8 @@ from triangulate.motion import load_motion_npz
 log = logging.getLogger(__name__)
 
 CLICKED_JOINTS = tuple(dict.fromkeys(j for p in PARTS_4 for j in (p.proximal, p.distal)))  # the paper's 8
+#: The broadcast clip: frames around the query frame (mid-swing, where poses change fastest), 2 apart.
+CLIP_OFFSETS = np.array([-4, -2, 0, 2, 4])
 
 
 #: The demo's board: large enough for the 4.5 m ring to see it lying on the floor (view 0, the world frame).
@@ -52,7 +55,8 @@ def write_board_images(scene, config: RunConfig, folder: Path) -> dict[str, list
     board = board_from_config(config.calibrate.model_copy(update=DEMO_BOARD))
     views = render_charuco_views(scene.rig, board, config.demo.board_views, seed=config.demo.seed, blur=0.8,
                                  noise=2.0, floor_view=True)
-    for name, images in views.images.items():
+    for name, images in tqdm(views.images.items(), desc="rendering board views", unit="camera", disable=None,
+                             leave=False):
         for v in range(len(images)):
             ok, png = cv2.imencode(".png", images[v], [cv2.IMWRITE_PNG_COMPRESSION, 1])
             with atomic_path(folder / name / f"view_{v:03d}.png") as tmp:
@@ -75,11 +79,13 @@ def write_inputs(config: RunConfig, root: Path, boards: bool = True):
                            outlier_rate=conf.outlier_rate, seed=conf.seed + 1 + k)
         tracks[motion.name] = inputs / f"{motion.name}_tracks.npz"
         save_tracks_npz(observed, tracks[motion.name])
-    camera = scene.broadcast
-    pose = scene.query_motion.xyz[scene.query_frame]
-    points = click(camera, pose, scene.query_motion.joint_names, CLICKED_JOINTS, conf.click_noise_px, conf.seed)
-    clicks = Clicks.from_dict(points, camera.image_wh[0], frame=scene.query_frame)
-    annotations = Annotations(tuple(camera.image_wh[0]), scene.query_motion.fps, (AnnotatedFrame(clicks, "demo"),))
+    camera, frames = scene.broadcast, []
+    for k, frame in enumerate(CLIP_OFFSETS + scene.query_frame):
+        pose = scene.query_motion.xyz[frame]
+        points = click(camera, pose, scene.query_motion.joint_names, CLICKED_JOINTS, conf.click_noise_px,
+                       conf.seed + k)
+        frames.append(AnnotatedFrame(Clicks.from_dict(points, camera.image_wh[0], frame=int(frame)), "demo"))
+    annotations = Annotations(tuple(camera.image_wh[0]), scene.query_motion.fps, tuple(frames))
     save_annotations(annotations, inputs / "broadcast_clicks.json")
     return scene, tracks, inputs / "broadcast_clicks.json", board_folders
 
@@ -107,27 +113,34 @@ def run_demo(out: Path, config: RunConfig) -> dict:
     log.info("demo steps:\n%s", describe(decisions))
     with TeachingSet(out / "teaching.h5") as ts:
         kept = {name: ts.read_motion(name).motion.n_frames for name in ts.motion_names}
-    entry = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["frames"][0]
-    paper = match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)[0]
+    entries = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["frames"]
+    papers = match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)
+    middle = [e["frame"] for e in entries].index(scene.query_frame)
+    entry, paper = entries[middle], papers[middle]
     summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept)
     summary["calibration"] = calibration_score(scene, out)
     summary["match"] = match_score(scene, entry)
     summary["match_paper"] = match_score(scene, paper.to_entry(curves=False))
+    paper_entries = [p.to_entry(curves=False) for p in papers]
+    summary["clip"] = {"frames": [e["frame"] for e in entries],
+                       "frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in entries],
+                       "paper_frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in paper_entries]}
     summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 
-def match_score(scene, entry: dict) -> dict:
-    """One results-file entry scored against the query's true frame and true 3D pose."""
-    ok, truth = bool(entry["ok"]), scene.query_motion.xyz[scene.query_frame]
+def match_score(scene, entry: dict, true_frame: int | None = None) -> dict:
+    """One results-file entry scored against its true frame (default: the query frame) and true 3D pose."""
+    true_frame = scene.query_frame if true_frame is None else true_frame
+    ok, truth = bool(entry["ok"]), scene.query_motion.xyz[true_frame]
     right = ok and entry["motion"] == scene.motion.name
     pose = np.array([entry["joints3d"][n] for n in scene.query_motion.joint_names], float) if ok else None
     return {"ok": ok, "reason": entry["reason"], "chosen_motion": entry["motion"],
             "chosen_frame": entry["teaching_frame"], "true_motion": scene.motion.name,
-            "true_frame": scene.query_frame,
-            "frame_error": abs(entry["teaching_frame"] - scene.query_frame) if right else None,
+            "true_frame": true_frame,
+            "frame_error": abs(entry["teaching_frame"] - true_frame) if right else None,
             "pa_mpjpe_mm": round(pa_mpjpe(pose, truth) * 1000, 2) if ok else None}
 
 
@@ -172,6 +185,8 @@ def summary_table(summary: dict) -> str:
         ("teaching set", f"{te['motions']} motions, {te['frames']} frames kept of {te['original_frames']}"),
         ("match", match_row(summary["match"])),
         ("match (paper)", match_row(summary["match_paper"]) + "  [4 parts, line residual, 3-tap]"),
+        ("clip", f"frames {summary['clip']['frames']}: frame errors {summary['clip']['frame_errors']} "
+                 f"(paper: {summary['clip']['paper_frame_errors']}; None = wrong motion)"),
         ("elapsed", f"{summary['elapsed_s']:.1f} s"),
     ]
     width = max(len(r[0]) for r in rows)

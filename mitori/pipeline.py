@@ -5,6 +5,7 @@ Outputs, inside ``[run] out_dir``::
     motions/<trial>.npz (+ .json)   triangulated motions and their quality
     teaching.h5                     the teaching set
     match/<annotations>.json        match results, one file per annotation file
+    figures/<annotations>/          score curves, fitted body axes and 3D poses (PNG), with [run] figures
     config.resolved.toml            the full config of the last run
     .stamps/<step>.json             what each step ran with
 """
@@ -73,8 +74,10 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
     for value in inputs.annotations:
         notes = _path(base, value)
         result = out / "match" / f"{notes.stem}.json"
+        figures = out / "figures" / notes.stem if config.run.figures else None
         steps.append(Step(f"match:{notes.stem}", "match", config.match, (teaching, notes), (result,),
-                          functools.partial(match_run.main, config.match, teaching, notes, result)))
+                          functools.partial(match_run.main, config.match, teaching, notes, result, figures),
+                          {"figures": config.run.figures}))
     return steps
 
 

@@ -32,3 +32,4 @@ class RunTable(StageConfig):
     out_dir: str = Field("mitori-out", min_length=1, description="outputs folder, relative to the config file")
     scheduler: str = Field("local", description="'local' worker processes, or a Dask scheduler address such as tcp://host:8786")
     workers: int = Field(2, ge=1, description="local worker processes for independent steps (trials, clips)")
+    figures: bool = Field(True, description="write the match pictures (score curve, fitted axes, 3D pose) as PNG")
