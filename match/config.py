@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
@@ -26,6 +26,9 @@ _PRESETS = {"default": _preset_values(DEFAULT), "paper": _preset_values(PAPER)}
 
 class MatchConfig(StageConfig):
     """How clicked broadcast frames are matched against the teaching set (default: ours; preset "paper")."""
+
+    #: Shown commented out in config templates, so that the preset decides them until a user sets one.
+    TEMPLATE_COMMENTED: ClassVar[tuple[str, ...]] = PRESET_KEYS
 
     preset: Literal["default", "paper"] = Field("default", description="default: ours (measured better); paper: the paper's method exactly (keys set explicitly still win)")
     parts: Literal[4, 8, "all"] = Field(_D.parts, description="body parts fitted: 4 (paper: upper arms, thighs), 8 (+ forearms, shins) or \"all\" (+ torso sides)")

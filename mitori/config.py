@@ -144,17 +144,43 @@ def _toml_value(value) -> str:
     return tomli_w.dumps({"v": value}).strip()[len("v = "):]
 
 
-def commented_template(config: RunConfig | None = None) -> str:
-    """A run config with every table and key, each key with its one-line description as a comment."""
+_HEADER = ["# mitori run config: one table per stage. Every key is optional; shown here with its default.",
+           "# Override any key on the command line: --set table.key=value", ""]
+
+#: What ``mitori init`` shows in place of the empty ``[inputs]`` lists: a session's files, commented out.
+_INPUT_EXAMPLES = {
+    "boards": ['# boards = {cam_0 = ["boards/cam_0/"], cam_1 = ["boards/cam_1/"]}  # or: calibration = "calib.toml"'],
+    "trials": ["# [[inputs.trials]] tables (after this table), one per trial:",
+               '#   [[inputs.trials]]', '#   name = "swing_01"', '#   keypoints = "tracks/swing_01.npz"'],
+    "annotations": ['# annotations = ["broadcast/clip_01.json"]'],
+}
+
+
+def commented_template(config: RunConfig | None = None, tables: tuple[str, ...] | None = None,
+                       examples: bool = False) -> str:
+    """A run config with every key of ``tables`` (default: all), each with its description as a comment.
+
+    Args:
+        config: the values to show (default: the defaults).
+        tables: which tables, in schema order.
+        examples: show commented examples instead of the empty ``[inputs]`` lists (``mitori init``).
+    """
     config = config or RunConfig()
-    lines = ["# mitori run config: one table per stage. Every key is optional; shown here with its default.",
-             "# Override any key on the command line: --set table.key=value", ""]
+    lines = list(_HEADER)
     for table, field in RunConfig.model_fields.items():
+        if tables is not None and table not in tables:
+            continue
         section = getattr(config, table)
         lines.append(f"[{table}]  # {field.description}")
         for key, sub in type(section).model_fields.items():
             value = getattr(section, key)
+            if examples and table == "inputs" and key in _INPUT_EXAMPLES and not value:
+                lines.append(f"# {key}: {sub.description}")
+                lines.extend(_INPUT_EXAMPLES[key])
+                continue
             text = f"{key} = {_toml_value(value)}" if value is not None else f"# {key} = (unset)"
+            if key in getattr(type(section), "TEMPLATE_COMMENTED", ()):  # e.g. keys a preset decides
+                text = "# " + text
             lines.append(f"{text:<32} # {sub.description}")
         lines.append("")
     return "\n".join(lines)

@@ -1,5 +1,5 @@
 """The CLI's commands, in the order ``mitori --help`` lists them."""
 
-from mitori.commands import calibrate, demo, match, run, teach, triangulate
+from mitori.commands import calibrate, demo, init, match, run, teach, triangulate
 
-COMMANDS = (calibrate, demo, run, triangulate, teach, match)
+COMMANDS = (demo, init, run, calibrate, triangulate, teach, match)

@@ -87,3 +87,26 @@ def test_example_config_is_the_commented_defaults():
     assert load_config(path) == RunConfig()
     # the example is generated from the schema, so its values and comments cannot drift from the code
     assert path.read_text() == commented_template() + "\n"
+
+
+@pytest.mark.parametrize("name, kwargs", [("lab_session.toml", {"examples": True}),
+                                          ("broadcast_match.toml", {"tables": ("match",)})])
+def test_example_configs_are_generated_from_the_schema(name, kwargs):
+    from pathlib import Path
+
+    from mitori.config import commented_template
+
+    path = Path(__file__).resolve().parents[2] / "configs" / name
+    assert load_config(path) == RunConfig()
+    assert path.read_text() == commented_template(**kwargs) + "\n"
+
+
+def test_init_writes_the_lab_template(tmp_path, capsys):
+    from mitori.cli import main
+    from mitori.config import commented_template
+
+    assert main(["init", str(tmp_path / "s")]) == 0
+    assert (tmp_path / "s/session.toml").read_text() == commented_template(examples=True) + "\n"
+    assert main(["init", str(tmp_path / "s")]) == 1
+    assert "already exists" in capsys.readouterr().err
+    assert main(["init", str(tmp_path / "s"), "--force"]) == 0

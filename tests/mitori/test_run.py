@@ -95,3 +95,29 @@ def test_demo_rerun_skips_everything(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 5  # calibrate, 2 x triangulate, ...
     assert main(["demo", "--out", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 0
+
+
+def test_killed_run_resumes_to_the_same_outputs(session, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    clean, killed = tmp_path / "clean", tmp_path / "killed"
+    for work in (clean, killed):
+        shutil.copytree(session, work)
+    assert main(["run", str(clean / "session.toml")]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "mitori", "run", str(killed / "session.toml")],
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (killed / "out/motions/swing.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)  # mid-run: after the first output, before the teaching set
+    proc.wait()
+    assert main(["run", str(killed / "session.toml")]) == 0
+    for name in ("motions/swing.npz", "motions/squat.npz", "teaching.h5", "match/broadcast_clicks.json"):
+        a = (clean / "out" / name).read_bytes().replace(str(clean).encode(), b"")
+        b = (killed / "out" / name).read_bytes().replace(str(killed).encode(), b"")
+        assert a == b, name
+    assert not list((killed / "out").rglob("*.tmp"))  # no half-written file was left behind
