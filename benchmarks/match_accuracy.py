@@ -22,10 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-# benchmarks/teaching.py would shadow the teaching package when this directory is on the path.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path.insert(0, str(_HERE.parent / "tests" / "match"))
+# The multi-motion scenes live with the match tests for now (to move into mitori.synthetic).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "match"))
 from match_scenes import frame_hit, held_out_scene, make_query, performances  # noqa: E402
 
 from capture.errors import InputError  # noqa: E402

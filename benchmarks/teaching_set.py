@@ -3,27 +3,26 @@
 Each motion is 2000 frames of a 17-joint body. Also measures whether body axes should be stored or derived on
 load: "load + derive axes" indexes the loaded joints, "load stored axes" reads an extra precomputed dataset.
 
-    python benchmarks/teaching.py [--sizes 10 100 1000]
+    python benchmarks/teaching_set.py [--sizes 10 100 1000]
+
+(Not ``benchmarks/teaching.py``: run as a script, a file of that name would shadow the ``teaching`` package
+for every benchmark in this folder.)
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-# Run as a script, this file's folder comes first on sys.path and its name would shadow the `teaching` package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import h5py
+import numpy as np
 
-import h5py  # noqa: E402
-import numpy as np  # noqa: E402
-
-from capture.skeleton import COCO17, PARTS_8  # noqa: E402
-from teaching import TeachingSet  # noqa: E402
-from teaching.dedup import body_axes, remove_duplicates  # noqa: E402
-from triangulate import Motion3D  # noqa: E402
+from capture.skeleton import COCO17, PARTS_8
+from teaching import TeachingSet
+from teaching.dedup import body_axes, remove_duplicates
+from triangulate import Motion3D
 
 FRAMES = 2000
 
