@@ -162,3 +162,16 @@ def test_match_command_and_bad_annotations(demo_run, tmp_path):
     junk.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 20)
     _one_clean_error_line(_cli("match", junk, out / "inputs/broadcast_clicks.json", "-o", tmp_path / "r3.json"),
                           1, str(junk), "not a readable HDF5 file")
+
+
+def test_changing_triangulate_reruns_downstream_but_not_calibrate(demo_run, capsys):
+    # last in this module: it reruns steps in the shared demo folder
+    out, _ = demo_run
+    resolved = out / "config.resolved.toml"
+    assert main(["run", str(resolved)]) == 0
+    assert "0 of 5 steps ran" in capsys.readouterr().out
+    assert main(["run", str(resolved), "--set", "triangulate.min_cameras=3"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    ran = [line.split()[1] for line in lines if line.startswith("run ")]
+    assert ran == ["triangulate:swing", "triangulate:squat", "teach", "match:broadcast_clicks"]
+    assert any(line.startswith("skip") and "calibrate" in line for line in lines)
