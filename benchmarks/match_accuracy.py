@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import zlib
 import time
 import tracemalloc
 from pathlib import Path
@@ -109,7 +110,7 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
         for name, settings in modes.items():
             noises = NOISE_ALL if name in ("paper (4 line 3tap)", "default") else (5.0,)
             for noise in noises:
-                queries = draw_queries(motions, n_queries, noise, seed=hash((scenario, noise)) % 2 ** 32)
+                queries = draw_queries(motions, n_queries, noise, seed=zlib.crc32(f"{scenario}:{noise}".encode()))
                 r = evaluate(library, motions, queries, settings)
                 lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % | {100 * r['strict']:.1f} % "
                              f"| {100 * r['pose']:.1f} % | {r['pa']:.1f} | {r['oracle']:.1f} | {r['ms']:.1f} |")
