@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import zlib
 import time
 import tracemalloc
+import zlib
 from pathlib import Path
 
 import numpy as np
