@@ -19,24 +19,20 @@ import sys
 import time
 import tracemalloc
 import zlib
-from pathlib import Path
 
 import numpy as np
 
-# The multi-motion scenes live with the match tests for now (to move into mitori.synthetic).
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "match"))
-from match_scenes import frame_hit, held_out_scene, make_query, performances  # noqa: E402
-
-from capture.errors import InputError  # noqa: E402
-from match.matcher import match_clicks  # noqa: E402
-from match.presets import DEFAULT, PAPER  # noqa: E402
-from match.residuals import build_targets, parts_for  # noqa: E402
-from match.result import Clicks  # noqa: E402
-from match.run import prepare_index  # noqa: E402
-from match.viewpoint import closed_form_start, project_centred  # noqa: E402
-from match.viterbi import match_clip  # noqa: E402
-from mitori.synthetic.posing import REFERENCE_BODY  # noqa: E402
-from teaching.library import Library  # noqa: E402
+from capture.errors import InputError
+from match.matcher import match_clicks
+from match.presets import DEFAULT, PAPER
+from match.residuals import build_targets, parts_for
+from match.result import Clicks
+from match.run import prepare_index
+from match.viewpoint import closed_form_start, project_centred
+from match.viterbi import match_clip
+from mitori.synthetic.broadcast import frame_hit, held_out_scene, make_query, performances
+from mitori.synthetic.posing import REFERENCE_BODY
+from teaching.library import Library
 
 MODES = {
     "paper (4 line 3tap)": PAPER,

@@ -1,4 +1,4 @@
-"""Make this directory's helper modules (``test_matcher``'s toy library, ``match_scenes``) importable."""
+"""Make this directory's helper modules (``test_matcher``'s toy library) importable."""
 
 import sys
 from pathlib import Path

@@ -8,7 +8,7 @@ from match.matcher import match_clicks, readings
 from match.presets import DEFAULT, IndexOptions, ViterbiOptions
 from match.result import Clicks
 from match.viterbi import best_path, match_clip, transition_cost
-from match_scenes import held_out_scene, make_query
+from mitori.synthetic.broadcast import held_out_scene, make_query
 from teaching.library import Library
 from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 

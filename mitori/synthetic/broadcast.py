@@ -1,8 +1,8 @@
-"""Synthetic multi-motion libraries and broadcast queries for the match benchmark (and its tests).
+"""Synthetic multi-motion libraries and broadcast queries: METHOD.md's matching protocol, for the match
+benchmark and tests.
 
-Motions: the batting swing and squat of :mod:`mitori.synthetic`, plus a jumping jack built
-here from :class:`~mitori.synthetic.BodyPose` joint rotations (candidates to move into ``mitori.synthetic``).
-Every draw is seeded.
+Motions: the batting swing and squat of :mod:`mitori.synthetic`, plus a jumping jack built here from
+:class:`~mitori.synthetic.BodyPose` joint rotations. Every draw is seeded.
 """
 
 from __future__ import annotations
