@@ -113,3 +113,30 @@ def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, repo
         write_rig_report(result, report_dir)
     log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
     return Path(output)
+
+
+def main_detect(conf: CalibrateConfig, sources: list, output: Path) -> Path:
+    """Detect the ``[calibrate]`` board in one camera's views (images, folders, globs or a video); write the
+    detections (see :mod:`capture.detections_io`) for :func:`main_rig_detections`."""
+    from capture.detections_io import save_detections
+    from capture.intrinsics import detect_views
+
+    paths = expand_sources(sources)
+    views = paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
+    detections, labels = detect_views(views, board_from_config(conf), conf.every_n_frames)
+    save_detections(detections, labels, output)
+    return Path(output)
+
+
+def main_rig_detections(conf: CalibrateConfig, detections: dict[str, Path], output: Path,
+                        report_dir: Path | None = None) -> Path:
+    """:func:`main_rig` from per-camera detection files written by :func:`main_detect`."""
+    from capture.detections_io import load_detections
+
+    result = calibrate_rig({name: load_detections(path) for name, path in detections.items()},
+                           board_from_config(conf), None, conf)
+    result.cameras.save(output, _metadata(conf, result.rms_px))
+    if report_dir is not None:
+        write_rig_report(result, report_dir)
+    log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
+    return Path(output)

@@ -2,6 +2,8 @@
 
 Outputs, inside ``[run] out_dir``::
 
+    boards/<camera>.npz             board detections per camera (with [inputs] boards)
+    calibration.toml (+ _report/)   the calibrated rig (with [inputs] boards)
     motions/<trial>.npz (+ .json)   triangulated motions and their quality
     teaching.h5                     the teaching set
     match/<annotations>.json        match results, one file per annotation file
@@ -54,13 +56,17 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
         from capture import calibrate_run  # OpenCV, only when there is board footage to calibrate from
 
         calibration, report = out / "calibration.toml", out / "calibration_report"
-        sources = {cam: [str(p) for p in calibrate_run.expand_sources([_path(base, s) for s in paths])]
-                   for cam, paths in inputs.boards.items()}
-        steps.append(Step("calibrate", "calibrate", config.calibrate,
-                          tuple(Path(p) for paths in sources.values() for p in paths),
+        detections = {}
+        for cam, paths in inputs.boards.items():  # one step per camera: they run in parallel
+            sources = calibrate_run.expand_sources([_path(base, s) for s in paths])
+            detections[cam] = out / "boards" / f"{cam}.npz"
+            steps.append(Step(f"detect:{cam}", "detect", config.calibrate, tuple(sources), (detections[cam],),
+                              functools.partial(calibrate_run.main_detect, config.calibrate, sources,
+                                                detections[cam]), {"camera": cam}))
+        steps.append(Step("calibrate", "calibrate", config.calibrate, tuple(detections.values()),
                           (calibration, report / "report.json"),
-                          functools.partial(calibrate_run.main_rig, config.calibrate, sources, calibration, report),
-                          {"cameras": list(sources)}))
+                          functools.partial(calibrate_run.main_rig_detections, config.calibrate, detections,
+                                            calibration, report), {"cameras": list(detections)}))
     for trial in inputs.trials:
         tracks, motion = _path(base, trial.keypoints), out / "motions" / f"{trial.name}.npz"
         steps.append(Step(f"triangulate:{trial.name}", "triangulate", config.triangulate, (calibration, tracks),

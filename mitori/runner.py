@@ -22,7 +22,7 @@ from capture.fileio import file_sha256, package_version, write_text_atomic
 
 log = logging.getLogger(__name__)
 
-STAGES = ("calibrate", "triangulate", "teach", "match")
+STAGES = ("detect", "calibrate", "triangulate", "teach", "match")
 
 
 @dataclass(frozen=True)

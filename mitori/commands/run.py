@@ -12,7 +12,7 @@ def add_parser(sub) -> None:
                                    "stamp (config, input hashes, output hashes, version) matches; a change "
                                    "reruns it and everything downstream.")
     p.add_argument("config_file", type=Path, metavar="CONFIG", help="run config TOML")
-    p.add_argument("--from", dest="from_stage", choices=("calibrate", "triangulate", "teach", "match"),
+    p.add_argument("--from", dest="from_stage", choices=("detect", "calibrate", "triangulate", "teach", "match"),
                    help="rerun this stage and every later one")
     p.add_argument("--force", action="store_true", help="rerun every step")
     p.add_argument("--dry-run", action="store_true", help="say what would run and why; change nothing")

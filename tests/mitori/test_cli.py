@@ -169,7 +169,7 @@ def test_changing_triangulate_reruns_downstream_but_not_calibrate(demo_run, caps
     out, _ = demo_run
     resolved = out / "config.resolved.toml"
     assert main(["run", str(resolved)]) == 0
-    assert "0 of 5 steps ran" in capsys.readouterr().out
+    assert "0 of 11 steps ran" in capsys.readouterr().out  # 6 x detect, calibrate, 2 x triangulate, teach, match
     assert main(["run", str(resolved), "--set", "triangulate.min_cameras=3"]) == 0
     lines = capsys.readouterr().out.splitlines()
     ran = [line.split()[1] for line in lines if line.startswith("run ")]

@@ -92,7 +92,7 @@ def test_session_config_errors(tmp_path, capsys):
 
 def test_demo_rerun_skips_everything(tmp_path):
     assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 5  # calibrate, 2 x triangulate, ...
+    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 11  # 6 x detect, calibrate, ...
     assert main(["demo", "--out", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 0
 
