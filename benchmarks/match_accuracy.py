@@ -100,7 +100,7 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
     library = make_library(lib)
     lines = [f"library: {len(library)} frames of {list(library.motion_names)} (even frames); {n_queries} queries "
              "per row", "",
-             f"| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | ms/query |",
+             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | ms/query |",
              "|---|---|---|---|---|---|---|---|---|"]
     for scenario, motions in scenarios.items():
         for name, settings in modes.items():

@@ -101,13 +101,19 @@ def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, repo
         report_dir: where to write ``report.json`` and the PNGs (None: no report).
         intrinsics: a calibration TOML whose K and dist to use (None: calibrate them from the same views).
     """
-    board = board_from_config(conf)
-    views = {}
-    for name, sources in cameras.items():
-        paths = expand_sources(sources)
-        views[name] = paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
+    views = {name: _views(sources) for name, sources in cameras.items()}
     known = load_calibration(intrinsics) if intrinsics is not None else None
-    result = calibrate_rig(views, board, known, conf)
+    return _write_rig(calibrate_rig(views, board_from_config(conf), known, conf), conf, output, report_dir)
+
+
+def _views(sources: list) -> list[Path] | Path:
+    """One camera's views: its image paths, or its single video."""
+    paths = expand_sources(sources)
+    return paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
+
+
+def _write_rig(result, conf: CalibrateConfig, output: Path, report_dir: Path | None) -> Path:
+    """Save a rig result's calibration TOML (and report)."""
     result.cameras.save(output, _metadata(conf, result.rms_px))
     if report_dir is not None:
         write_rig_report(result, report_dir)
@@ -121,9 +127,7 @@ def main_detect(conf: CalibrateConfig, sources: list, output: Path) -> Path:
     from capture.detections_io import save_detections
     from capture.intrinsics import detect_views
 
-    paths = expand_sources(sources)
-    views = paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
-    detections, labels = detect_views(views, board_from_config(conf), conf.every_n_frames)
+    detections, labels = detect_views(_views(sources), board_from_config(conf), conf.every_n_frames)
     save_detections(detections, labels, output)
     return Path(output)
 
@@ -135,8 +139,4 @@ def main_rig_detections(conf: CalibrateConfig, detections: dict[str, Path], outp
 
     result = calibrate_rig({name: load_detections(path) for name, path in detections.items()},
                            board_from_config(conf), None, conf)
-    result.cameras.save(output, _metadata(conf, result.rms_px))
-    if report_dir is not None:
-        write_rig_report(result, report_dir)
-    log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
-    return Path(output)
+    return _write_rig(result, conf, output, report_dir)

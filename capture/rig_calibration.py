@@ -26,7 +26,7 @@ from capture.bundle_adjust import Intrinsics, Observations, bundle_adjust
 from capture.calibrate_config import CalibrateConfig
 from capture.camera import CameraGroup
 from capture.errors import InputError
-from capture.intrinsics import IntrinsicsResult, calibrate_intrinsics, corner_coverage, detect_views, intrinsics_group
+from capture.intrinsics import calibrate_intrinsics, corner_coverage, detect_views, intrinsics_group
 
 log = logging.getLogger(__name__)
 

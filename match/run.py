@@ -107,13 +107,3 @@ def with_preset(conf: MatchConfig, preset: str) -> MatchConfig:
     """``conf`` with ``preset`` deciding every preset key (:data:`match.config.PRESET_KEYS`); other keys kept."""
     data = {k: v for k, v in conf.model_dump().items() if k not in PRESET_KEYS}
     return MatchConfig.model_validate({**data, "preset": preset})
-
-
-def paper_and_default(conf: MatchConfig, teaching: Path, annotations: Path) -> dict[str, list[MatchResult]]:
-    """The paper's method and ours on the same clicks: ``{"paper": [...], "default": [...]}``, one
-    :class:`MatchResult` per annotated frame each (``conf`` supplies the keys no preset decides)."""
-    with TeachingSet(teaching) as ts:
-        library = ts.library()
-    notes = load_annotations(annotations)
-    return {name: match_annotations(with_preset(conf, name), teaching, notes, library)
-            for name in ("paper", "default")}

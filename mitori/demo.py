@@ -114,17 +114,17 @@ def run_demo(out: Path, config: RunConfig) -> dict:
     with TeachingSet(out / "teaching.h5") as ts:
         kept = {name: ts.read_motion(name).motion.n_frames for name in ts.motion_names}
     entries = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["frames"]
-    papers = match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)
-    middle = [e["frame"] for e in entries].index(scene.query_frame)
-    entry, paper = entries[middle], papers[middle]
+    papers = [r.to_entry(curves=False)
+              for r in match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)]
+    frames = [e["frame"] for e in entries]
+    middle = frames.index(scene.query_frame)
     summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept)
     summary["calibration"] = calibration_score(scene, out)
-    summary["match"] = match_score(scene, entry)
-    summary["match_paper"] = match_score(scene, paper.to_entry(curves=False))
-    paper_entries = [p.to_entry(curves=False) for p in papers]
-    summary["clip"] = {"frames": [e["frame"] for e in entries],
+    summary["match"] = match_score(scene, entries[middle])
+    summary["match_paper"] = match_score(scene, papers[middle])
+    summary["clip"] = {"frames": frames,
                        "frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in entries],
-                       "paper_frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in paper_entries]}
+                       "paper_frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in papers]}
     summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")

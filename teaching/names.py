@@ -3,26 +3,14 @@
 from __future__ import annotations
 
 import logging
-import re
 
 import numpy as np
 
+from capture.keypoints.layouts import canonical_name
 from capture.skeleton import COCO17
 from triangulate.motion import Motion3D
 
 log = logging.getLogger(__name__)
-
-_SIDE = {"l": "left", "left": "left", "r": "right", "right": "right"}
-
-
-def canonical_name(name: str) -> str:
-    """Best-effort canonical spelling: ``LShoulder``, ``L_Shoulder``, ``LeftShoulder``, ``left.shoulder`` ->
-    ``left_shoulder``; ``Nose`` -> ``nose``. Names it cannot read are returned lower-cased and snake-cased."""
-    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", name.replace(".", "_"))
-    words = [w.lower() for w in words]
-    if len(words) >= 2 and words[0] in _SIDE:
-        return "_".join([_SIDE[words[0]]] + words[1:])
-    return "_".join(words) if words else name
 
 
 def joint_order(names: tuple[str, ...], target: tuple[str, ...], mapping: dict[str, str] | None = None,
