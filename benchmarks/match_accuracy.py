@@ -5,8 +5,11 @@ Queries at odd frames: "held_out" (the same performances) and "other_body" (anot
 segments x0.85-1.15). Random broadcast cameras (azimuth 0-360, elevation -10..30 deg, 50-150 m, body 300-600 px,
 full perspective), Gaussian click noise, 0-2 missing clicks, 5 % left/right-swapped frames. Per mode: right motion,
 frame within +-1 (strict; and "pose", counting a frame whose true pose is as close as the +-1 neighbours', as in
-static phases or poses a motion passes twice), PA-MPJPE of the chosen pose and the oracle (best library frame in
-3D), mm, and ms per query. Then speed: 1 000 and 100 000-frame libraries, with a per-frame
+static phases or poses a motion passes twice), "oracle ±1" (how often the best library frame in 3D, the oracle, is
+itself within ±1 frame; where it is not, the true pose is no closer to its own frames than to others, so no method
+that goes by the pose can be expected to pick them), PA-MPJPE of the chosen pose and the oracle, mm, "camera
+≤ 15°" (the fitted camera's rotation within 15° of the true one) and ms per query. Then clips of 6 frames filmed
+by one camera: frame by frame vs jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
 ``scipy.optimize.least_squares`` loop as the baseline.
 
     python benchmarks/match_accuracy.py [--quick] [--queries N]
@@ -23,6 +26,7 @@ import zlib
 import numpy as np
 
 from capture.errors import InputError
+from capture.skeleton import COCO17
 from match.matcher import match_clicks
 from match.presets import DEFAULT, PAPER
 from match.residuals import build_targets, parts_for
@@ -30,13 +34,15 @@ from match.result import Clicks
 from match.run import prepare_index
 from match.viewpoint import closed_form_start, project_centred
 from match.viterbi import match_clip
-from mitori.synthetic.broadcast import frame_hit, held_out_scene, make_query, performances
+from mitori.synthetic.broadcast import frame_hit, held_out_scene, make_query, performances, random_camera
 from mitori.synthetic.posing import REFERENCE_BODY
 from teaching.library import Library
 
 MODES = {
     "paper (4 line 3tap)": PAPER,
     "default": DEFAULT,
+    "8 point e_n, no swap penalty": DEFAULT.with_(score="e_n", swap_penalty_px=0.0),
+    "rss none": DEFAULT.with_(smoothing="none"),
     "4 point 3tap": DEFAULT.with_(parts=4),
     "8 line 3tap": DEFAULT.with_(residual="line"),
     "8 point none": DEFAULT.with_(smoothing="none"),
@@ -47,6 +53,7 @@ MODES = {
     "8 point perspective": DEFAULT.with_(camera="perspective"),
 }
 NOISE_ALL = (0.0, 2.0, 5.0, 10.0)
+CAMERA_OK_DEG = 15.0      # a fitted camera this close to the true one (rotation) counts as right
 
 
 def batched_pa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -77,22 +84,29 @@ def draw_queries(motions, n, noise, seed):
 
 
 def evaluate(library, motions, queries, settings, index=None):
-    """Metrics of one mode over ``queries``."""
+    """Metrics of one mode over ``queries``. ``oracle_strict``: the share where the best library frame in 3D (the
+    oracle) is itself within +-1 frame: how often the pose alone tells the true frame apart (still phases and
+    poses a motion passes twice are where it does not)."""
     hits, t0 = [], time.perf_counter()
     for m, q in queries:
+        pa = batched_pa_mpjpe(library.xyz, q.truth)
+        o = int(np.argmin(pa))
+        oracle = library.motion_names[library.motion_index[o]] == q.motion and abs(library.frame_index[o] - q.frame) <= 1
         try:
             r = match_clicks(library, Clicks(q.names, q.xy, q.image_wh), settings, index)
         except InputError:                       # fewer than 3 usable parts for this mode: a miss
-            hits.append((False, False, False, np.nan, batched_pa_mpjpe(library.xyz, q.truth).min()))
+            hits.append((False, False, False, np.nan, pa.min(), oracle, False))
             continue
         right = r.ok and r.motion == q.motion
         strict, pose = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
         err = batched_pa_mpjpe(r.joints3d[None], q.truth)[0] if r.ok else np.nan
-        hits.append((right, strict, pose, err, batched_pa_mpjpe(library.xyz, q.truth).min()))
+        turn = np.degrees(np.arccos(np.clip((np.trace(r.camera.R.T @ q.rotation) - 1) / 2, -1, 1))) if r.ok else 180
+        hits.append((right, strict, pose, err, pa.min(), oracle, turn <= CAMERA_OK_DEG))
     ms = 1000 * (time.perf_counter() - t0) / len(queries)
     h = np.array(hits, float)
     return {"right": h[:, 0].mean(), "strict": h[:, 1].mean(), "pose": h[:, 2].mean(),
-            "pa": 1000 * np.nanmean(h[:, 3]), "oracle": 1000 * np.nanmean(h[:, 4]), "ms": ms}
+            "pa": 1000 * np.nanmean(h[:, 3]), "oracle": 1000 * np.nanmean(h[:, 4]), "oracle_strict": h[:, 5].mean(),
+            "camera": h[:, 6].mean(), "ms": ms}
 
 
 def accuracy_table(n_queries: int, modes: dict) -> list[str]:
@@ -100,8 +114,9 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
     library = make_library(lib)
     lines = [f"library: {len(library)} frames of {list(library.motion_names)} (even frames); {n_queries} queries "
              "per row", "",
-             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | ms/query |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | oracle ±1 | PA-MPJPE mm | oracle mm "
+             "| camera ≤ 15° | ms/query |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for scenario, motions in scenarios.items():
         for name, settings in modes.items():
             noises = NOISE_ALL if name in ("paper (4 line 3tap)", "default") else (5.0,)
@@ -109,34 +124,43 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
                 queries = draw_queries(motions, n_queries, noise, seed=zlib.crc32(f"{scenario}:{noise}".encode()))
                 r = evaluate(library, motions, queries, settings)
                 lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % | {100 * r['strict']:.1f} % "
-                             f"| {100 * r['pose']:.1f} % | {r['pa']:.1f} | {r['oracle']:.1f} | {r['ms']:.1f} |")
+                             f"| {100 * r['pose']:.1f} % | {100 * r['oracle_strict']:.1f} % | {r['pa']:.1f} "
+                             f"| {r['oracle']:.1f} | {100 * r['camera']:.1f} % | {r['ms']:.1f} |")
                 print(lines[-1], flush=True)
     return lines
 
 
 def clip_table(n_clips: int) -> list[str]:
-    """Clips of 6 annotated frames 2 frames apart (other body, 5 px): 3-tap per frame vs viterbi jointly."""
+    """Clips of 6 annotated frames 2 apart, filmed by one camera (σ 5 px, 0-2 missing clicks): frame by frame
+    (3-tap) vs the clip's frames jointly (viterbi), for both scenarios."""
     lib, scenarios = held_out_scene(0)
-    library, motions = make_library(lib), scenarios["other_body"]
-    lines = ["", "| clips (other_body, σ 5 px, 6 frames 2 apart) | right motion | ±1 frame | ±1 (pose) |", "|---|---|---|---|"]
-    for name, settings in (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi"))):
-        tally = np.zeros(3)
-        sub = np.random.default_rng(11)
-        for _ in range(n_clips):
-            m = int(sub.integers(len(motions)))
-            start = int(sub.integers(0, (motions[m].n_frames - 14) // 2)) * 2 + 1
-            qs = [make_query(sub, motions[m], start + 2 * i, 5.0, swap_rate=0.0) for i in range(6)]
-            try:
-                res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs], 60.0, settings)
-            except InputError:
-                continue
-            for q, r in zip(qs, res):
-                right = r.motion == q.motion
-                s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
-                tally += (right, s, p)
-        t = 100 * tally / (6 * n_clips)
-        lines.append(f"| {name} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
-        print(lines[-1], flush=True)
+    library = make_library(lib)
+    lines = ["", "| clips (6 frames 2 apart, one camera, σ 5 px) | scenario | right motion | ±1 frame | ±1 (pose) |",
+             "|---|---|---|---|---|"]
+    modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi")))
+    for scenario, motions in scenarios.items():
+        for name, settings in modes:
+            tally, n = np.zeros(3), 0
+            sub = np.random.default_rng(zlib.crc32(f"clips:{scenario}".encode()))
+            for _ in range(n_clips):
+                m = int(sub.integers(len(motions)))
+                start = int(sub.integers(0, (motions[m].n_frames - 14) // 2)) * 2 + 1
+                hips = motions[m].xyz[start][[COCO17.index("left_hip"), COCO17.index("right_hip")]].mean(0)
+                camera = random_camera(sub, hips)
+                qs = [make_query(sub, motions[m], start + 2 * i, 5.0, swap_rate=0.0, camera=camera) for i in range(6)]
+                try:
+                    res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs], 60.0,
+                                     settings)
+                except InputError:
+                    res = [None] * len(qs)
+                for q, r in zip(qs, res):
+                    right = r is not None and r.motion == q.motion
+                    s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+                    tally += (right, s, p)
+                    n += 1
+            t = 100 * tally / n
+            lines.append(f"| {name} | {scenario} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
+            print(lines[-1], flush=True)
     return lines
 
 

@@ -13,11 +13,11 @@ from match.viewpoint import FitOptions
 
 _D, _FIT, _IX, _VT = DEFAULT, DEFAULT.fit, DEFAULT.index, DEFAULT.viterbi
 #: The keys a preset decides, and each preset's values for them.
-PRESET_KEYS = ("parts", "residual", "smoothing", "swap", "robust", "camera", "max_iter", "index")
+PRESET_KEYS = ("parts", "residual", "score", "smoothing", "swap", "robust", "camera", "max_iter", "index")
 
 
 def _preset_values(s: MatchSettings) -> dict:
-    return {"parts": s.parts, "residual": s.residual, "smoothing": s.smoothing, "swap": s.swap,
+    return {"parts": s.parts, "residual": s.residual, "score": s.score, "smoothing": s.smoothing, "swap": s.swap,
             "robust": s.fit.robust, "camera": s.fit.camera, "max_iter": s.fit.max_iter, "index": s.index.mode}
 
 
@@ -34,6 +34,7 @@ class MatchConfig(StageConfig):
     parts: Literal[4, 8, "all"] = Field(_D.parts, description="body parts fitted: 4 (paper: upper arms, thighs), 8 (+ forearms, shins) or \"all\" (+ torso sides)")
     residual: Literal["line", "point", "normal_tangential"] = Field(_D.residual, description="line: distance to the clicked centreline (paper); point: joint to joint; normal_tangential: point split across/along the part")
     tangential_weight: float = Field(_D.tangential_weight, gt=0, le=1, description="normal_tangential: weight of the along-part component (0-1]")
+    score: Literal["e_n", "rss"] = Field(_D.score, description="what ranks the teaching frames: e_n, the sum of each part's RMS residual (paper); rss, the root of the fit's own objective (px)")
     smoothing: Literal["none", "3tap", "viterbi"] = Field(_D.smoothing, description="3tap: mean score of neighbouring teaching frames (paper); viterbi: a clip's frames jointly; none")
     swap: bool = Field(_D.swap, description="also score the left/right-swapped labels and keep the better reading")
     swap_penalty_px: float = Field(_D.swap_penalty_px, ge=0, description="added to the swapped reading's score (px)")
@@ -74,7 +75,7 @@ class MatchConfig(StageConfig):
     def settings(self) -> MatchSettings:
         """The :class:`MatchSettings` this table sets."""
         return MatchSettings(
-            parts=self.parts, residual=self.residual, tangential_weight=self.tangential_weight,
+            parts=self.parts, residual=self.residual, tangential_weight=self.tangential_weight, score=self.score,
             smoothing=self.smoothing, swap=self.swap, swap_penalty_px=self.swap_penalty_px, fit=self.fit_options(),
             index=IndexOptions(self.index, self.index_min_frames, self.index_candidates, self.index_views),
             viterbi=ViterbiOptions(self.viterbi_jump_px, self.viterbi_slack_frames, self.viterbi_speed_tolerance))

@@ -1,7 +1,8 @@
 """Scoring every teaching frame against one broadcast frame's clicks, smoothing, and choosing the best.
 
-``e_n = sum_k e'_k`` per teaching frame from :func:`match.viewpoint.fit_viewpoint` (with ``swap``: the lower of
-the clicks as labelled and left/right-swapped), then (paper) the 3-tap mean ``e_w(n) = (e(n-1) + e(n) + e(n+1))
+A score per teaching frame from :func:`match.viewpoint.fit_viewpoint`: the paper's ``e_n = sum_k e'_k`` or ours,
+``rss = sqrt(cost)``, the root of the fit's own objective (with ``swap``: the lower of the clicks as labelled and
+left/right-swapped, the latter plus ``swap_penalty_px``), then (paper) the 3-tap mean ``e_w(n) = (e(n-1) + e(n) + e(n+1))
 / 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and never win. With a coarse index
 (:mod:`match.index`) only its candidates and their neighbours are fitted, and only candidates may win.
 """
@@ -87,7 +88,8 @@ class FrameScores:
         fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
         pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
-        e: ``(N,)`` ``e_n`` pixels (inf: failed or not fitted); e_w: ``(N,)`` smoothed.
+        e: ``(N,)`` scores (``settings.score``: ``e_n`` or ``rss``), pixels (inf: failed or not fitted);
+            e_w: ``(N,)`` smoothed.
         eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
         reasons: ``(N,)`` why a row has no score.
     """
@@ -106,6 +108,13 @@ class FrameScores:
     def ranked(self) -> np.ndarray:
         """``(N,)`` ``e_w`` where eligible, else inf: what the argmin runs over."""
         return np.where(self.eligible, self.e_w, np.inf)
+
+
+def frame_score(fit: ViewpointFit, score: str) -> np.ndarray:
+    """``(N,)`` each fitted frame's score, px: ``e_n`` (paper) or ``"rss"``, ``sqrt(cost)``; +inf where the fit failed."""
+    if score == "e_n":
+        return fit.e
+    return np.where(np.isfinite(fit.e), np.sqrt(np.maximum(fit.cost, 0.0)), np.inf)
 
 
 def readings(clicks: Clicks, settings: MatchSettings) -> tuple[Targets, ...]:
@@ -152,7 +161,7 @@ def score_frames(library: Library, clicks: Clicks, settings: MatchSettings = DEF
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
                             settings.fit)
         fits.append(fit)
-        e_r[r, rows] = fit.e + (settings.swap_penalty_px if r == 1 else 0.0)
+        e_r[r, rows] = frame_score(fit, settings.score) + (settings.swap_penalty_px if r == 1 else 0.0)
         pos_r[r, rows] = np.arange(len(rows))
         reasons = np.full(n, NOT_PROPOSED if index is not None else "", dtype=object)
         reasons[rows] = np.array(fit.reasons, dtype=object)

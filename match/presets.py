@@ -1,8 +1,8 @@
 """How a match is scored: :class:`MatchSettings`, with the paper's method (:data:`PAPER`) and ours (:data:`DEFAULT`).
 
 The default was chosen by ``benchmarks/match_accuracy.py`` (held-out frames of several synthetic motions,
-random broadcast cameras, a differently proportioned performer, 5 px clicks, missing clicks and swaps): see the
-table in that script's docstring.
+random broadcast cameras, a differently proportioned performer, 5 px clicks, missing clicks and swaps); run it
+for the table.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from match.residuals import RESIDUALS, parts_for
 from match.viewpoint import FitOptions
 
 SMOOTHING = ("none", "3tap", "viterbi")
+#: What ranks the teaching frames: the paper's ``e_n = sum_k e'_k`` or the root of the fit's own objective.
+SCORES = ("e_n", "rss")
 INDEX_MODES = ("auto", "on", "off")
 
 
@@ -57,9 +59,14 @@ class MatchSettings:
         parts: ``4`` (paper), ``8`` or ``"all"`` (8 + the torso's sides); a part counts when both joints are clicked.
         residual: ``"line"`` (paper), ``"point"`` or ``"normal_tangential"`` (see :mod:`match.residuals`).
         tangential_weight: along-part weight of ``normal_tangential``, (0, 1].
+        score: ``"e_n"`` (paper: the sum over parts of each part's RMS residual, px) or ``"rss"`` (the square root
+            of the objective the viewpoint fit minimised, robust loss and priors included, px: the negative
+            log-likelihood the fit maximised, so frames are ranked by the same measure they were fitted by).
         smoothing: ``"none"``, ``"3tap"`` (paper) or ``"viterbi"`` (a clip's frames jointly).
         swap: also score the left/right-swapped reading of the clicks and keep the better per teaching frame.
-        swap_penalty_px: added to the swapped reading's score, px (prefers the labels as given).
+        swap_penalty_px: added to the swapped reading's score, px: prefers the labels as given where both readings
+            explain the clicks alike (a left/right-symmetric pose seen from either side), which otherwise
+            puts the fitted camera on the wrong side of the body about half the time.
         fit: the viewpoint fit (camera model, priors, robust loss).
         index: the coarse index for large libraries.
         viterbi: the clip path's transition cost.
@@ -68,9 +75,10 @@ class MatchSettings:
     parts: int | str = 8
     residual: str = "point"
     tangential_weight: float = 0.5
+    score: str = "rss"
     smoothing: str = "3tap"
     swap: bool = True
-    swap_penalty_px: float = 0.0
+    swap_penalty_px: float = 2.0
     fit: FitOptions = field(default_factory=lambda: FitOptions(robust="huber", max_iter=15))
     index: IndexOptions = field(default_factory=IndexOptions)
     viterbi: ViterbiOptions = field(default_factory=ViterbiOptions)
@@ -79,6 +87,8 @@ class MatchSettings:
         parts_for(self.parts)
         if self.residual not in RESIDUALS:
             raise ValueError(f"residual must be one of {RESIDUALS}, got {self.residual!r}")
+        if self.score not in SCORES:
+            raise ValueError(f"score must be one of {SCORES}, got {self.score!r}")
         if self.smoothing not in SMOOTHING:
             raise ValueError(f"smoothing must be one of {SMOOTHING}, got {self.smoothing!r}")
         if not (0 < self.tangential_weight <= 1) or self.swap_penalty_px < 0:
@@ -92,7 +102,7 @@ class MatchSettings:
 
 #: The paper, exactly (50 Lowe iterations at most; ours stops at 15, which changed no choice in the benchmark): 4 parts, the point-to-line residual, plain least squares, a weak-perspective Lowe fit from
 #: the closed-form start and its mirror, e_n, 3-tap e_w, argmin over every teaching frame; no swaps, no index.
-PAPER = MatchSettings(parts=4, residual="line", smoothing="3tap", swap=False, fit=FitOptions(),
+PAPER = MatchSettings(parts=4, residual="line", score="e_n", smoothing="3tap", swap=False, fit=FitOptions(),
                       index=IndexOptions(mode="off"))
 #: Ours (measured better; see the module docstring).
 DEFAULT = MatchSettings()

@@ -137,11 +137,15 @@ def match_score(scene, entry: dict, true_frame: int | None = None) -> dict:
     ok, truth = bool(entry["ok"]), scene.query_motion.xyz[true_frame]
     right = ok and entry["motion"] == scene.motion.name
     pose = np.array([entry["joints3d"][n] for n in scene.query_motion.joint_names], float) if ok else None
+    turn = None
+    if ok:
+        R, R_true = np.array(entry["camera"]["R"], float), np.asarray(scene.broadcast.cam_from_world)[0, :, :3]
+        turn = round(float(np.degrees(np.arccos(np.clip((np.trace(R.T @ R_true) - 1) / 2, -1, 1)))), 1)
     return {"ok": ok, "reason": entry["reason"], "chosen_motion": entry["motion"],
             "chosen_frame": entry["teaching_frame"], "true_motion": scene.motion.name,
             "true_frame": true_frame,
             "frame_error": abs(entry["teaching_frame"] - true_frame) if right else None,
-            "pa_mpjpe_mm": round(pa_mpjpe(pose, truth) * 1000, 2) if ok else None}
+            "pa_mpjpe_mm": round(pa_mpjpe(pose, truth) * 1000, 2) if ok else None, "camera_error_deg": turn}
 
 
 def score(scene, swing_path: Path, kept: dict[str, int]) -> dict:
@@ -175,7 +179,7 @@ def summary_table(summary: dict) -> str:
             return f"failed: {m['reason']}"
         error = f"error {m['frame_error']} frames" if m["frame_error"] is not None else "wrong motion"
         return (f"chose {m['chosen_motion']} frame {m['chosen_frame']} (true: {m['true_motion']} frame "
-                f"{m['true_frame']}, {error}), PA-MPJPE {m['pa_mpjpe_mm']} mm")
+                f"{m['true_frame']}, {error}), PA-MPJPE {m['pa_mpjpe_mm']} mm, camera {m['camera_error_deg']} deg off")
 
     rows = [
         ("calibration", f"reprojection RMS {c['rms_px']:.2f} px; worst camera: focal {c['focal_error_pct']:.3f} %, "

@@ -72,6 +72,7 @@ class Query:
     xy: np.ndarray             # (k, 2) px
     image_wh: tuple[int, int]
     swapped: bool
+    rotation: np.ndarray       # (3, 3) the camera's true cam_from_world rotation
 
 
 def random_camera(rng, target):
@@ -95,7 +96,8 @@ def make_query(rng, motion: Motion3D, frame: int, noise_px: float, max_missing: 
     swapped = bool(rng.random() < swap_rate)
     if swapped:
         names = tuple(mirror_name(n) for n in names)
-    return Query(motion.name, frame, truth, names, xy[keep], (int(w), int(h)), swapped)
+    return Query(motion.name, frame, truth, names, xy[keep], (int(w), int(h)), swapped,
+                 np.asarray(camera.cam_from_world)[0, :, :3].copy())
 
 
 def held_out_scene(seed: int = 0):

@@ -56,7 +56,9 @@ def test_swapped_labels_are_scored_both_ways():
     swapped = Clicks(tuple(mirror_name(n) for n in clicks.joint_names), clicks.xy, IMAGE_WH)
     library = make_library(motion)
     result = match_clicks(library, swapped, DEFAULT.with_(smoothing="none"))
-    assert result.library_index == K and result.swapped and result.score < 1e-6
+    # Noise-free: the swapped reading fits exactly; its score is the swap penalty alone.
+    assert result.library_index == K and result.swapped
+    assert result.score == pytest.approx(DEFAULT.swap_penalty_px, abs=1e-6)
     # Without the second reading the swapped labels cannot be explained (measured best 9.6 px at another frame).
     plain = match_clicks(library, swapped, DEFAULT.with_(smoothing="none", swap=False))
     assert plain.score > 1.0 and not plain.swapped
@@ -72,13 +74,13 @@ def test_perspective_fit_recovers_a_close_pinhole_camera():
     uv = f * x[:, :2] / x[:, 2:] + c
     rows = [COCO17.index(j) for j in LIMB_JOINTS]
     clicks = Clicks(LIMB_JOINTS, uv[rows], IMAGE_WH)
-    settings = DEFAULT.with_(smoothing="none", swap=False, robust="none", camera="perspective",
+    settings = DEFAULT.with_(score="e_n", smoothing="none", swap=False, robust="none", camera="perspective",
                              focal_prior_px=1000.0, sigma_log_focal=2.0)
     result = match_clicks(make_library(motion), clicks, settings)
     weak = match_clicks(make_library(motion), clicks, settings.with_(camera="weak"))
     assert result.library_index == K
-    # Noise-free pinhole clicks: the perspective model fits to round-off up to its weak focal prior (measured
-    # 0.004 px at f 1203 px); weak perspective cannot (measured 4.3 px).
+    # Noise-free pinhole clicks (e_n: residuals alone, not the prior): the perspective model fits to round-off up to
+    # its weak focal prior (measured 0.004 px at f 1203 px); weak perspective cannot (measured 4.3 px).
     assert result.score < 0.05 and weak.score > 1.0
     assert abs(result.camera.focal_px - f) / f < 0.02
     np.testing.assert_allclose(result.joints2d, uv, atol=0.1)
@@ -146,3 +148,38 @@ def test_paper_preset_equals_a_transcription_of_the_formulas():
     e_n, e_w, best = _paper_by_hand(motion, noisy, paper)
     np.testing.assert_allclose(result.e, e_n, rtol=0.02)
     assert result.library_index == best
+
+
+def _symmetric(xyz):
+    """``(17, 3)`` with every left joint the mirror image (x -> -x) of its right joint: a pose that looks the same
+    from either side once its labels are swapped."""
+    out = xyz.copy()
+    for j, name in enumerate(COCO17):
+        if name.startswith("left_"):
+            out[j] = xyz[COCO17.index(mirror_name(name))] * [-1, 1, 1]
+        elif not name.startswith("right_"):
+            out[j, 0] = 0.0
+    return out
+
+
+@pytest.mark.parametrize("penalty, most_swapped", [(0.0, None), (DEFAULT.swap_penalty_px, 0)])
+def test_swap_penalty_keeps_the_labels_and_the_camera_of_a_symmetric_pose(penalty, most_swapped):
+    motion = synthetic_motion()
+    pose = _symmetric(motion[K])
+    library = make_library(np.stack([_symmetric(x) for x in motion]))
+    rng = np.random.default_rng(3)
+    swapped, wrong_side = 0, 0
+    for seed in range(20):
+        camera, clicks = broadcast_view(pose, seed=seed)
+        noisy = Clicks(clicks.joint_names, clicks.xy + rng.normal(0, 2.0, clicks.xy.shape), IMAGE_WH)
+        r = match_clicks(library, noisy, DEFAULT.with_(swap_penalty_px=penalty, smoothing="none"))
+        swapped += r.swapped
+        turn = np.degrees(np.arccos(np.clip((np.trace(r.camera.R.T @ camera.R) - 1) / 2, -1, 1)))
+        wrong_side += turn > 15
+    # Without a penalty the two readings of a symmetric pose tie up to the noise, and the swapped one (the camera
+    # behind the body) wins about half the time (measured 10 of 20, all 10 on the wrong side); 2 px keeps the labels
+    # as given (measured 0 swapped, 0 on the wrong side), and the chosen frames are the same either way.
+    if most_swapped is None:
+        assert 4 <= swapped <= 16 and wrong_side >= swapped - 2
+    else:
+        assert swapped == most_swapped and wrong_side == 0
