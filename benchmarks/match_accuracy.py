@@ -8,8 +8,8 @@ frame within +-1 (strict; and "pose", counting a frame whose true pose is as clo
 static phases or poses a motion passes twice), "oracle ±1" (how often the best library frame in 3D, the oracle, is
 itself within ±1 frame; where it is not, the true pose is no closer to its own frames than to others, so no method
 that goes by the pose can be expected to pick them), PA-MPJPE of the chosen pose and the oracle, mm, "camera
-≤ 15°" (the fitted camera's rotation within 15° of the true one) and ms per query. Then clips of 6 frames filmed
-by one camera: frame by frame vs jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
+≤ 15°" (the fitted camera's rotation within 15° of the true one) and ms per query. Then clips of 6 frames 2 or 4
+apart filmed by one camera: frame by frame vs jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
 ``scipy.optimize.least_squares`` loop as the baseline.
 
     python benchmarks/match_accuracy.py [--quick] [--queries N]
@@ -131,36 +131,38 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
 
 
 def clip_table(n_clips: int) -> list[str]:
-    """Clips of 6 annotated frames 2 apart, filmed by one camera (σ 5 px, 0-2 missing clicks): frame by frame
+    """Clips of 6 annotated frames 2 or 4 apart, filmed by one camera (σ 5 px, 0-2 missing clicks): frame by frame
     (3-tap) vs the clip's frames jointly (viterbi), for both scenarios."""
     lib, scenarios = held_out_scene(0)
     library = make_library(lib)
-    lines = ["", "| clips (6 frames 2 apart, one camera, σ 5 px) | scenario | right motion | ±1 frame | ±1 (pose) |",
-             "|---|---|---|---|---|"]
+    lines = ["", "| clips (6 frames, one camera, σ 5 px) | frames apart | scenario | right motion | ±1 frame | ±1 (pose) |",
+             "|---|---|---|---|---|---|"]
     modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi")))
-    for scenario, motions in scenarios.items():
-        for name, settings in modes:
-            tally, n = np.zeros(3), 0
-            sub = np.random.default_rng(zlib.crc32(f"clips:{scenario}".encode()))
-            for _ in range(n_clips):
-                m = int(sub.integers(len(motions)))
-                start = int(sub.integers(0, (motions[m].n_frames - 14) // 2)) * 2 + 1
-                hips = motions[m].xyz[start][[COCO17.index("left_hip"), COCO17.index("right_hip")]].mean(0)
-                camera = random_camera(sub, hips)
-                qs = [make_query(sub, motions[m], start + 2 * i, 5.0, swap_rate=0.0, camera=camera) for i in range(6)]
-                try:
-                    res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs], 60.0,
-                                     settings)
-                except InputError:
-                    res = [None] * len(qs)
-                for q, r in zip(qs, res):
-                    right = r is not None and r.motion == q.motion
-                    s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
-                    tally += (right, s, p)
-                    n += 1
-            t = 100 * tally / n
-            lines.append(f"| {name} | {scenario} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
-            print(lines[-1], flush=True)
+    for gap in (2, 4):
+        for scenario, motions in scenarios.items():
+            for name, settings in modes:
+                tally, n = np.zeros(3), 0
+                sub = np.random.default_rng(zlib.crc32(f"clips:{scenario}:{gap}".encode()))
+                for _ in range(n_clips):
+                    m = int(sub.integers(len(motions)))
+                    start = int(sub.integers(0, (motions[m].n_frames - 6 * gap - 2) // 2)) * 2 + 1
+                    hips = motions[m].xyz[start][[COCO17.index("left_hip"), COCO17.index("right_hip")]].mean(0)
+                    camera = random_camera(sub, hips)
+                    qs = [make_query(sub, motions[m], start + gap * i, 5.0, swap_rate=0.0, camera=camera)
+                          for i in range(6)]
+                    try:
+                        res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs],
+                                         60.0, settings)
+                    except InputError:
+                        res = [None] * len(qs)
+                    for q, r in zip(qs, res):
+                        right = r is not None and r.motion == q.motion
+                        s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+                        tally += (right, s, p)
+                        n += 1
+                t = 100 * tally / n
+                lines.append(f"| {name} | {gap} | {scenario} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
+                print(lines[-1], flush=True)
     return lines
 
 

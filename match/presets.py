@@ -22,9 +22,11 @@ INDEX_MODES = ("auto", "on", "off")
 class ViterbiOptions:
     """The clip path's transition cost (see :mod:`match.viterbi`)."""
 
-    jump_px: float = 2.0             # cost per teaching frame of deviation from the expected advance, px
-    slack_frames: float = 1.0        # deviation that costs nothing, teaching frames
-    speed_tolerance: float = 0.25    # further free deviation, as a fraction of the expected advance
+    # Measured on clips of 3-12 frames 1-4 apart (same tempo, another performer, and one 0.8-1.25x as fast): a
+    # slack of a whole frame lets the path drift a library row per step for free where the scores cannot place it.
+    jump_px: float = 4.0             # cost per teaching frame of deviation from the expected advance, px
+    slack_frames: float = 0.5        # deviation that costs nothing, teaching frames
+    speed_tolerance: float = 0.1     # further free deviation, as a fraction of the expected advance
 
     def __post_init__(self):
         if not (self.jump_px >= 0 and self.slack_frames >= 0 and self.speed_tolerance >= 0):

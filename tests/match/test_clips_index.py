@@ -40,12 +40,21 @@ def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
     frames = []
     for i, k in enumerate((10, 12, 14, 16, 18)):
         _, c = broadcast_view(motion[k], seed=6)
-        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=4 * i))
+        # Rows are 2 teaching frames apart at 30 fps: 2 rows = 4 teaching frames = 8 clip frames at 60 fps.
+        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
     single = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="none"))]
     joint = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="viterbi"))]
-    # 12 px noise: frame by frame the choice wanders (measured errors up to 3 rows); the path keeps the order.
+    # 12 px noise: frame by frame the choice wanders (measured [10, 11, 14, 16, 19]); the path keeps the order
+    # and every frame within one row.
     assert np.all(np.diff(joint) >= 0) and max(abs(j - k) for j, k in zip(joint, range(10, 20, 2))) <= 1
     assert joint != single or max(abs(j - k) for j, k in zip(single, range(10, 20, 2))) <= 1
+    # The same clicks 4 clip frames apart claim a performer twice as fast as the teaching one: outside the
+    # default's speed tolerance, the path lags (measured [11, 12, 14, 15, 16]) unless the tolerance is raised.
+    fast = [Clicks(c.joint_names, c.xy, IMAGE_WH, frame=4 * i) for i, c in enumerate(frames)]
+    loose = DEFAULT.with_(smoothing="viterbi", viterbi=ViterbiOptions(speed_tolerance=1.0))
+    lagging = [r.library_index for r in match_clip(library, fast, 60.0, DEFAULT.with_(smoothing="viterbi"))]
+    followed = [r.library_index for r in match_clip(library, fast, 60.0, loose)]
+    assert lagging[-1] < 17 and max(abs(j - k) for j, k in zip(followed, range(10, 20, 2))) <= 1
     alone = match_clip(library, frames[:1], 60.0, DEFAULT.with_(smoothing="viterbi"), clip="b")
     assert alone[0].library_index == single[0] and alone[0].clip == "b"
 
