@@ -33,11 +33,13 @@ def _stem(result: MatchResult) -> str:
 
 
 def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
-    """Fig. 4: ``e_n`` and ``e_w`` (px) over the library rows, one colour band per motion, the choice marked."""
+    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean ``e_w`` over the library rows, one colour band
+    per motion, the choice marked."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 3.5))
     rows = np.arange(len(library))
-    for name, curve, style in (("e_n", result.e, "-"), ("e_w", result.e_w, "--")):
+    curves = [("score", result.e, "-")] + ([("3-tap mean", result.e_w, "--")] if result.smoothing == "3tap" else [])
+    for name, curve, style in curves:
         ax.plot(rows, np.where(np.isfinite(curve), curve, np.nan), style, lw=1, label=name)
     for m in range(len(library.motion_names)):
         inside = np.flatnonzero(library.motion_index == m)

@@ -2,9 +2,10 @@
 
 A score per teaching frame from :func:`match.viewpoint.fit_viewpoint`: the paper's ``e_n = sum_k e'_k`` or ours,
 ``rss = sqrt(cost)``, the root of the fit's own objective (with ``swap``: the lower of the clicks as labelled and
-left/right-swapped, the latter plus ``swap_penalty_px``), then (paper) the 3-tap mean ``e_w(n) = (e(n-1) + e(n) + e(n+1))
-/ 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and never win. With a coarse index
-(:mod:`match.index`) only its candidates and their neighbours are fitted, and only candidates may win.
+left/right-swapped, the latter plus ``swap_penalty_px``), then (paper) the 3-tap mean
+``e_w(n) = (e(n-1) + e(n) + e(n+1)) / 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and
+never win. With a coarse index (:mod:`match.index`) only its candidates and their neighbours are fitted, and only
+candidates may win.
 """
 
 from __future__ import annotations
@@ -111,7 +112,7 @@ class FrameScores:
 
 
 def frame_score(fit: ViewpointFit, score: str) -> np.ndarray:
-    """``(N,)`` each fitted frame's score, px: ``e_n`` (paper) or ``"rss"``, ``sqrt(cost)``; +inf where the fit failed."""
+    """``(N,)`` each fitted frame's score, px: ``e_n`` (paper) or ``rss = sqrt(cost)``; +inf where the fit failed."""
     if score == "e_n":
         return fit.e
     return np.where(np.isfinite(fit.e), np.sqrt(np.maximum(fit.cost, 0.0)), np.inf)
