@@ -13,7 +13,7 @@ from capture.skeleton import COCO17
 from teaching.dedup import parts_for, remove_duplicates
 from teaching.names import joint_order
 from teaching.teaching_set import StoredMotion, TeachingSet
-from triangulate.formats import read_motion, write_motion
+from triangulate.formats import read_motion, read_motion_quality, write_motion
 from triangulate.motion import Motion3D
 
 Pathish = str | os.PathLike
@@ -64,7 +64,9 @@ def add_to(ts: TeachingSet, source: Pathish | Motion3D, *, name: str | None = No
     prov = dict(provenance or {})
     if not isinstance(source, Motion3D):
         prov.update(source=Path(source).name, source_sha256=file_sha256(source))
-        source = read_motion(source, y_up=y_up)
+        path, source = source, read_motion(source, y_up=y_up)
+        if quality is None:                      # the triangulation's per-joint quality, when the file has it
+            quality = read_motion_quality(path, source)
     motion = source if name is None else Motion3D(source.xyz, source.joint_names, source.fps, name)
     prov.setdefault("mitori_version", package_version())
     prov["dedup"] = {"threshold_mm": dedup_threshold_mm, "parts": dedup_parts}

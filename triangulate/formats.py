@@ -12,6 +12,10 @@ calibration (z up when the world is a floor board; the synthetic scenes are z up
 | ``.npz`` | metres | ours |
 
 Missing joints are NaN in memory; TRC and CSV leave the cells empty, C3D marks them with residual -1.
+
+NPZ and HDF5 motion files written by ``mitori triangulate`` also carry per-joint quality arrays
+(``cameras_used``, ``uncertainty_mm`` per frame and joint; ``reproj_error_px`` per camera, frame and joint):
+:func:`read_motion_quality` reads them as ``(F, J)`` arrays, the per-camera one as its mean over the cameras.
 """
 
 from __future__ import annotations
@@ -38,6 +42,42 @@ def _suffix(path) -> str:
     if suffix not in SUFFIXES:
         raise InputError(f"unknown motion file type {suffix or '(none)'!r}; use one of {', '.join(SUFFIXES)}", path)
     return suffix
+
+
+def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, np.ndarray]:
+    """The per-joint quality arrays stored with ``motion`` in its NPZ or HDF5 file, as ``{key: (F, J)}``.
+
+    ``(F, J)`` arrays are returned as stored; ``(C, F, J)`` per-camera ones (``reproj_error_px``) as their mean over
+    the cameras with a finite value (NaN where none). Other formats carry none: ``{}``.
+
+    Raises:
+        InputError: a quality array that is not numeric or not ``(F, J)`` / ``(C, F, J)`` for this motion.
+    """
+    suffix = _suffix(path)
+    if suffix == ".npz":
+        from capture.npz import read_npz
+
+        arrays = {k: v for k, v in read_npz(path, ()).items() if k not in ("xyz", "joint_names", "fps", "name")}
+    elif suffix in (".h5", ".hdf5"):
+        from triangulate.formats_h5 import read_quality_h5
+
+        arrays = read_quality_h5(path)
+    else:
+        return {}
+    shape = motion.xyz.shape[:2]
+    out = {}
+    for key, value in sorted(arrays.items()):
+        value = np.asarray(value)
+        if value.dtype.kind not in "biuf" or value.shape[-2:] != shape or value.ndim not in (2, 3):
+            raise InputError(f"quality array {key!r} must be numeric, (F, J) = {shape} or (C, F, J), got "
+                             f"{value.dtype} of shape {value.shape}", path)
+        value = value.astype(float)
+        if value.ndim == 3:
+            finite = np.isfinite(value)
+            with np.errstate(invalid="ignore"):
+                value = np.where(finite, value, 0.0).sum(0) / finite.sum(0)
+        out[key] = value
+    return out
 
 
 def write_motion(motion: Motion3D, path: str | os.PathLike, y_up: bool = True) -> Path:

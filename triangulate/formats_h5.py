@@ -47,3 +47,13 @@ def read_motion_h5(path: str | os.PathLike) -> Motion3D:
             return Motion3D(g["xyz"][()], names, float(g.attrs["fps"]), str(g.attrs.get("name", "motion")))
         except (ValueError, OSError) as exc:
             raise InputError(f"/motion is damaged: {exc}", path) from None
+
+
+def read_quality_h5(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The ``/motion/quality/<key>`` arrays of a motion HDF5 (``{}`` when it has none)."""
+    try:
+        with h5py.File(path, "r") as h5:
+            group = h5.get("motion/quality")
+            return {} if group is None else {k: group[k][()] for k in group}
+    except (OSError, KeyError, TypeError) as exc:
+        raise InputError(f"/motion/quality is damaged: {exc}", path) from None

@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from mitori.cli import main
 from mitori.config import load_config
 from mitori.demo import write_inputs
+from teaching.teaching_set import TeachingSet
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +45,11 @@ def test_reruns(session, capsys, tmp_path):
     cfg = work / "session.toml"
     assert _ran(_run(capsys, cfg)) == ALL
     first = (work / "out/match/broadcast_clicks.json").read_bytes()
+    with TeachingSet(work / "out/teaching.h5") as ts:               # the triangulation's quality came along
+        swing = ts.read_motion("swing")
+    assert sorted(swing.quality) == ["cameras_used", "reproj_error_px", "uncertainty_mm"]
+    assert swing.quality["cameras_used"].shape == swing.motion.xyz.shape[:2]
+    assert 2 <= np.nanmedian(swing.quality["cameras_used"]) <= 6 and np.nanmedian(swing.quality["reproj_error_px"]) < 5
     assert _ran(_run(capsys, cfg)) == []                        # unchanged: nothing runs
     out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3")
     assert _ran(out) == ALL                                     # triangulate changed: it and downstream rerun

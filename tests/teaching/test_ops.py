@@ -129,3 +129,35 @@ def test_quality_follows_kept_frames(tmp_path, rng):
     with TeachingSet(tmp_path / "t.h5") as ts:
         s = ts.read_motion("m")
     np.testing.assert_array_equal(s.quality["reproj_error_px"], q[s.frame_index])
+
+
+def test_add_keeps_the_triangulation_quality_of_the_kept_frames(tmp_path, rng):
+    from triangulate.motion import save_motion_npz
+
+    motion = _moving(rng, name="q")
+    f = motion.n_frames
+    err = np.arange(f, dtype=float)[:, None] * np.ones((1, 17))                  # frame number as the error
+    save_motion_npz(motion, tmp_path / "q.npz", reproj_error_px=np.stack([err, err + 2]),
+                    cameras_used=np.full((f, 17), 3))
+    row = ops.add(tmp_path / "set.h5", tmp_path / "q.npz", dedup_threshold_mm=5.0)
+    with TeachingSet(tmp_path / "set.h5") as ts:
+        stored = ts.read_motion("q")
+    assert row["kept"] < f and sorted(stored.quality) == ["cameras_used", "reproj_error_px"]
+    assert stored.quality["reproj_error_px"].shape == (row["kept"], 17)
+    # Mean over the two cameras (e and e + 2) of the kept frames: the original frame number + 1.
+    np.testing.assert_array_equal(stored.quality["reproj_error_px"][:, 0], stored.frame_index + 1.0)
+    info = {r["motion"]: r for r in ops.info(tmp_path / "set.h5")}
+    assert info["q"]["quality"]["cameras_used"] == 3.0
+
+
+def test_add_rejects_malformed_quality_without_touching_the_set(tmp_path, rng):
+    from capture.errors import InputError
+    from triangulate.motion import save_motion_npz
+
+    ops.add(tmp_path / "set.h5", _moving(rng, name="first"))
+    before = (tmp_path / "set.h5").read_bytes()
+    motion = _moving(rng, name="bad")
+    save_motion_npz(motion, tmp_path / "bad.npz", uncertainty_mm=np.ones((3, 17)))
+    with pytest.raises(InputError, match="bad.npz.*uncertainty_mm"):
+        ops.add(tmp_path / "set.h5", tmp_path / "bad.npz")
+    assert (tmp_path / "set.h5").read_bytes() == before

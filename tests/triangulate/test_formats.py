@@ -88,3 +88,32 @@ def test_truncated_binary_files(tmp_path, motion):
 def test_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         read_motion(tmp_path / "none.trc")
+
+
+def test_motion_quality_is_read_per_joint_and_per_camera_arrays_averaged(tmp_path, motion):
+    from triangulate.formats import read_motion_quality
+    from triangulate.formats_h5 import write_motion_h5
+    from triangulate.motion import save_motion_npz
+
+    f, j = motion.xyz.shape[:2]
+    per_cam = np.stack([np.full((f, j), 1.0), np.full((f, j), 3.0), np.full((f, j), np.nan)])
+    per_cam[:, 0, 0] = np.nan                                   # no camera saw joint 0 in frame 0
+    arrays = {"cameras_used": np.full((f, j), 2), "reproj_error_px": per_cam, "uncertainty_mm": np.ones((f, j))}
+    save_motion_npz(motion, tmp_path / "m.npz", **arrays)
+    write_motion_h5(motion, tmp_path / "m.h5", **arrays)
+    for path in (tmp_path / "m.npz", tmp_path / "m.h5"):
+        q = read_motion_quality(path, motion)
+        assert sorted(q) == ["cameras_used", "reproj_error_px", "uncertainty_mm"]
+        assert all(v.shape == (f, j) for v in q.values())
+        assert q["reproj_error_px"][1, 1] == 2.0 and np.isnan(q["reproj_error_px"][0, 0])   # mean of 1 and 3
+    assert read_motion_quality(write_motion(motion, tmp_path / "m.trc"), motion) == {}
+
+
+@pytest.mark.parametrize("bad", [np.ones((3, 17)), np.array(["a"] * 17), np.ones((2, 2, 25, 17))])
+def test_malformed_motion_quality_names_the_file_and_the_array(tmp_path, motion, bad):
+    from triangulate.formats import read_motion_quality
+    from triangulate.motion import save_motion_npz
+
+    save_motion_npz(motion, tmp_path / "m.npz", uncertainty_mm=bad)
+    with pytest.raises(InputError, match=r"m\.npz.*'uncertainty_mm'"):
+        read_motion_quality(tmp_path / "m.npz", motion)
