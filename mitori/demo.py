@@ -179,7 +179,8 @@ def summary_table(summary: dict) -> str:
             return f"failed: {m['reason']}"
         error = f"error {m['frame_error']} frames" if m["frame_error"] is not None else "wrong motion"
         return (f"chose {m['chosen_motion']} frame {m['chosen_frame']} (true: {m['true_motion']} frame "
-                f"{m['true_frame']}, {error}), PA-MPJPE {m['pa_mpjpe_mm']} mm, camera {m['camera_error_deg']} deg off")
+                f"{m['true_frame']}, {error}), PA-MPJPE {m['pa_mpjpe_mm']} mm, "
+                f"camera {m['camera_error_deg']} deg off")
 
     rows = [
         ("calibration", f"reprojection RMS {c['rms_px']:.2f} px; worst camera: focal {c['focal_error_pct']:.3f} %, "

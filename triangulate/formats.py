@@ -35,6 +35,8 @@ _UNIT_SCALE = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 # OpenSim is y up: rotate our z-up world by -90 degrees about x, (x, y, z) -> (x, z, -y).
 _Y_UP_FROM_Z_UP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
 SUFFIXES = (".trc", ".csv", ".c3d", ".h5", ".hdf5", ".npz")
+#: The quality arrays ``mitori triangulate`` writes beside a motion.
+QUALITY_KEYS = ("cameras_used", "reproj_error_px", "uncertainty_mm")
 
 
 def _suffix(path) -> str:
@@ -45,7 +47,8 @@ def _suffix(path) -> str:
 
 
 def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, np.ndarray]:
-    """The per-joint quality arrays stored with ``motion`` in its NPZ or HDF5 file, as ``{key: (F, J)}``.
+    """The per-joint quality arrays stored with ``motion`` in its NPZ (the :data:`QUALITY_KEYS`) or HDF5 file (its
+    ``/motion/quality`` group), as ``{key: (F, J)}``.
 
     ``(F, J)`` arrays are returned as stored; ``(C, F, J)`` per-camera ones (``reproj_error_px``) as their mean over
     the cameras with a finite value (NaN where none). Other formats carry none: ``{}``.
@@ -57,7 +60,7 @@ def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, 
     if suffix == ".npz":
         from capture.npz import read_npz
 
-        arrays = {k: v for k, v in read_npz(path, ()).items() if k not in ("xyz", "joint_names", "fps", "name")}
+        arrays = {k: v for k, v in read_npz(path, ()).items() if k in QUALITY_KEYS}       # other arrays: not ours
     elif suffix in (".h5", ".hdf5"):
         from triangulate.formats_h5 import read_quality_h5
 

@@ -161,3 +161,13 @@ def test_add_rejects_malformed_quality_without_touching_the_set(tmp_path, rng):
     with pytest.raises(InputError, match="bad.npz.*uncertainty_mm"):
         ops.add(tmp_path / "set.h5", tmp_path / "bad.npz")
     assert (tmp_path / "set.h5").read_bytes() == before
+
+
+def test_add_ignores_arrays_that_are_not_triangulation_quality(tmp_path, rng):
+    from triangulate.motion import save_motion_npz
+
+    motion = _moving(rng, name="extra")
+    save_motion_npz(motion, tmp_path / "extra.npz", timestamps_s=np.arange(motion.n_frames) / 60.0)
+    ops.add(tmp_path / "set.h5", tmp_path / "extra.npz")
+    with TeachingSet(tmp_path / "set.h5") as ts:
+        assert ts.read_motion("extra").quality == {}
