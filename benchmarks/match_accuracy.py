@@ -5,11 +5,12 @@ Queries at odd frames: "held_out" (the same performances) and "other_body" (anot
 segments x0.85-1.15). Random broadcast cameras (azimuth 0-360, elevation -10..30 deg, 50-150 m, body 300-600 px,
 full perspective), Gaussian click noise, 0-2 missing clicks, 5 % left/right-swapped frames. Per mode: right motion,
 frame within +-1 (strict; and "pose", counting a frame whose true pose is as close as the +-1 neighbours', as in
-static phases or poses a motion passes twice), "oracle ±1" (how often the best library frame in 3D, the oracle, is
-itself within ±1 frame; where it is not, the true pose is no closer to its own frames than to others, so no method
-that goes by the pose can be expected to pick them), PA-MPJPE of the chosen pose and the oracle, mm, "camera
-≤ 15°" (the fitted camera's rotation within 15° of the true one) and ms per query. Then clips of 6 frames 2 or 4
-apart filmed by one camera: frame by frame vs jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
+static phases or poses a motion passes twice); "oracle ±1", how often the best library frame in 3D (the oracle) is
+itself within ±1 frame (where it is not, the true pose is no closer to its own frames than to others, so no method
+that goes by the pose can be expected to pick them) and "±1 where oracle ±1", the strict share over the queries
+where it is; PA-MPJPE of the chosen pose and the oracle, mm; "camera ≤ 15°", the fitted camera's rotation within
+15° of the true one; ms per query. Then clips of 6 frames 2 or 4 apart filmed by one camera: frame by frame vs
+jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
 ``scipy.optimize.least_squares`` loop as the baseline.
 
     python benchmarks/match_accuracy.py [--quick] [--queries N]
@@ -91,7 +92,8 @@ def evaluate(library, motions, queries, settings, index=None):
     for m, q in queries:
         pa = batched_pa_mpjpe(library.xyz, q.truth)
         o = int(np.argmin(pa))
-        oracle = library.motion_names[library.motion_index[o]] == q.motion and abs(library.frame_index[o] - q.frame) <= 1
+        oracle = (library.motion_names[library.motion_index[o]] == q.motion
+                  and abs(library.frame_index[o] - q.frame) <= 1)
         try:
             r = match_clicks(library, Clicks(q.names, q.xy, q.image_wh), settings, index)
         except InputError:                       # fewer than 3 usable parts for this mode: a miss
@@ -106,7 +108,8 @@ def evaluate(library, motions, queries, settings, index=None):
     h = np.array(hits, float)
     return {"right": h[:, 0].mean(), "strict": h[:, 1].mean(), "pose": h[:, 2].mean(),
             "pa": 1000 * np.nanmean(h[:, 3]), "oracle": 1000 * np.nanmean(h[:, 4]), "oracle_strict": h[:, 5].mean(),
-            "camera": h[:, 6].mean(), "ms": ms}
+            "camera": h[:, 6].mean(), "identifiable": h[h[:, 5] > 0, 1].mean() if (h[:, 5] > 0).any() else np.nan,
+            "ms": ms}
 
 
 def accuracy_table(n_queries: int, modes: dict) -> list[str]:
@@ -114,9 +117,9 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
     library = make_library(lib)
     lines = [f"library: {len(library)} frames of {list(library.motion_names)} (even frames); {n_queries} queries "
              "per row", "",
-             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | oracle ±1 | PA-MPJPE mm | oracle mm "
-             "| camera ≤ 15° | ms/query |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | oracle ±1 | ±1 where oracle ±1 "
+             "| PA-MPJPE mm | oracle mm | camera ≤ 15° | ms/query |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for scenario, motions in scenarios.items():
         for name, settings in modes.items():
             noises = NOISE_ALL if name in ("paper (4 line 3tap)", "default") else (5.0,)
@@ -124,7 +127,8 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
                 queries = draw_queries(motions, n_queries, noise, seed=zlib.crc32(f"{scenario}:{noise}".encode()))
                 r = evaluate(library, motions, queries, settings)
                 lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % | {100 * r['strict']:.1f} % "
-                             f"| {100 * r['pose']:.1f} % | {100 * r['oracle_strict']:.1f} % | {r['pa']:.1f} "
+                             f"| {100 * r['pose']:.1f} % | {100 * r['oracle_strict']:.1f} % "
+                             f"| {100 * r['identifiable']:.1f} % | {r['pa']:.1f} "
                              f"| {r['oracle']:.1f} | {100 * r['camera']:.1f} % | {r['ms']:.1f} |")
                 print(lines[-1], flush=True)
     return lines
@@ -135,8 +139,8 @@ def clip_table(n_clips: int) -> list[str]:
     (3-tap) vs the clip's frames jointly (viterbi), for both scenarios."""
     lib, scenarios = held_out_scene(0)
     library = make_library(lib)
-    lines = ["", "| clips (6 frames, one camera, σ 5 px) | frames apart | scenario | right motion | ±1 frame | ±1 (pose) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["", "| clips (6 frames, one camera, σ 5 px) | frames apart | scenario | right motion | ±1 frame "
+             "| ±1 (pose) |", "|---|---|---|---|---|---|"]
     modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi")))
     for gap in (2, 4):
         for scenario, motions in scenarios.items():
@@ -221,8 +225,10 @@ def speed_table(n_queries: int, big: int) -> list[str]:
         t0 = time.perf_counter()
         found = [match_clicks(library, c, DEFAULT, index).library_index for c in clicks]
         ours = 1000 * (time.perf_counter() - t0) / n_queries
-        hit = np.mean([abs(f - k) <= 1 for f, k in zip(found, rows)])
-        lines.append(f"| {n_frames} | default (index, {DEFAULT.index.candidates} candidates; own frame ±1 found in "
+        # The big library repeats every pose in turned copies, so the queried row itself is one of many right answers:
+        # count the chosen pose when it matches the queried one (PA-MPJPE under 10 mm; copies differ by ~2 mm noise).
+        hit = np.mean([batched_pa_mpjpe(library.xyz[[f]], library.xyz[k])[0] < 0.010 for f, k in zip(found, rows)])
+        lines.append(f"| {n_frames} | default (index, {DEFAULT.index.candidates} candidates; queried pose found in "
                      f"{100 * hit:.0f} %) | {ours:.1f} | | {build_s:.1f} | {index.nbytes / 1e6:.0f} (peak build {peak:.0f}) |")
         print(lines[-1], flush=True)
         if n_frames == 1000:
