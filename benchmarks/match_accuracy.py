@@ -26,6 +26,7 @@ import zlib
 
 import numpy as np
 
+from capture.camera import rotation_angle_deg
 from capture.errors import InputError
 from capture.skeleton import COCO17
 from match.matcher import match_clicks
@@ -102,7 +103,7 @@ def evaluate(library, motions, queries, settings, index=None):
         right = r.ok and r.motion == q.motion
         strict, pose = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
         err = batched_pa_mpjpe(r.joints3d[None], q.truth)[0] if r.ok else np.nan
-        turn = np.degrees(np.arccos(np.clip((np.trace(r.camera.R.T @ q.rotation) - 1) / 2, -1, 1))) if r.ok else 180
+        turn = rotation_angle_deg(r.camera.R, q.rotation) if r.ok else 180.0
         hits.append((right, strict, pose, err, pa.min(), oracle, turn <= CAMERA_OK_DEG))
     ms = 1000 * (time.perf_counter() - t0) / len(queries)
     h = np.array(hits, float)

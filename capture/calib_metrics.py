@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import CameraGroup
+from capture.camera import CameraGroup, rotation_angle_deg
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,8 +52,7 @@ def camera_errors(estimated: CameraGroup, truth: CameraGroup, frame: str = "worl
     f_e, f_t = estimated.K[:, [0, 1], [0, 1]], truth.K[:, [0, 1], [0, 1]]
     focal = 100 * np.abs(f_e / f_t - 1).max(axis=1)
     principal = np.linalg.norm(estimated.K[:, :2, 2] - truth.K[:, :2, 2], axis=1)
-    dR = pose_e[:, :, :3] @ np.swapaxes(pose_t[:, :, :3], 1, 2)
-    rotation = np.degrees(np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    rotation = rotation_angle_deg(pose_e[:, :, :3], pose_t[:, :, :3])
     c_e = -np.einsum("cji,cj->ci", pose_e[:, :, :3], pose_e[:, :, 3])
     c_t = -np.einsum("cji,cj->ci", pose_t[:, :, :3], pose_t[:, :, 3])
     center = 1000 * np.linalg.norm(c_e - c_t, axis=1)

@@ -25,6 +25,12 @@ def frozen_array(value, name: str, shape: tuple, dtype=float) -> np.ndarray:
     return arr
 
 
+def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """The angle of the rotation between ``Ra (..., 3, 3)`` and ``Rb (..., 3, 3)``, degrees (broadcast)."""
+    cos = (np.einsum("...ij,...ij->...", np.asarray(Ra, float), np.asarray(Rb, float)) - 1) / 2
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
 @dataclass(frozen=True, eq=False)
 class CameraGroup:
     """Calibrated cameras. C cameras; OpenCV pinhole (k1, k2, p1, p2, k3) or fisheye (k1..k4).

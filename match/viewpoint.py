@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import frozen_array
+from capture.camera import frozen_array, rotation_angle_deg
 from capture.errors import ShapeError
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.perspective import depth_ratio, make_project_perspective, project_weak, skew
@@ -328,8 +328,7 @@ def _fit_from_both_starts(xyz_c, targets: Targets, options: FitOptions, project)
         other = 1 - best
         R_o, p_o = R[other, rows], p[other, rows]
         out["e_other"] = (targets.part_rms(project(xyz_c, R_o, p_o)) * targets.part_weight).sum(-1)
-        cos = (np.einsum("nij,nij->n", out["R"], R_o) - 1) / 2
-        out["angle"] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        out["angle"] = rotation_angle_deg(out["R"], R_o)
     return out, degenerate
 
 

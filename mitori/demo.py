@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from capture.camera import CameraGroup
+from capture.camera import CameraGroup, rotation_angle_deg
 from capture.fileio import atomic_path, write_text_atomic
 from capture.skeleton import PARTS_4
 from capture.tracks import save_tracks_npz
@@ -140,7 +140,7 @@ def match_score(scene, entry: dict, true_frame: int | None = None) -> dict:
     turn = None
     if ok:
         R, R_true = np.array(entry["camera"]["R"], float), np.asarray(scene.broadcast.cam_from_world)[0, :, :3]
-        turn = round(float(np.degrees(np.arccos(np.clip((np.trace(R.T @ R_true) - 1) / 2, -1, 1)))), 1)
+        turn = round(float(rotation_angle_deg(R, R_true)), 1)
     return {"ok": ok, "reason": entry["reason"], "chosen_motion": entry["motion"],
             "chosen_frame": entry["teaching_frame"], "true_motion": scene.motion.name,
             "true_frame": true_frame,

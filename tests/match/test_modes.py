@@ -6,6 +6,7 @@ import pytest
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from capture.camera import rotation_angle_deg
 from capture.skeleton import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
 from match.config import MatchConfig
 from match.matcher import match_clicks
@@ -174,8 +175,7 @@ def test_swap_penalty_keeps_the_labels_and_the_camera_of_a_symmetric_pose(penalt
         noisy = Clicks(clicks.joint_names, clicks.xy + rng.normal(0, 2.0, clicks.xy.shape), IMAGE_WH)
         r = match_clicks(library, noisy, DEFAULT.with_(swap_penalty_px=penalty, smoothing="none"))
         swapped += r.swapped
-        turn = np.degrees(np.arccos(np.clip((np.trace(r.camera.R.T @ camera.R) - 1) / 2, -1, 1)))
-        wrong_side += turn > 15
+        wrong_side += rotation_angle_deg(r.camera.R, camera.R) > 15
     # Without a penalty the two readings of a symmetric pose tie up to the noise, and the swapped one (the camera
     # behind the body) wins about half the time (measured 10 of 20, all 10 on the wrong side); 2 px keeps the labels
     # as given (measured 0 swapped, 0 on the wrong side), and the chosen frames are the same either way.
