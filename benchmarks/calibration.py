@@ -14,13 +14,13 @@ import time
 
 import numpy as np
 
-from capture.boards import CharucoBoard
-from capture.bundle_adjust import Intrinsics, bundle_adjust
-from capture.calib_metrics import camera_errors, compare_cameras
-from capture.calibrate_config import CalibrateConfig
-from capture.rig_calibration import calibrate_rig
-from mitori.synthetic.boards import board_detections, render_charuco_views, rig_board_poses
-from mitori.synthetic.rig import ring_rig
+from capture.calibration.boards import CharucoBoard
+from capture.calibration.bundle_adjust import Intrinsics, bundle_adjust
+from capture.calibration.camera_errors import camera_errors, compare_cameras
+from capture.calibration.config import CalibrateConfig
+from capture.calibration.rig import calibrate_rig
+from mitori.synthetic.board_views import board_detections, render_charuco_views, rig_board_poses
+from mitori.synthetic.camera_rigs import ring_rig
 
 BOARD = CharucoBoard(10, 7, 0.1, 0.075)
 

@@ -26,16 +26,16 @@ import zlib
 
 import numpy as np
 
-from capture.camera import rotation_angle_deg
-from capture.errors import InputError
-from capture.skeleton import COCO17
+from base.errors import InputError
+from base.joints import COCO17, parts_for
+from base.poses import rotation_angle_deg
+from match.clip import match_clip
 from match.matcher import match_clicks
 from match.presets import DEFAULT, PAPER
-from match.residuals import build_targets, parts_for
+from match.residuals import build_targets
 from match.result import Clicks
 from match.run import prepare_index
 from match.viewpoint import closed_form_start, project_centred
-from match.viterbi import match_clip
 from mitori.synthetic.broadcast import frame_hit, held_out_scene, make_query, performances, random_camera
 from mitori.synthetic.posing import REFERENCE_BODY
 from teaching.library import Library

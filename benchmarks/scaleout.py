@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from capture.tracks import save_tracks_npz
+from capture.keypoints.tracks2d import save_tracks_npz
 from mitori.config import load_config
 from mitori.pipeline import run_session
 from mitori.synthetic import demo_scene, observe

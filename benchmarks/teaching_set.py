@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from capture.skeleton import COCO17, PARTS_8
+from base.joints import COCO17, PARTS_8
 from teaching import TeachingSet
 from teaching.dedup import body_axes, remove_duplicates
 from triangulate import Motion3D

@@ -66,7 +66,8 @@ def clip(rig, frames, seed, outliers):
 
 def anipose_rows(rig, tracks, truth):
     try:
-        from aniposelib.cameras import Camera, CameraGroup as AniGroup
+        from aniposelib.cameras import Camera
+        from aniposelib.cameras import CameraGroup as AniGroup
     except ImportError:
         return [("aniposelib triangulate", None, None, None), ("aniposelib triangulate_ransac", None, None, None)]
     cams = [Camera(matrix=rig.K[c], dist=rig.dist[c], rvec=_rvec(rig.R[c]), tvec=rig.t[c], name=rig.names[c])

@@ -1,34 +1,34 @@
-"""Stage 1 — capture: cameras, calibration files, 2D joint tracks and the joint vocabulary."""
+"""Stage 1 — capture: cameras, their calibration, and 2D joint tracks.
 
-from capture.camera import CameraGroup
-from capture.errors import ConfigError, InputError, MitoriError, ShapeError
-from capture.keypoints import LAYOUTS, KeypointLayout, canonical_name, get_layout, read_tracks
-from capture.skeleton import COCO17, LIMB_JOINTS, PARTS_4, PARTS_8, LimbPart, Skeleton
-from capture.tracks import Tracks2D
+``capture.cameras``: the camera model (:class:`CameraGroup`), lens distortion, projection and calibration files
+(Anipose TOML, OpenCV YAML). ``capture.calibration``: boards, intrinsics, rig calibration with bundle adjustment,
+reports. ``capture.keypoints``: readers of detector outputs and layouts into :class:`Tracks2D`. Every name below
+is loaded on first use, so ``import capture`` imports neither OpenCV nor scipy.
+"""
 
-__all__ = [
-    "CameraGroup", "ConfigError", "InputError", "MitoriError", "ShapeError",
-    "COCO17", "LIMB_JOINTS", "PARTS_4", "PARTS_8", "LimbPart", "Skeleton", "Tracks2D",
-    "LAYOUTS", "KeypointLayout", "canonical_name", "get_layout", "read_tracks",
-]
+from base.lazy import lazy_exports
 
-# Calibration: loaded on first use, so that `import capture` does not import OpenCV.
-_LAZY = {
-    "BoardDetection": "capture.boards", "Checkerboard": "capture.boards", "CharucoBoard": "capture.boards",
-    "board_from_spec": "capture.boards", "CalibrateConfig": "capture.calibrate_config",
-    "IntrinsicsResult": "capture.intrinsics", "calibrate_intrinsics": "capture.intrinsics",
-    "detect_views": "capture.intrinsics", "RigResult": "capture.rig_calibration",
-    "calibrate_rig": "capture.rig_calibration", "compare_cameras": "capture.calib_metrics",
-    "camera_errors": "capture.calib_metrics", "load_opencv_yaml": "capture.opencv_yaml",
-    "save_opencv_yaml": "capture.opencv_yaml", "write_rig_report": "capture.calib_report",
-    "write_intrinsics_report": "capture.calib_report",
+_EXPORTS = {
+    # cameras
+    "CameraGroup": "capture.cameras.group", "load_calibration": "capture.cameras.group",
+    "save_calibration": "capture.cameras.anipose_toml", "load_opencv_yaml": "capture.cameras.opencv_yaml",
+    "save_opencv_yaml": "capture.cameras.opencv_yaml",
+    # calibration
+    "BoardDetection": "capture.calibration.boards", "Checkerboard": "capture.calibration.boards",
+    "CharucoBoard": "capture.calibration.boards", "board_from_spec": "capture.calibration.boards",
+    "CalibrateConfig": "capture.calibration.config", "IntrinsicsResult": "capture.calibration.intrinsics",
+    "calibrate_intrinsics": "capture.calibration.intrinsics", "detect_views": "capture.calibration.intrinsics",
+    "RigResult": "capture.calibration.rig", "calibrate_rig": "capture.calibration.rig",
+    "compare_cameras": "capture.calibration.camera_errors", "camera_errors": "capture.calibration.camera_errors",
+    "write_rig_report": "capture.calibration.report", "write_intrinsics_report": "capture.calibration.report",
+    # keypoints
+    "Tracks2D": "capture.keypoints.tracks2d", "LAYOUTS": "capture.keypoints.layouts",
+    "KeypointLayout": "capture.keypoints.layouts", "get_layout": "capture.keypoints.layouts",
+    "read_tracks": "capture.keypoints.readers",
+    # the base layer's vocabulary, re-exported where users have found it
+    "ConfigError": "base.errors", "InputError": "base.errors", "MitoriError": "base.errors",
+    "ShapeError": "base.errors", "COCO17": "base.joints", "LIMB_JOINTS": "base.joints", "PARTS_4": "base.joints",
+    "PARTS_8": "base.joints", "LimbPart": "base.joints", "Skeleton": "base.joints", "canonical_name": "base.joints",
 }
-__all__ += list(_LAZY)
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'capture' has no attribute {name!r}")
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,19 +1,24 @@
 """Stage 4 — match: clicked joints in broadcast frames + a teaching set -> the best teaching pose and camera.
 
-Imports only earlier stages (capture, triangulate, teaching).
+Imports only earlier stages (base, capture, triangulate, teaching). Names load on first use.
 """
 
-from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
-from match.matcher import FrameScores, ambiguity, match_clicks, score_frames, smooth_scores
-from match.presets import DEFAULT, PAPER, PRESETS, IndexOptions, MatchSettings, ViterbiOptions
-from match.residuals import PARTS_ALL, RESIDUALS, Targets, build_targets, hesse_line, line_distances, parts_for
-from match.result import Clicks, MatchResult, RunnerUp
-from match.viewpoint import FitOptions, ViewpointFit, closed_form_start, fit_viewpoint, mirror_rotation
+from base.lazy import lazy_exports
 
-__all__ = [
-    "DEFAULT", "PAPER", "PRESETS", "PARTS_ALL", "RESIDUALS",
-    "Clicks", "FitOptions", "FrameScores", "IndexOptions", "MatchResult", "MatchSettings", "PerspectiveCamera",
-    "RunnerUp", "Targets", "ViewpointFit", "ViterbiOptions", "WeakPerspectiveCamera",
-    "ambiguity", "build_targets", "closed_form_start", "fit_viewpoint", "hesse_line", "line_distances",
-    "match_clicks", "mirror_rotation", "parts_for", "score_frames", "smooth_scores",
-]
+_EXPORTS = {
+    "PerspectiveCamera": "match.cameras", "WeakPerspectiveCamera": "match.cameras",
+    "FrameScores": "match.matcher", "ambiguity": "match.matcher", "match_clicks": "match.matcher",
+    "score_frames": "match.matcher", "smooth_scores": "match.matcher",
+    "DEFAULT": "match.presets", "PAPER": "match.presets", "PRESETS": "match.presets",
+    "IndexOptions": "match.presets", "MatchSettings": "match.presets", "ViterbiOptions": "match.presets",
+    "PARTS_ALL": "base.joints", "parts_for": "base.joints",
+    "RESIDUALS": "match.residuals", "Targets": "match.residuals", "build_targets": "match.residuals",
+    "hesse_line": "match.residuals", "line_distances": "match.residuals",
+    "Clicks": "match.result", "MatchResult": "match.result", "RunnerUp": "match.result",
+    "FitOptions": "match.viewpoint", "ViewpointFit": "match.viewpoint", "closed_form_start": "match.viewpoint",
+    "fit_viewpoint": "match.viewpoint", "mirror_rotation": "match.viewpoint",
+    "match_clip": "match.clip", "match_annotations": "match.run", "MatchConfig": "match.config",
+    "load_annotations": "match.annotations",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import read_document, write_text_atomic
+from base.errors import InputError
+from base.files import read_document, write_text_atomic
 from match.result import Clicks
 
 _TOP_KEYS = {"image_size", "fps", "frames"}

@@ -7,7 +7,7 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from capture.settings import StageConfig
+from base.config import StageConfig
 from match.presets import DEFAULT, PAPER, IndexOptions, MatchSettings, ViterbiOptions
 from match.viewpoint import FitOptions
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.skeleton import COCO_BONES, PARTS_8
+from base.joints import COCO_BONES, PARTS_8
 from match.annotations import Annotations
 from match.result import MatchResult
 from teaching.library import Library
@@ -104,7 +104,7 @@ def plot_pose(result: MatchResult, path: Path) -> Path:
 
 
 def _save(fig, path: Path) -> Path:
-    from capture.fileio import atomic_path
+    from base.files import atomic_path
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:

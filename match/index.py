@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import atomic_path
-from capture.skeleton import LIMB_JOINTS
+from base.errors import InputError
+from base.files import atomic_path
+from base.joints import LIMB_JOINTS
 from teaching.library import Library
 
 log = logging.getLogger(__name__)

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.errors import InputError
+from base.errors import InputError
+from base.joints import parts_for
 from match.presets import DEFAULT, SMOOTHING, MatchSettings
-from match.residuals import Targets, build_targets, parts_for
+from match.residuals import Targets, build_targets
 from match.result import Clicks, MatchResult, RunnerUp
 from match.viewpoint import ViewpointFit, fit_viewpoint
 from teaching.library import Library

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.errors import ShapeError
+from base.errors import ShapeError
 
 
 def procrustes_align(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:

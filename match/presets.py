@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from match.residuals import RESIDUALS, parts_for
+from base.joints import parts_for
+from match.residuals import RESIDUALS
 from match.viewpoint import FitOptions
 
 SMOOTHING = ("none", "3tap", "viterbi")
@@ -20,7 +21,7 @@ INDEX_MODES = ("auto", "on", "off")
 
 @dataclass(frozen=True)
 class ViterbiOptions:
-    """The clip path's transition cost (see :mod:`match.viterbi`)."""
+    """The clip path's transition cost (see :mod:`match.clip`)."""
 
     # Measured on clips of 3-12 frames 1-4 apart (same tempo, another performer, and one 0.8-1.25x as fast): a
     # slack of a whole frame lets the path drift a library row per step for free where the scores cannot place it.

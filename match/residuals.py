@@ -21,32 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capture.camera import frozen_array
-from capture.errors import InputError
-from capture.skeleton import PARTS_4, PARTS_8, LimbPart
+from base.arrays import frozen_array
+from base.errors import InputError
+from base.joints import LimbPart
 
 RESIDUALS = ("line", "point", "normal_tangential")
 _SQRT3 = np.sqrt(3.0)
-
-#: The torso's sides: not limbs, but clicked joints span them too (used by ``parts = "all"``).
-PARTS_TORSO: tuple[LimbPart, ...] = (
-    LimbPart("shoulders", "left_shoulder", "right_shoulder"), LimbPart("hips", "left_hip", "right_hip"),
-    LimbPart("left_side", "left_shoulder", "left_hip"), LimbPart("right_side", "right_shoulder", "right_hip"),
-)
-#: Every part a fit can use: the 8 limb parts and the torso's 4 sides.
-PARTS_ALL: tuple[LimbPart, ...] = PARTS_8 + PARTS_TORSO
-
-
-def parts_for(parts) -> tuple[LimbPart, ...]:
-    """``4`` (paper: upper arms, thighs), ``8`` (+ forearms, shins) or ``"all"`` (+ the torso's sides), or a tuple
-    of :class:`LimbPart` as is."""
-    if isinstance(parts, tuple):
-        return parts
-    table = {4: PARTS_4, 8: PARTS_8, "all": PARTS_ALL}
-    if parts not in table:
-        raise ValueError(f"parts must be 4, 8 or 'all', got {parts!r}")
-    return table[parts]
-
 
 def hesse_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The paper's line through clicked points A and B.

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import frozen_array
-from capture.errors import InputError
-from capture.skeleton import LIMB_JOINTS, mirror_name
+from base.arrays import frozen_array
+from base.errors import InputError
+from base.joints import LIMB_JOINTS, mirror_name
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 
 __all__ = ["Clicks", "MatchResult", "PerspectiveCamera", "RunnerUp", "WeakPerspectiveCamera"]

@@ -19,14 +19,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from capture.errors import InputError
-from capture.fileio import write_text_atomic
+from base.errors import InputError
+from base.files import write_text_atomic
 from match.annotations import Annotations, load_annotations
+from match.clip import match_clip
 from match.config import PRESET_KEYS, MatchConfig
 from match.index import cache_path, load_or_build
 from match.presets import MatchSettings
 from match.result import MatchResult
-from match.viterbi import match_clip
 from teaching.library import Library
 from teaching.teaching_set import TeachingSet
 

@@ -16,12 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import frozen_array, rotation_angle_deg
-from capture.errors import ShapeError
+from base.arrays import frozen_array
+from base.errors import ShapeError
+from base.losses import check_loss, irls_weights, rho
+from base.poses import rotation_angle_deg
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.perspective import depth_ratio, make_project_perspective, project_weak, skew
 from match.residuals import Targets
-from match.robust import check_loss, irls_weights, rho
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
 CAMERAS = ("weak", "perspective")

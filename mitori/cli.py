@@ -11,7 +11,7 @@ import argparse
 import logging
 import sys
 
-from capture.errors import MitoriError
+from base.errors import MitoriError
 from mitori import __version__
 from mitori.commands import COMMANDS
 

@@ -15,11 +15,11 @@ from typing import Any
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from capture.calibrate_config import CalibrateConfig
-from capture.errors import ConfigError
-from capture.fileio import read_document, write_text_atomic
+from base.errors import ConfigError
+from base.files import read_document, write_text_atomic
+from capture.calibration.config import CalibrateConfig
 from match.config import MatchConfig
-from mitori.demo_config import DemoConfig
+from mitori.demo.config import DemoConfig
 from mitori.session_config import InputsConfig, RunTable
 from teaching.config import TeachConfig
 from triangulate.config import TriangulateConfig

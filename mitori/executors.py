@@ -10,7 +10,7 @@ import contextlib
 import logging
 from concurrent.futures import ProcessPoolExecutor
 
-from capture.errors import ConfigError
+from base.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

@@ -19,7 +19,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from capture.errors import ConfigError
+from base.errors import ConfigError
 from match import run as match_run
 from mitori.config import RunConfig, save_resolved
 from mitori.executors import open_executor
@@ -53,7 +53,9 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
     if inputs.calibration:
         calibration = _path(base, inputs.calibration)
     else:
-        from capture import calibrate_run  # OpenCV, only when there is board footage to calibrate from
+        from capture.calibration import (
+            run as calibrate_run,  # OpenCV, only when there is board footage to calibrate from
+        )
 
         calibration, report = out / "calibration.toml", out / "calibration_report"
         detections = {}

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from pydantic import BaseModel
 
-from capture.fileio import file_sha256, package_version, write_text_atomic
+from base.files import file_sha256, package_version, write_text_atomic
 
 log = logging.getLogger(__name__)
 

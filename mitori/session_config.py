@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from capture.settings import StageConfig
+from base.config import StageConfig
 
 
 class Trial(StageConfig):

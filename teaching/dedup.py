@@ -4,15 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.errors import ShapeError
-from capture.skeleton import PARTS_4, PARTS_8, LimbPart, Skeleton
-
-
-def parts_for(n_parts: int) -> tuple[LimbPart, ...]:
-    """The 4-part (upper arms, thighs) or 8-part (+ forearms, shins) set."""
-    if n_parts not in (4, 8):
-        raise ValueError(f"parts must be 4 or 8, got {n_parts}")
-    return PARTS_4 if n_parts == 4 else PARTS_8
+from base.errors import ShapeError
+from base.joints import PARTS_8, LimbPart, Skeleton
 
 
 def body_axes(xyz: np.ndarray, joint_names, parts: tuple[LimbPart, ...] = PARTS_8) -> np.ndarray:

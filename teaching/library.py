@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import frozen_array
-from capture.errors import ShapeError
+from base.arrays import frozen_array
+from base.errors import ShapeError
 
 
 @dataclass(frozen=True, eq=False)

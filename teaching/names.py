@@ -6,8 +6,7 @@ import logging
 
 import numpy as np
 
-from capture.keypoints.layouts import canonical_name
-from capture.skeleton import COCO17
+from base.joints import COCO17, canonical_name
 from triangulate.motion import Motion3D
 
 log = logging.getLogger(__name__)

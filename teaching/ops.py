@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import file_sha256, package_version
-from capture.skeleton import COCO17
-from teaching.dedup import parts_for, remove_duplicates
+from base.errors import InputError
+from base.files import file_sha256, package_version
+from base.joints import COCO17, parts_for
+from teaching.dedup import remove_duplicates
 from teaching.names import joint_order
 from teaching.teaching_set import StoredMotion, TeachingSet
 from triangulate.formats import read_motion, read_motion_quality, write_motion

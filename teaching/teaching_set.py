@@ -28,8 +28,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from capture.errors import InputError, NotFoundError
-from capture.fileio import AtomicFile, package_version
+from base.errors import InputError, NotFoundError
+from base.files import AtomicFile, package_version
 from teaching.library import Library
 from triangulate.motion import Motion3D
 

@@ -6,9 +6,9 @@ import zlib
 
 import numpy as np
 import pytest
-
-from capture.camera import CameraGroup
 from rigs import make_rig
+
+from capture.cameras.group import CameraGroup
 
 
 @pytest.fixture

@@ -1,13 +1,18 @@
-"""Stage 2 — triangulate: 2D tracks and cameras -> 3D joint trajectories."""
+"""Stage 2 — triangulate: 2D tracks and cameras -> 3D joint trajectories; motion files.
 
-from triangulate.dlt import Triangulation, reprojection_error, triangulate, triangulate_points
-from triangulate.filters import butterworth, fill_gaps, savitzky_golay
-from triangulate.motion import Motion3D
-from triangulate.refine import RefineOptions, refine_clip
-from triangulate.robust import triangulate_robust
-from triangulate.tracks import triangulate_tracks
+Names load on first use: ``import triangulate.config`` imports neither scipy nor h5py.
+"""
 
-__all__ = [
-    "Motion3D", "RefineOptions", "Triangulation", "butterworth", "fill_gaps", "refine_clip", "reprojection_error",
-    "savitzky_golay", "triangulate", "triangulate_points", "triangulate_robust", "triangulate_tracks",
-]
+from base.lazy import lazy_exports
+
+_EXPORTS = {
+    "Triangulation": "triangulate.dlt", "triangulate_points": "triangulate.dlt",
+    "triangulate": "triangulate.points", "reprojection_error": "triangulate.points",
+    "triangulate_robust": "triangulate.robust", "choose_people": "triangulate.people",
+    "butterworth": "triangulate.filters", "fill_gaps": "triangulate.filters", "savitzky_golay": "triangulate.filters",
+    "Motion3D": "triangulate.motion", "RefineOptions": "triangulate.refine", "refine_clip": "triangulate.refine",
+    "triangulate_tracks": "triangulate.reconstruct", "TriangulateConfig": "triangulate.config",
+    "read_motion": "triangulate.formats", "write_motion": "triangulate.formats",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from capture.settings import StageConfig
+from base.config import StageConfig
 
 
 class TriangulateConfig(StageConfig):

@@ -13,10 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.errors import ShapeError
+from capture.cameras.group import CameraGroup
 from triangulate.observations import (
-    Observations, check_xy, matmul_rows, normal_equations, prepare, squared_errors, to_cameras_first, whitening,
+    Observations,
+    matmul_rows,
+    normal_equations,
+    prepare,
+    squared_errors,
+    to_cameras_first,
+    whitening,
 )
 
 # Upper triangle of the symmetric 4x4 normal matrix that the inhomogeneous solve needs: A (6) and b (3).
@@ -134,7 +139,7 @@ def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.n
     return X, H
 
 
-def _finish(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: np.ndarray, min_cameras: int,
+def finish_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: np.ndarray, min_cameras: int,
             gauss_newton_iters: int, M: np.ndarray | None = None) -> Triangulation:
     """Gauss-Newton on the used observations, then errors and covariances; NaN with too few cameras."""
     M = whitening(cameras, obs.u) if M is None else M
@@ -156,68 +161,15 @@ def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
                        min_cameras: int = 2, gauss_newton_iters: int = 0) -> Triangulation:
     """Weighted DLT of every point (all observing cameras), with errors, cameras used and covariances.
 
-    Args and raises: as :func:`triangulate`. Returns a :class:`Triangulation`.
+    Args and raises: as :func:`triangulate.points.triangulate`. Returns a :class:`Triangulation`.
     """
     obs = prepare(cameras, xy, score)
-    X = _dlt(cameras, obs, min_cameras)
-    return _finish(cameras, X, obs, obs.seen & np.isfinite(X).all(-1)[:, None], min_cameras, gauss_newton_iters)
+    X = dlt_points(cameras, obs, min_cameras)
+    return finish_points(cameras, X, obs, obs.seen & np.isfinite(X).all(-1)[:, None], min_cameras, gauss_newton_iters)
 
 
-def _dlt(cameras: CameraGroup, obs: Observations, min_cameras: int) -> np.ndarray:
+def dlt_points(cameras: CameraGroup, obs: Observations, min_cameras: int) -> np.ndarray:
     """``(N, 3)`` weighted DLT points of prepared observations; NaN with fewer than ``min_cameras``."""
     X = solve_normal(summed_terms(cameras, obs))
     X[obs.seen.sum(1) < max(min_cameras, 2)] = np.nan
     return X
-
-
-def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, min_cameras: int = 2,
-                *, robust: bool = False, max_reproj_error_px: float = 10.0, gauss_newton_iters: int = 0) -> np.ndarray:
-    """Triangulate 2D observations by the confidence-weighted linear DLT.
-
-    Each observation is undistorted to normalised coordinates; the weighted DLT is solved in closed form for
-    the whole batch at once. Optionally the result is refined by Gauss-Newton on the pixel reprojection error
-    (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``robust`` drops
-    cameras that disagree (:func:`triangulate.robust.triangulate_robust`).
-
-    Args:
-        cameras: the C calibrated cameras.
-        xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
-        score: ``(C, ...)`` confidences >= 0 (weights); default all 1. Zero weight means unused.
-        min_cameras: fewer observing (robust: consistent) cameras than this gives NaN; at least 2 are needed.
-        robust: gate each camera on its reprojection error, keeping the largest consistent camera set.
-        max_reproj_error_px: the robust gate, pixels.
-        gauss_newton_iters: Gauss-Newton steps on the reprojection error after the DLT (0: plain DLT).
-
-    Returns:
-        ``(..., 3)`` world points, metres; NaN where fewer than ``min_cameras`` cameras saw the point.
-
-    Raises:
-        ShapeError: ``xy`` or ``score`` does not match the cameras.
-    """
-    if robust:
-        from triangulate.robust import triangulate_robust
-
-        return triangulate_robust(cameras, xy, score, min_cameras=min_cameras, gauss_newton_iters=gauss_newton_iters,
-                                  max_reproj_error_px=max_reproj_error_px).xyz
-    if gauss_newton_iters > 0:
-        return triangulate_points(cameras, xy, score, min_cameras=min_cameras,
-                                  gauss_newton_iters=gauss_newton_iters).xyz
-    obs = prepare(cameras, xy, score)
-    return _dlt(cameras, obs, min_cameras).reshape(obs.batch + (3,))
-
-
-def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Pixel distance between observations and the projections of ``xyz`` (with distortion).
-
-    Args:
-        xyz: ``(..., 3)`` world points, metres.
-        xy: ``(C, ..., 2)`` observed pixels.
-
-    Returns:
-        ``(C, ...)`` pixels; NaN where either side is missing.
-    """
-    proj = cameras.project(xyz)
-    xy, _ = check_xy(cameras, xy, None)
-    if xy.shape != proj.shape:
-        raise ShapeError("xy", str(proj.shape), xy.shape)
-    return np.linalg.norm(proj - xy, axis=-1)

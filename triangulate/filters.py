@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from capture.errors import ShapeError
+from base.errors import ShapeError
 
 
 def _check(xyz) -> np.ndarray:

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import write_text_atomic
+from base.errors import InputError
+from base.files import write_text_atomic
 from triangulate.motion import Motion3D, load_motion_npz, save_motion_npz
 
 _UNIT_SCALE = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
@@ -58,7 +58,7 @@ def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, 
     """
     suffix = _suffix(path)
     if suffix == ".npz":
-        from capture.npz import read_npz
+        from base.npz import read_npz
 
         arrays = {k: v for k, v in read_npz(path, ()).items() if k in QUALITY_KEYS}       # other arrays: not ours
     elif suffix in (".h5", ".hdf5"):

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import atomic_path
+from base.errors import InputError
+from base.files import atomic_path
 from triangulate.motion import Motion3D
 
 _UNIT_SCALE = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}

@@ -7,8 +7,8 @@ import os
 import h5py
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import atomic_path
+from base.errors import InputError
+from base.files import atomic_path
 from triangulate.motion import Motion3D
 
 SCHEMA = "mitori.motion"

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import frozen_array
-from capture.errors import InputError, ShapeError
-from capture.fileio import atomic_path
-from capture.npz import names_of, read_npz, scalar_of
+from base.arrays import frozen_array
+from base.errors import InputError, ShapeError
+from base.files import atomic_path
+from base.npz import names_of, read_npz, scalar_of
 
 
 @dataclass(frozen=True, eq=False)

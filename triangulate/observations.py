@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.distortion import distort_fisheye, pinhole_jacobian
-from capture.errors import ShapeError
+from base.errors import ShapeError
+from capture.cameras.distortion import distort_fisheye, pinhole_jacobian
+from capture.cameras.group import CameraGroup
 
 _FD_STEP = 1e-6  # normalised units: central differences of the fisheye model are then accurate to ~1e-10
 # OpenBLAS threads a product once m n k >= 262 144 (65 536 x 4), and a tall-skinny one (17 000 x 24 times

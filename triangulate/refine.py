@@ -26,7 +26,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 from tqdm import tqdm
 
-from capture.camera import CameraGroup
+from capture.cameras.group import CameraGroup
 from triangulate.observations import Observations, normal_equations
 
 log = logging.getLogger(__name__)

@@ -16,8 +16,8 @@ import logging
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from triangulate.dlt import Triangulation, _finish, camera_terms, solve_normal
+from capture.cameras.group import CameraGroup
+from triangulate.dlt import Triangulation, camera_terms, finish_points, solve_normal
 from triangulate.observations import Observations, prepare, squared_errors, whitening
 
 log = logging.getLogger(__name__)
@@ -96,4 +96,4 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         X[doubtful], used[doubtful] = X_d, inliers
     log.debug("robust triangulation: %d of %d points had a camera beyond %.1f px; %.1f%% of observations dropped",
               doubtful.size, len(X), max_reproj_error_px, 100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
-    return _finish(cameras, X, obs, used, max(min_cameras, 2), gauss_newton_iters, M)
+    return finish_points(cameras, X, obs, used, max(min_cameras, 2), gauss_newton_iters, M)

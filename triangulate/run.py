@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.fileio import write_text_atomic
+from base.files import write_text_atomic
+from capture.cameras.group import CameraGroup
 from capture.keypoints import read_tracks
 from triangulate.config import TriangulateConfig
 from triangulate.motion import save_motion_npz
-from triangulate.tracks import triangulate_tracks
+from triangulate.people import choose_people
+from triangulate.reconstruct import triangulate_tracks
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +45,7 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
         FileNotFoundError, ConfigError, InputError: unreadable or inconsistent inputs (names the file).
     """
     cameras = CameraGroup.load(calibration)
-    tr = read_tracks(tracks, fps=fps, layout=layout, cameras=cameras)
+    tr = read_tracks(tracks, fps=fps, layout=layout, cameras=cameras, choose_people=choose_people)
     motion, quality = triangulate_tracks(cameras, tr, name=name, conf=conf)
     output = Path(output)
     report = dict(quality["summary"], camera_names=list(tr.camera_names), config=conf.model_dump(mode="json"))

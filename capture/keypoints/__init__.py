@@ -1,23 +1,24 @@
-"""2D keypoint readers: detector outputs (OpenPose, COCO-style, DeepLabCut, plain CSV/NPZ) -> ``Tracks2D``.
+"""2D keypoints: detector outputs (OpenPose, COCO-style, DeepLabCut, plain CSV/NPZ) and layouts -> ``Tracks2D``.
 
-:func:`read_tracks` is the front door: one source per camera, formats detected from the path.
+:func:`read_tracks` is the front door: one source per camera, formats detected from the path. Names load on
+first use.
 """
 
-from capture.keypoints.coco import read_coco
-from capture.keypoints.deeplabcut import read_deeplabcut
-from capture.keypoints.detections import Detections
-from capture.keypoints.layouts import (
-    BODY_25, BODY_25B, CANONICAL_ORDER, COCO_17, COCO_18, HALPE_26, LAYOUTS, KeypointLayout, canonical_name,
-    get_layout,
-)
-from capture.keypoints.openpose import read_openpose
-from capture.keypoints.people import choose_people
-from capture.keypoints.plain import read_plain_csv, read_plain_npz
-from capture.keypoints.tracks import detect_format, read_detections, read_tracks, tracks_from_detections
+from base.lazy import lazy_exports
 
-__all__ = [
-    "BODY_25", "BODY_25B", "CANONICAL_ORDER", "COCO_17", "COCO_18", "HALPE_26", "LAYOUTS", "Detections",
-    "KeypointLayout", "canonical_name", "choose_people", "detect_format", "get_layout", "read_coco",
-    "read_deeplabcut", "read_detections", "read_openpose", "read_plain_csv", "read_plain_npz", "read_tracks",
-    "tracks_from_detections",
-]
+_LAYOUTS = ("BODY_25", "BODY_25B", "COCO_17", "COCO_18", "HALPE_26", "LAYOUTS", "KeypointLayout", "get_layout",
+            "layout_for_size")
+_EXPORTS = {
+    **{name: "capture.keypoints.layouts" for name in _LAYOUTS},
+    "CANONICAL_ORDER": "base.joints", "canonical_name": "base.joints",
+    "Detections": "capture.keypoints.person_detections", "Tracks2D": "capture.keypoints.tracks2d",
+    "load_tracks_npz": "capture.keypoints.tracks2d", "save_tracks_npz": "capture.keypoints.tracks2d",
+    "read_coco": "capture.keypoints.coco", "read_deeplabcut": "capture.keypoints.deeplabcut",
+    "read_openpose": "capture.keypoints.openpose", "read_plain_csv": "capture.keypoints.plain",
+    "read_plain_npz": "capture.keypoints.plain", "FORMATS": "capture.keypoints.readers",
+    "detect_format": "capture.keypoints.readers", "read_detections": "capture.keypoints.readers",
+    "read_tracks": "capture.keypoints.readers", "tracks_from_detections": "capture.keypoints.readers",
+    "most_confident": "capture.keypoints.readers",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.fileio import read_document
-from capture.keypoints.detections import Detections, frame_number, keypoint_rows, pack
+from base.errors import InputError
+from base.files import read_document
 from capture.keypoints.layouts import KeypointLayout, get_layout
+from capture.keypoints.person_detections import Detections, frame_number, keypoint_rows, pack
 
 
 def read_coco(path: str | os.PathLike, layout: str | KeypointLayout | None = None, joints=None) -> Detections:

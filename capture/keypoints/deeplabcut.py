@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.keypoints.detections import Detections, frame_number
-from capture.keypoints.layouts import CANONICAL_ORDER, canonical_name
+from base.errors import InputError
+from base.joints import CANONICAL_ORDER, canonical_name
+from capture.keypoints.person_detections import Detections, frame_number
 
 
 def read_deeplabcut(path: str | os.PathLike, joints=None) -> Detections:

@@ -1,7 +1,7 @@
 """Keypoint layouts of common 2D detectors, mapped onto mitori's canonical joint names.
 
-Canonical names are COCO's 17 (:data:`capture.skeleton.COCO17`) plus the extras below (``neck``,
-``pelvis``, ``head_top``, feet). A layout lists, for each index of a detector's keypoint array, its canonical
+Canonical names are COCO's 17 (:data:`base.joints.COCO17`) plus the extras of :data:`base.joints.EXTRA_JOINTS`
+(``neck``, ``pelvis``, ``head_top``, feet). A layout lists, for each index of a detector's keypoint array, its canonical
 name, or ``None`` for a keypoint mitori has no name for.
 """
 
@@ -10,14 +10,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from capture.skeleton import COCO17
-
-#: Joints beyond COCO-17 that some layouts provide, in the order they follow COCO-17 in outputs.
-EXTRA_JOINTS: tuple[str, ...] = (
-    "neck", "pelvis", "head_top", "left_big_toe", "left_small_toe", "left_heel",
-    "right_big_toe", "right_small_toe", "right_heel",
-)
-CANONICAL_ORDER: tuple[str, ...] = COCO17 + EXTRA_JOINTS
+from base.joints import CANONICAL_ORDER, COCO17
 
 _FEET = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
 
@@ -108,27 +101,3 @@ def layout_for_size(size: int, name: str | KeypointLayout | None = None) -> Keyp
         raise ValueError(f"no known layout has {size} keypoints (known: "
                          f"{', '.join(f'{n} ({l.size})' for n, l in LAYOUTS.items())})")
     return _BY_SIZE[size]
-
-
-_SIDES = {"l": "left", "left": "left", "r": "right", "right": "right"}
-
-
-def canonical_name(name: str) -> str:
-    """A free-form joint name (``LShoulder``, ``Left Shoulder``, ``shoulder_l``, ``MidHip``) -> canonical.
-
-    Names that match no canonical joint come back lower-case with underscores, so they are kept, not lost.
-    """
-    spaced = re.sub(r"([a-z])([A-Z])", r"\1_\2", re.sub(r"^([LR])(?=[A-Z][a-z])", r"\1_", name.strip()))
-    parts = [p for p in re.split(r"[^a-z0-9]+", spaced.lower()) if p]
-    if not parts:
-        return name
-    aliases = {"midhip": "pelvis", "mid_hip": "pelvis", "hip_centre": "pelvis", "hip_center": "pelvis",
-               "head": "head_top", "upper_neck": "neck"}
-    side = None
-    if parts[0] in _SIDES and len(parts) > 1:
-        side, parts = _SIDES[parts[0]], parts[1:]
-    elif parts[-1] in _SIDES and len(parts) > 1:
-        side, parts = _SIDES[parts[-1]], parts[:-1]
-    base = "_".join(parts)
-    base = aliases.get(base, base)
-    return f"{side}_{base}" if side else base

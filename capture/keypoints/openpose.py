@@ -12,9 +12,9 @@ import json
 import os
 from pathlib import Path
 
-from capture.errors import InputError
-from capture.keypoints.detections import Detections, frame_number, json_files, keypoint_rows, pack
+from base.errors import InputError
 from capture.keypoints.layouts import KeypointLayout, get_layout
+from capture.keypoints.person_detections import Detections, frame_number, json_files, keypoint_rows, pack
 
 _KEY = "pose_keypoints_2d"
 
@@ -29,7 +29,7 @@ def read_openpose(folder: str | os.PathLike, layout: str | KeypointLayout | None
         joints: canonical joint names to keep (default: every named joint of the layout).
 
     Returns:
-        :class:`~capture.keypoints.detections.Detections` with every person of every frame.
+        :class:`~capture.keypoints.person_detections.Detections` with every person of every frame.
 
     Raises:
         FileNotFoundError: no such folder.

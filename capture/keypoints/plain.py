@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.errors import InputError
-from capture.keypoints.detections import Detections
-from capture.keypoints.layouts import canonical_name
-from capture.npz import names_of, read_npz
+from base.errors import InputError
+from base.joints import canonical_name
+from base.npz import names_of, read_npz
+from capture.keypoints.person_detections import Detections
 
 
 def read_plain_csv(path: str | os.PathLike, joints=None) -> Detections:

@@ -6,7 +6,7 @@ import argparse
 import re
 from pathlib import Path
 
-from capture.errors import ConfigError
+from base.errors import ConfigError
 from mitori.commands.common import add_config_args
 
 _NUMBER = r"(\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)"
@@ -72,7 +72,7 @@ def parse_cameras(items: list[str]) -> dict[str, list[str]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from capture import calibrate_run
+    from capture.calibration import run as calibrate_run
     from mitori.config import load_config
 
     config = load_config(args.config, board_overrides(args.board) + args.overrides)

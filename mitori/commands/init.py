@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from capture.fileio import write_text_atomic
+    from base.files import write_text_atomic
     from mitori.config import commented_template
 
     path = args.folder / "session.toml"

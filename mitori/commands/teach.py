@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from capture.errors import ConfigError
+from base.errors import ConfigError
 
 
 def add_parser(sub) -> None:

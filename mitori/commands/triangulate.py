@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
 
 def keypoint_sources(values: list[str]):
     """``[NAME=]PATH`` arguments -> one path, a list of paths, or ``{name: path}``; ConfigError if mixed."""
-    from capture.errors import ConfigError
+    from base.errors import ConfigError
 
     named = [v.partition("=") for v in values]
     if all(sep for _, sep, _ in named):
@@ -49,7 +49,7 @@ def keypoint_sources(values: list[str]):
 
 
 def run(args: argparse.Namespace) -> int:
-    from capture.errors import ConfigError
+    from base.errors import ConfigError
     from mitori.config import load_config
     from triangulate.run import main
 

@@ -12,15 +12,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.tracks import Tracks2D
+from capture.cameras.group import CameraGroup
+from capture.keypoints.tracks2d import Tracks2D
 from mitori.synthetic.body import (
-    LIMBS, ROTATION_JOINTS, SEGMENT_RATIOS, BodyPose, BodyProportions, body_proportions, forward_kinematics,
-    rotation_zyx, standing_pose,
+    LIMBS,
+    ROTATION_JOINTS,
+    SEGMENT_RATIOS,
+    BodyPose,
+    BodyProportions,
+    body_proportions,
+    forward_kinematics,
+    rotation_zyx,
+    standing_pose,
 )
+from mitori.synthetic.camera_rigs import broadcast_camera, look_at, ring_rig
 from mitori.synthetic.observe import click, inside_image, observe
 from mitori.synthetic.posing import REFERENCE_BODY, perform
-from mitori.synthetic.rig import broadcast_camera, look_at, ring_rig
 from mitori.synthetic.squat_motion import SQUAT_PHASES, squat, squat_pose
 from mitori.synthetic.swing import SWING_PHASES, batting_swing, swing_phases, swing_pose
 from triangulate.motion import Motion3D

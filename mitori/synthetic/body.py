@@ -11,8 +11,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from capture.camera import frozen_array
-from capture.skeleton import COCO17
+from base.arrays import frozen_array
+from base.joints import COCO17
 
 #: Segment lengths as fractions of stature H (Drillis & Contini 1966, as drawn in Winter, "Biomechanics and
 #: Motor Control of Human Movement", fig. 4.1). Landmark heights follow: ankle 0.039 H, knee 0.285 H,
@@ -228,7 +228,7 @@ def forward_kinematics(body: BodyProportions, pose: BodyPose) -> np.ndarray:
         pose: F frames of root pose and joint rotations.
 
     Returns:
-        ``(F, 17, 3)`` world coordinates in :data:`capture.skeleton.COCO17` order, metres.
+        ``(F, 17, 3)`` world coordinates in :data:`base.joints.COCO17` order, metres.
     """
     offsets = body.offsets()
     frames = {"pelvis": pose.root_rot}

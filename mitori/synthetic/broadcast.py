@@ -11,9 +11,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.skeleton import COCO17, LIMB_JOINTS, mirror_name
-from mitori.synthetic import (ROTATION_JOINTS, BodyPose, batting_swing, body_proportions, broadcast_camera,
-                              perform, rotation_zyx, squat)
+from base.joints import COCO17, LIMB_JOINTS, mirror_name
+from mitori.synthetic import (
+    ROTATION_JOINTS,
+    BodyPose,
+    batting_swing,
+    body_proportions,
+    broadcast_camera,
+    perform,
+    rotation_zyx,
+    squat,
+)
 from mitori.synthetic.posing import REFERENCE_BODY
 from triangulate.motion import Motion3D
 

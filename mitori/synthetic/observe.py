@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.tracks import Tracks2D
+from capture.cameras.group import CameraGroup
+from capture.keypoints.tracks2d import Tracks2D
 from triangulate.motion import Motion3D
 
 # Detector-like confidences: clean points around 0.85, gross outliers around 0.7; the ranges overlap, so a
@@ -51,7 +51,7 @@ def observe(cameras: CameraGroup, motion: Motion3D, noise_px: float = 1.0, dropo
         seed: seed of every draw.
 
     Returns:
-        :class:`~capture.tracks.Tracks2D` with ``xy (C, F, J, 2)`` and scores in [0.05, 1] where observed.
+        :class:`~capture.keypoints.tracks2d.Tracks2D` with ``xy (C, F, J, 2)`` and scores in [0.05, 1] where observed.
     """
     if not (np.isfinite(noise_px) and noise_px >= 0):
         raise ValueError(f"noise_px: expected a non-negative std in pixels, got {noise_px}")
@@ -82,10 +82,10 @@ def click(camera: CameraGroup, xyz: np.ndarray, joint_names, joints, noise_px: f
     """Noisy 2D clicks of the named joints of one 3D pose, as a user would place them in one camera's image.
 
     Args:
-        camera: a one-camera :class:`~capture.camera.CameraGroup`.
+        camera: a one-camera :class:`~capture.cameras.group.CameraGroup`.
         xyz: ``(J, 3)`` the pose, metres.
         joint_names: ``(J,)`` names of the rows of ``xyz``.
-        joints: names of the joints to click, e.g. :data:`capture.skeleton.LIMB_JOINTS`.
+        joints: names of the joints to click, e.g. :data:`base.joints.LIMB_JOINTS`.
         noise_px: std of the click noise per coordinate, pixels.
         seed: seed of the noise.
 

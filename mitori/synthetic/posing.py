@@ -11,9 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.skeleton import COCO17
+from base.joints import COCO17
 from mitori.synthetic.body import (
-    ROTATION_JOINTS, BodyPose, BodyProportions, axis_rotation, body_proportions, forward_kinematics,
+    ROTATION_JOINTS,
+    BodyPose,
+    BodyProportions,
+    axis_rotation,
+    body_proportions,
+    forward_kinematics,
     rotation_zyx,
 )
 

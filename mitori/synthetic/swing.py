@@ -12,10 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.skeleton import COCO17
+from base.joints import COCO17
 from mitori.synthetic.body import BodyPose, BodyProportions
 from mitori.synthetic.posing import (
-    REFERENCE_BODY, frame_fractions, jitter, perform, phase_frames, smooth_keys, smoothstep, solve_pose,
+    REFERENCE_BODY,
+    frame_fractions,
+    jitter,
+    perform,
+    phase_frames,
+    smooth_keys,
+    smoothstep,
+    solve_pose,
 )
 from triangulate.motion import Motion3D
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.boards import BoardDetection, Checkerboard, CharucoBoard, as_gray, board_from_spec
-from capture.errors import InputError
-from mitori.synthetic.boards import intrinsic_board_poses, pixel_rays, render_board
-from mitori.synthetic.rig import ring_rig
+from base.errors import InputError
+from capture.calibration.boards import BoardDetection, CharucoBoard, Checkerboard, as_gray, board_from_spec
+from mitori.synthetic.board_views import intrinsic_board_poses, pixel_rays, render_board
+from mitori.synthetic.camera_rigs import ring_rig
 
 CHARUCO = CharucoBoard(7, 5, 0.04, 0.03)
 CHECKER = Checkerboard(8, 6, 0.03)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from capture.calibration_io import load_calibration
-from capture.camera import CameraGroup
-from capture.errors import ConfigError
 from rigs import make_rig
+
+from base.errors import ConfigError
+from capture.cameras.group import CameraGroup, load_calibration
 
 POSE2SIM = """
 [int_cam01_img]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-
-from capture.camera import CameraGroup
-from capture.errors import ShapeError
 from rigs import make_rig
+
+from base.errors import ShapeError
+from capture.cameras.group import CameraGroup
 
 
 def _one_camera(dist=(0, 0, 0, 0, 0), fisheye=False):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.boards import BoardDetection
-from capture.detections_io import load_detections, save_detections
-from capture.errors import InputError
+from base.errors import InputError
+from capture.calibration.board_detections import load_detections, save_detections
+from capture.calibration.boards import BoardDetection
 
 
 def _views(rng):

@@ -6,11 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.boards import Checkerboard, CharucoBoard
-from capture.camera import CameraGroup
-from capture.errors import InputError
-from capture.intrinsics import calibrate_intrinsics, detect_views
-from mitori.synthetic.boards import intrinsic_board_poses, pixel_rays, render_board
+from base.errors import InputError
+from capture.calibration.boards import CharucoBoard, Checkerboard
+from capture.calibration.intrinsics import calibrate_intrinsics, detect_views
+from capture.cameras.group import CameraGroup
+from mitori.synthetic.board_views import intrinsic_board_poses, pixel_rays, render_board
 
 CHARUCO = CharucoBoard(7, 5, 0.04, 0.03)
 CHECKER = Checkerboard(8, 6, 0.03)

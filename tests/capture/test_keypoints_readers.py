@@ -8,12 +8,22 @@ import h5py
 import numpy as np
 import pytest
 
-from capture.errors import InputError
+from base.errors import InputError
+from base.joints import COCO17
 from capture.keypoints import (
-    BODY_25, BODY_25B, COCO_18, HALPE_26, canonical_name, get_layout, read_coco, read_deeplabcut,
-    read_openpose, read_plain_csv, read_plain_npz, read_tracks,
+    BODY_25,
+    BODY_25B,
+    COCO_18,
+    HALPE_26,
+    canonical_name,
+    get_layout,
+    read_coco,
+    read_deeplabcut,
+    read_openpose,
+    read_plain_csv,
+    read_plain_npz,
+    read_tracks,
 )
-from capture.skeleton import COCO17
 
 
 def _person(layout, rng, conf=0.9):

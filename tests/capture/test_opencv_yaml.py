@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from capture.errors import ConfigError
-from capture.opencv_yaml import load_opencv_yaml, save_opencv_yaml
 from rigs import make_rig
+
+from base.errors import ConfigError
+from capture.cameras.opencv_yaml import load_opencv_yaml, save_opencv_yaml
 
 INTRI = """%YAML:1.0
 ---

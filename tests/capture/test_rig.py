@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.boards import BoardDetection, Checkerboard, CharucoBoard
-from capture.calib_metrics import camera_errors, compare_cameras
-from capture.calibrate_config import CalibrateConfig
-from capture.camera import CameraGroup
-from capture.errors import InputError
-from capture.rig_calibration import calibrate_rig
-from mitori.synthetic.boards import board_detections, rig_board_poses
-from mitori.synthetic.rig import look_at, ring_rig
+from base.errors import InputError
+from capture.calibration.boards import BoardDetection, CharucoBoard, Checkerboard
+from capture.calibration.camera_errors import camera_errors, compare_cameras
+from capture.calibration.config import CalibrateConfig
+from capture.calibration.rig import calibrate_rig
+from capture.cameras.group import CameraGroup
+from mitori.synthetic.board_views import board_detections, rig_board_poses
+from mitori.synthetic.camera_rigs import look_at, ring_rig
 
 BOARD = CharucoBoard(10, 7, 0.1, 0.075)
 

@@ -3,12 +3,12 @@
 import json
 
 import pytest
+from test_matcher import make_library, synthetic_motion
 
-from capture.errors import InputError
+from base.errors import InputError
 from match.annotations import AnnotatedFrame, Annotations, load_annotations, save_annotations
 from match.matcher import match_clicks
 from match.result import Clicks
-from test_matcher import make_library, synthetic_motion
 
 GOOD = {"image_size": [1920, 1080], "fps": 59.94,
         "frames": [{"frame": 3, "clip": "a", "points": {"left_shoulder": [100, 200], "left_elbow": [110, 260]}}]}

@@ -2,15 +2,15 @@
 
 import numpy as np
 import pytest
+from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
+from match.clip import best_path, match_clip, transition_cost
 from match.index import CoarseIndex, cache_path, load_or_build, save_index
 from match.matcher import match_clicks, readings
 from match.presets import DEFAULT, IndexOptions, ViterbiOptions
 from match.result import Clicks
-from match.viterbi import best_path, match_clip, transition_cost
 from mitori.synthetic.broadcast import held_out_scene, make_query
 from teaching.library import Library
-from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
 
 def test_transition_cost_respects_time_order_motions_and_the_frame_rate():

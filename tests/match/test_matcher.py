@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from capture.errors import InputError
-from capture.skeleton import COCO17, LIMB_JOINTS
+from base.errors import InputError
+from base.joints import COCO17, LIMB_JOINTS
 from match.matcher import ambiguity, match_clicks, smooth_scores
 from match.presets import DEFAULT, PAPER
 from match.result import Clicks, WeakPerspectiveCamera

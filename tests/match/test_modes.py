@@ -5,16 +5,16 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
+from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
-from capture.camera import rotation_angle_deg
-from capture.skeleton import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
+from base.joints import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
+from base.poses import rotation_angle_deg
 from match.config import MatchConfig
 from match.matcher import match_clicks
 from match.presets import DEFAULT, PAPER
 from match.residuals import hesse_line
 from match.result import Clicks
 from match.viewpoint import closed_form_start, mirror_rotation, plane_normal
-from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
 K = 24
 

@@ -4,11 +4,18 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from capture.skeleton import PARTS_4, PARTS_8
+from base.joints import PARTS_4, PARTS_8
 from match.residuals import build_targets, hesse_line, line_distances
 from match.result import Clicks
-from match.viewpoint import (FitOptions, closed_form_start, fit_viewpoint, mirror_rotation, plane_normal,
-                             project_centred, rotation_exp)
+from match.viewpoint import (
+    FitOptions,
+    closed_form_start,
+    fit_viewpoint,
+    mirror_rotation,
+    plane_normal,
+    project_centred,
+    rotation_exp,
+)
 
 JOINTS_8 = tuple(dict.fromkeys(j for p in PARTS_8 for j in (p.proximal, p.distal)))   # the 12 limb joints
 JOINTS_4 = tuple(dict.fromkeys(j for p in PARTS_4 for j in (p.proximal, p.distal)))   # the paper's 8 points

@@ -10,13 +10,13 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.boards import CharucoBoard
-from capture.calib_metrics import camera_errors
-from capture.camera import CameraGroup
+from capture.calibration.boards import CharucoBoard
+from capture.calibration.camera_errors import camera_errors
+from capture.cameras.group import CameraGroup
 from mitori.cli import main
 from mitori.commands.calibrate import board_overrides
-from mitori.synthetic.boards import intrinsic_board_poses, pixel_rays, render_board, render_charuco_views
-from mitori.synthetic.rig import ring_rig
+from mitori.synthetic.board_views import intrinsic_board_poses, pixel_rays, render_board, render_charuco_views
+from mitori.synthetic.camera_rigs import ring_rig
 
 BOARD = CharucoBoard(7, 5, 0.04, 0.03)
 BOARD_ARG = "charuco:7x5:0.04:0.03"

@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 import pytest
+from rigs import make_rig
 
 from mitori.cli import main
-from rigs import make_rig
 
 
 def _cli(*args, cwd=None):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from capture.errors import ConfigError
+from base.errors import ConfigError
 from mitori.config import RunConfig, config_to_toml, load_config, parse_override, save_resolved
 
 

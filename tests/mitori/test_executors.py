@@ -45,7 +45,7 @@ def test_dask_cluster_matches_in_process(inputs, tmp_path):
 
 
 def test_unreachable_scheduler_is_a_config_error(inputs, tmp_path):
-    from capture.errors import ConfigError
+    from base.errors import ConfigError
 
     with pytest.raises(ConfigError, match="cannot be reached"):
         _run(inputs, tmp_path, "x", "run.scheduler='tcp://127.0.0.1:9'")

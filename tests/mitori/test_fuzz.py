@@ -12,9 +12,8 @@ import json
 import random
 import tomllib
 
-import tomli_w
-
 import pytest
+import tomli_w
 
 from mitori.cli import main
 from mitori.config import load_config

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from capture.skeleton import COCO17, LIMB_JOINTS
+from base.joints import COCO17, LIMB_JOINTS
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
 from match.result import Clicks
 from mitori.cli import main

@@ -5,10 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.skeleton import COCO17, LIMB_JOINTS
+from base.joints import COCO17, LIMB_JOINTS
 from mitori.synthetic import (
-    REFERENCE_BODY, SWING_PHASES, batting_swing, body_proportions, broadcast_camera, click, demo_scene,
-    forward_kinematics, look_at, observe, ring_rig, squat, standing_pose, swing_phases, swing_pose,
+    REFERENCE_BODY,
+    SWING_PHASES,
+    batting_swing,
+    body_proportions,
+    broadcast_camera,
+    click,
+    demo_scene,
+    forward_kinematics,
+    look_at,
+    observe,
+    ring_rig,
+    squat,
+    standing_pose,
+    swing_phases,
+    swing_pose,
 )
 from mitori.synthetic.posing import smooth_keys
 from triangulate.motion import Motion3D

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from capture.skeleton import COCO17
+from base.joints import COCO17
 from triangulate import Motion3D
 from triangulate.formats import write_motion
 

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from capture.tracks import save_tracks_npz
+from capture.keypoints.tracks2d import save_tracks_npz
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
 from triangulate.motion import Motion3D
 

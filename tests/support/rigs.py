@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from capture.camera import CameraGroup
+from capture.cameras.group import CameraGroup
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

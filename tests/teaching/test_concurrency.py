@@ -12,8 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from capture.errors import InputError
-from capture.skeleton import COCO17
+from base.errors import InputError
+from base.joints import COCO17
 from teaching import TeachingSet, ops
 from triangulate import Motion3D
 
@@ -21,7 +21,7 @@ WRITER = textwrap.dedent("""
     import sys, time, numpy as np
     from teaching import TeachingSet
     from triangulate import Motion3D
-    from capture.skeleton import COCO17
+    from base.joints import COCO17
     with TeachingSet(sys.argv[1], "a") as ts:
         ts.add_motion(Motion3D(np.zeros((5000, 17, 3)), COCO17, 60.0, "new"))
         print("written", flush=True)

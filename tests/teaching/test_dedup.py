@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from capture.skeleton import COCO17, PARTS_4
+from base.joints import COCO17, PARTS_4
 from teaching.dedup import body_axes, remove_duplicates
 
 

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from capture.skeleton import COCO17
+from base.joints import COCO17
 from teaching import ops
 from teaching.names import canonical_name, map_joints
 from teaching.teaching_set import TeachingSet
@@ -151,7 +151,7 @@ def test_add_keeps_the_triangulation_quality_of_the_kept_frames(tmp_path, rng):
 
 
 def test_add_rejects_malformed_quality_without_touching_the_set(tmp_path, rng):
-    from capture.errors import InputError
+    from base.errors import InputError
     from triangulate.motion import save_motion_npz
 
     ops.add(tmp_path / "set.h5", _moving(rng, name="first"))

@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from capture.errors import InputError
-from capture.skeleton import COCO17
+from base.errors import InputError
+from base.joints import COCO17
 from teaching import TeachingSet
 from triangulate import Motion3D
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from capture.errors import InputError, ShapeError
-from capture.tracks import Tracks2D
 from rigs import make_rig
+
+from base.errors import InputError, ShapeError
+from capture.keypoints.tracks2d import Tracks2D
 from triangulate import reprojection_error, triangulate, triangulate_tracks
 
 

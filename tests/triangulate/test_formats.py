@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.errors import InputError
-from capture.skeleton import COCO17
+from base.errors import InputError
+from base.joints import COCO17
 from triangulate import Motion3D
 from triangulate.formats import read_motion, write_motion
 

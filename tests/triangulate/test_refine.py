@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.skeleton import COCO17, COCO_BONES
+from base.joints import COCO17, COCO_BONES
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
 from triangulate import butterworth, fill_gaps, refine_clip, savitzky_golay, triangulate_robust, triangulate_tracks
 from triangulate.config import TriangulateConfig
@@ -64,7 +64,7 @@ def test_gaps_are_bridged_by_smoothness_and_long_gaps_stay_nan(swing):
     xy = tracks.xy.copy()
     xy[:, 40:45, 9] = np.nan           # a 5-frame gap of the left wrist in every camera
     xy[:, 60:100, 10] = np.nan         # a 40-frame gap of the right wrist
-    from capture.tracks import Tracks2D
+    from capture.keypoints.tracks2d import Tracks2D
 
     gappy = Tracks2D(xy, np.where(np.isnan(xy).any(-1), 0, tracks.score), tracks.joint_names,
                      tracks.camera_names, tracks.fps)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rigs import make_rig
 from scipy.optimize import least_squares
 
 from mitori.synthetic import ring_rig
-from rigs import make_rig
 from triangulate import triangulate, triangulate_points, triangulate_robust
 
 

@@ -1,0 +1,112 @@
+"""File helpers shared by every stage: atomic writes, content hashes, reading TOML/JSON documents."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+
+from base.errors import InputError
+
+
+class AtomicFile:
+    """A temporary file beside ``path`` that :meth:`commit` renames over ``path``, or :meth:`abort` deletes.
+
+    The rename is atomic on POSIX, so a reader (or an interrupted run) sees either the old file or the new
+    one, never a half-written file; readers that already opened the old file keep reading it undisturbed.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        os.close(fd)
+        self.tmp = Path(tmp)
+
+    def commit(self) -> None:
+        """Move the temporary file over ``path``, keeping the old file's permissions (mkstemp makes 0600)."""
+        mode = self.path.stat().st_mode & 0o777 if self.path.exists() else 0o644
+        os.chmod(self.tmp, mode)
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.tmp)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; on success rename it over ``path``, on failure delete it."""
+    atomic = AtomicFile(path)
+    try:
+        yield atomic.tmp
+        atomic.commit()
+    finally:
+        atomic.abort()
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def package_version() -> str:
+    """The installed mitori distribution's version (``0+unknown`` when run from a bare checkout)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mitori")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+def read_document(path: str | os.PathLike, what: str, fmt: str, error: type | None = None):
+    """Parse a TOML or JSON file.
+
+    Args:
+        path: the file.
+        what: what the file is, for the not-found message (``"calibration file"``).
+        fmt: ``"toml"`` or ``"json"``.
+        error: the error class for unparsable content (a ``MitoriError`` subclass; default ``InputError``).
+
+    Raises:
+        FileNotFoundError: no such file.
+        error: not valid UTF-8 TOML/JSON; the message names the file.
+    """
+    error = error or InputError
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: {what} not found")
+    is_toml = fmt == "toml"
+    try:
+        text = path.read_text(encoding="utf-8")
+        return tomllib.loads(text) if is_toml else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"not a valid {'TOML' if is_toml else 'JSON'} file ({exc})", path) from None
+
+
+@contextlib.contextmanager
+def quiet_fd2():
+    """Send file descriptor 2 to /dev/null for the duration (C libraries' direct writes)."""
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)

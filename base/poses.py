@@ -1,0 +1,47 @@
+"""Pose algebra on ``b_from_a (..., 3, 4)`` rigid transforms, metres: a point X maps to ``R @ X + t``.
+
+Names read right to left: ``compose(a_from_b, b_from_c)`` is ``a_from_c``. Rotations are proper 3x3 matrices;
+rotation vectors (axis times angle, radians) go through :class:`scipy.spatial.transform.Rotation`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def compose(a_from_b: np.ndarray, b_from_c: np.ndarray) -> np.ndarray:
+    """``a_from_c`` from ``a_from_b`` and ``b_from_c``, ``(..., 3, 4)`` poses (broadcast)."""
+    R = a_from_b[..., :3] @ b_from_c[..., :3]
+    t = (a_from_b[..., :3] @ b_from_c[..., 3:])[..., 0] + a_from_b[..., 3]
+    return np.concatenate([R, t[..., None]], axis=-1)
+
+
+def invert(a_from_b: np.ndarray) -> np.ndarray:
+    """``b_from_a`` of ``(..., 3, 4)`` poses."""
+    Rt = np.swapaxes(a_from_b[..., :3], -1, -2)
+    return np.concatenate([Rt, -(Rt @ a_from_b[..., 3:])], axis=-1)
+
+
+def centers(cam_from_world: np.ndarray) -> np.ndarray:
+    """``(..., 3, 4)`` poses -> ``(..., 3)`` the origin of each camera frame in world coordinates, ``-R^T t``."""
+    return -np.einsum("...ji,...j->...i", cam_from_world[..., :3], cam_from_world[..., 3])
+
+
+def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """The angle of the rotation between ``Ra (..., 3, 3)`` and ``Rb (..., 3, 3)``, degrees (broadcast)."""
+    cos = (np.einsum("...ij,...ij->...", np.asarray(Ra, float), np.asarray(Rb, float)) - 1) / 2
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def from_rotvec(rotvec: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``(n, 3)`` rotation vectors (rad) and ``(n, 3)`` translations -> ``(n, 3, 4)`` poses."""
+    from scipy.spatial.transform import Rotation
+
+    return np.concatenate([Rotation.from_rotvec(rotvec).as_matrix(), np.asarray(t)[..., None]], axis=-1)
+
+
+def to_rotvec(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, 3, 4)`` poses -> ``(n, 3)`` rotation vectors (rad) and ``(n, 3)`` translations."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(poses[..., :3]).as_rotvec(), poses[..., 3]

@@ -1,0 +1,142 @@
+"""The calibration stage as the CLI runs it: board images on disk -> calibration TOML (+ report).
+
+Inputs per camera are image files, directories of images (natural order: ``frame_2`` before ``frame_10``),
+glob patterns or videos (sampled every ``every_n_frames``). Everything is computed before anything is
+written, so a failure leaves no output behind.
+"""
+
+from __future__ import annotations
+
+import glob
+import logging
+import os
+import re
+from pathlib import Path
+
+from base.errors import InputError
+from capture.calibration.boards import Board, board_from_spec
+from capture.calibration.config import CalibrateConfig
+from capture.calibration.images import VIDEO_SUFFIXES
+from capture.calibration.intrinsics import calibrate_intrinsics
+from capture.calibration.report import write_intrinsics_report, write_rig_report
+from capture.calibration.rig import calibrate_rig
+from capture.cameras.group import load_calibration
+
+log = logging.getLogger(__name__)
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+
+
+def board_from_config(conf: CalibrateConfig) -> Board:
+    """The board that ``[calibrate]`` describes."""
+    return board_from_spec(conf.board, conf.squares_x, conf.squares_y, conf.square_m, conf.marker_m, conf.dictionary)
+
+
+def _natural_key(path: Path):
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
+
+
+def expand_sources(sources: list[str | os.PathLike]) -> list[Path]:
+    """Image files, directories (their images, natural order), glob patterns and videos -> a list of paths.
+
+    Raises:
+        FileNotFoundError: a path that does not exist and matches nothing.
+        InputError: a directory without images.
+    """
+    out: list[Path] = []
+    for source in sources:
+        path = Path(source)
+        if path.is_dir():
+            images = sorted((p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES + VIDEO_SUFFIXES),
+                            key=_natural_key)
+            if not images:
+                raise InputError("directory holds no images or videos", path)
+            out.extend(images)
+        elif path.exists():
+            out.append(path)
+        elif any(ch in str(source) for ch in "*?["):
+            matches = sorted((Path(p) for p in glob.glob(str(source))), key=_natural_key)
+            if not matches:
+                raise FileNotFoundError(f"{source}: no files match this pattern")
+            out.extend(matches)
+        else:
+            raise FileNotFoundError(f"{path}: image or video not found")
+    return out
+
+
+def _metadata(conf: CalibrateConfig, rms_px: float) -> dict:
+    return {"adjusted": True, "error": round(float(rms_px), 6),
+            "calibrate": conf.model_dump(mode="json", exclude_none=True)}
+
+
+def main_intrinsics(conf: CalibrateConfig, images: list, output: Path, name: str = "cam_0",
+                    report_dir: Path | None = None) -> Path:
+    """Calibrate one camera from board images; write a one-camera calibration TOML (and a report).
+
+    Raises:
+        FileNotFoundError, InputError: unreadable images; a fit that failed (the reason is the message).
+    """
+    board = board_from_config(conf)
+    result = calibrate_intrinsics(expand_sources(images), board, conf.fisheye, every_n=conf.every_n_frames,
+                                  min_corners=conf.min_corners, view_outlier_factor=conf.view_outlier_factor,
+                                  max_view_rms_px=conf.max_view_rms_px, min_coverage=conf.min_coverage,
+                                  parallel_deg=conf.parallel_deg)
+    if not result:
+        raise InputError(f"camera {name}: {result.reason}")
+    result.camera(name).save(output, _metadata(conf, result.rms_px))
+    if report_dir is not None:
+        write_intrinsics_report(result, name, report_dir)
+    log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
+    return Path(output)
+
+
+def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, report_dir: Path | None = None,
+             intrinsics: Path | None = None) -> Path:
+    """Calibrate a rig from synchronised board images per camera; write the calibration TOML (and a report).
+
+    Args:
+        conf: the ``[calibrate]`` settings.
+        cameras: camera name -> its image/video sources (see :func:`expand_sources`), in view order.
+        output: the calibration TOML to write.
+        report_dir: where to write ``report.json`` and the PNGs (None: no report).
+        intrinsics: a calibration TOML whose K and dist to use (None: calibrate them from the same views).
+    """
+    views = {name: _views(sources) for name, sources in cameras.items()}
+    known = load_calibration(intrinsics) if intrinsics is not None else None
+    return _write_rig(calibrate_rig(views, board_from_config(conf), known, conf), conf, output, report_dir)
+
+
+def _views(sources: list) -> list[Path] | Path:
+    """One camera's views: its image paths, or its single video."""
+    paths = expand_sources(sources)
+    return paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
+
+
+def _write_rig(result, conf: CalibrateConfig, output: Path, report_dir: Path | None) -> Path:
+    """Save a rig result's calibration TOML (and report)."""
+    result.cameras.save(output, _metadata(conf, result.rms_px))
+    if report_dir is not None:
+        write_rig_report(result, report_dir)
+    log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
+    return Path(output)
+
+
+def main_detect(conf: CalibrateConfig, sources: list, output: Path) -> Path:
+    """Detect the ``[calibrate]`` board in one camera's views (images, folders, globs or a video); write the
+    detections (see :mod:`capture.calibration.board_detections`) for :func:`main_rig_detections`."""
+    from capture.calibration.board_detections import save_detections
+    from capture.calibration.intrinsics import detect_views
+
+    detections, labels = detect_views(_views(sources), board_from_config(conf), conf.every_n_frames)
+    save_detections(detections, labels, output)
+    return Path(output)
+
+
+def main_rig_detections(conf: CalibrateConfig, detections: dict[str, Path], output: Path,
+                        report_dir: Path | None = None) -> Path:
+    """:func:`main_rig` from per-camera detection files written by :func:`main_detect`."""
+    from capture.calibration.board_detections import load_detections
+
+    result = calibrate_rig({name: load_detections(path) for name, path in detections.items()},
+                           board_from_config(conf), None, conf)
+    return _write_rig(result, conf, output, report_dir)
