@@ -51,8 +51,8 @@ def rig_case(n_cameras: int, n_views: int, scipy: bool) -> list[dict]:
     rows = [_row(f"{n_cameras} cams: chained pairwise (no BA)", result.initial, truth, float("nan"))]
     for solver in (["schur", "scipy"] if scipy else ["schur"]):
         t0 = time.perf_counter()
-        adjusted = bundle_adjust(lens, result.initial.cam_from_world, boards0, BOARD.corners, obs,
-                                 solver=solver, max_nfev=100 if solver == "schur" else 1000)
+        conf = CalibrateConfig(ba_solver=solver, max_iterations=100 if solver == "schur" else 1000)
+        adjusted = bundle_adjust(lens, result.initial.cam_from_world, boards0, BOARD.corners, obs, conf)
         seconds = time.perf_counter() - t0
         cams = type(truth)(truth.names, truth.K, truth.dist, adjusted.cam_from_world, truth.image_wh)
         rows.append(_row(f"{n_cameras} cams: BA {solver}", cams, truth, seconds, rows[0]))

@@ -31,7 +31,7 @@ from base.joints import COCO17, parts_for
 from base.poses import rotation_angle_deg
 from match.clip import match_clip
 from match.matcher import match_clicks
-from match.presets import DEFAULT, PAPER
+from match.config import DEFAULT, PAPER
 from match.residuals import build_targets
 from match.result import Clicks
 from match.run import prepare_index
@@ -43,16 +43,16 @@ from teaching.library import Library
 MODES = {
     "paper (4 line 3tap)": PAPER,
     "default": DEFAULT,
-    "8 point e_n, no swap penalty": DEFAULT.with_(score="e_n", swap_penalty_px=0.0),
-    "rss none": DEFAULT.with_(smoothing="none"),
-    "4 point 3tap": DEFAULT.with_(parts=4),
-    "8 line 3tap": DEFAULT.with_(residual="line"),
-    "8 point none": DEFAULT.with_(smoothing="none"),
-    "8 point, no swap/robust": DEFAULT.with_(swap=False, robust="none"),
-    "all point": DEFAULT.with_(parts="all"),
-    "8 normal_tangential": DEFAULT.with_(residual="normal_tangential"),
-    "8 point cauchy": DEFAULT.with_(robust="cauchy"),
-    "8 point perspective": DEFAULT.with_(camera="perspective"),
+    "8 point e_n, no swap penalty": DEFAULT.model_copy(update={"score": "e_n", "swap_penalty_px": 0.0}),
+    "rss none": DEFAULT.model_copy(update={"smoothing": "none"}),
+    "4 point 3tap": DEFAULT.model_copy(update={"parts": 4}),
+    "8 line 3tap": DEFAULT.model_copy(update={"residual": "line"}),
+    "8 point none": DEFAULT.model_copy(update={"smoothing": "none"}),
+    "8 point, no swap/robust": DEFAULT.model_copy(update={"swap": False, "fit.loss": "linear"}),
+    "all point": DEFAULT.model_copy(update={"parts": "all"}),
+    "8 normal_tangential": DEFAULT.model_copy(update={"residual": "normal_tangential"}),
+    "8 point cauchy": DEFAULT.model_copy(update={"fit.loss": "cauchy"}),
+    "8 point perspective": DEFAULT.model_copy(update={"fit.camera": "perspective"}),
 }
 NOISE_ALL = (0.0, 2.0, 5.0, 10.0)
 CAMERA_OK_DEG = 15.0      # a fitted camera this close to the true one (rotation) counts as right
@@ -142,7 +142,7 @@ def clip_table(n_clips: int) -> list[str]:
     library = make_library(lib)
     lines = ["", "| clips (6 frames, one camera, σ 5 px) | frames apart | scenario | right motion | ±1 frame "
              "| ±1 (pose) |", "|---|---|---|---|---|---|"]
-    modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.with_(smoothing="viterbi")))
+    modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.model_copy(update={"smoothing": "viterbi"})))
     for gap in (2, 4):
         for scenario, motions in scenarios.items():
             for name, settings in modes:

@@ -19,7 +19,7 @@ import numpy as np
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
 from triangulate import refine_clip, triangulate, triangulate_robust
 from triangulate.observations import prepare, whitening
-from triangulate.refine import RefineOptions
+from triangulate.config import TriangulateConfig
 
 
 def baseline_dlt(cameras, xy):
@@ -103,11 +103,12 @@ def main() -> None:
     sub = slice(0, max(args.frames // 10, 1))
     X, dt = timed(lambda: baseline_dlt(rig, clean.xy[:, sub]), 1)
     rows.append(("baseline: per-point SVD loop", truth[sub][..., 0].size / dt, *errors_mm(X, truth[sub])))
-    X, dt = timed(lambda: triangulate(rig, clean.xy, clean.score))
+    dlt, dlt_gn = TriangulateConfig(robust=False, gauss_newton_iters=0), TriangulateConfig(robust=False)
+    X, dt = timed(lambda: triangulate(rig, clean.xy, clean.score, dlt))
     rows.append(("mitori DLT", n / dt, *errors_mm(X, truth)))
-    X, dt = timed(lambda: triangulate(rig, clean.xy, clean.score, gauss_newton_iters=1))
+    X, dt = timed(lambda: triangulate(rig, clean.xy, clean.score, dlt_gn))
     rows.append(("mitori DLT + 1 Gauss-Newton step", n / dt, *errors_mm(X, truth)))
-    X, dt = timed(lambda: triangulate(rig, dirty.xy, dirty.score))
+    X, dt = timed(lambda: triangulate(rig, dirty.xy, dirty.score, dlt))
     rows.append(("mitori DLT, 5 % outliers", n / dt, *errors_mm(X, truth)))
     R, dt = timed(lambda: triangulate_robust(rig, dirty.xy, dirty.score))
     rows.append(("mitori robust, 5 % outliers", n / dt, *errors_mm(R.xyz, truth)))
@@ -118,7 +119,7 @@ def main() -> None:
     def smooth():
         obs = prepare(rig, long_tracks.xy, long_tracks.score)
         used = np.moveaxis(tri.used, 0, -1).reshape(-1, len(rig))
-        return refine_clip(rig, tri.xyz, obs, whitening(rig, obs.u), used, RefineOptions(smooth_sigma_m=0.0015))[0]
+        return refine_clip(rig, tri.xyz, obs, whitening(rig, obs.u), used, TriangulateConfig(smooth_sigma_mm=1.5))[0]
 
     X, dt = timed(smooth, 1)
     rows.append((f"mitori temporal refinement ({args.long_frames} frames)", long_motion.xyz[..., 0].size / dt,

@@ -16,7 +16,7 @@ import numpy as np
 
 from base.errors import InputError
 from match.matcher import choose, score_frames
-from match.presets import DEFAULT, MatchSettings, ViterbiOptions
+from match.config import DEFAULT, MatchConfig, ViterbiConfig
 from match.result import Clicks, MatchResult
 from teaching.library import Library
 
@@ -35,7 +35,7 @@ def _states(e: np.ndarray) -> np.ndarray:
 
 
 def transition_cost(library: Library, prev: np.ndarray, rows: np.ndarray, dq: float, clip_fps: float,
-                    options: ViterbiOptions) -> np.ndarray:
+                    options: ViterbiConfig) -> np.ndarray:
     """``(len(prev), len(rows))`` cost of stepping from library rows ``prev`` to ``rows`` over ``dq`` clip frames, px.
 
     inf across motions and for steps back in time.
@@ -49,7 +49,7 @@ def transition_cost(library: Library, prev: np.ndarray, rows: np.ndarray, dq: fl
 
 
 def best_path(library: Library, e: np.ndarray, query_frames, clip_fps: float,
-              options: ViterbiOptions = ViterbiOptions()) -> np.ndarray:
+              options: ViterbiConfig | None = None) -> np.ndarray:
     """The library row of each annotated frame on the lowest-cost path.
 
     Args:
@@ -62,6 +62,7 @@ def best_path(library: Library, e: np.ndarray, query_frames, clip_fps: float,
     Returns:
         ``(T,)`` library rows; -1 everywhere when no finite path exists (e.g. a frame with no finite score).
     """
+    options = DEFAULT.viterbi if options is None else options
     e, q = np.asarray(e, float), np.asarray(query_frames, float)
     if len(q) == 0:
         return np.zeros(0, int)
@@ -83,15 +84,15 @@ def best_path(library: Library, e: np.ndarray, query_frames, clip_fps: float,
     return np.array([states[t][k] for t, k in enumerate(path)], dtype=int)
 
 
-def match_clip(library: Library, frames: list[Clicks], clip_fps: float, settings: MatchSettings = DEFAULT,
+def match_clip(library: Library, frames: list[Clicks], clip_fps: float, conf: MatchConfig | None = None,
                index=None, clip: str = "") -> list[MatchResult]:
-    """Match the annotated frames of one clip; with ``settings.smoothing == "viterbi"`` jointly (best path).
+    """Match the annotated frames of one clip; with ``conf.smoothing == "viterbi"`` jointly (best path).
 
     Args:
         library: N teaching frames.
         frames: the clip's clicked frames (distinct frame numbers, any order).
         clip_fps: the clip's frame rate (the annotation file's ``fps``).
-        settings: as for :func:`match.matcher.match_clicks`.
+        conf: as for :func:`match.matcher.match_clicks`.
         index: a :class:`match.index.CoarseIndex` of ``library``, or None.
         clip: the clip id recorded in the results.
 
@@ -102,19 +103,20 @@ def match_clip(library: Library, frames: list[Clicks], clip_fps: float, settings
     Raises:
         InputError: a frame with fewer than 3 usable parts.
     """
+    conf = DEFAULT if conf is None else conf
     scores = []
     for c in frames:
         try:
-            scores.append(score_frames(library, c, settings, index))
+            scores.append(score_frames(library, c, conf, index))
         except InputError as exc:
             raise InputError(f"frame {c.frame}{f' of clip {clip!r}' if clip else ''}: {exc.detail}") from None
-    if settings.smoothing != "viterbi" or len(frames) < 2:
-        return [choose(library, s, settings, clip=clip) for s in scores]
+    if conf.smoothing != "viterbi" or len(frames) < 2:
+        return [choose(library, s, conf, clip=clip) for s in scores]
     order = np.argsort([c.frame for c in frames], kind="stable")
     path = best_path(library, np.stack([scores[i].ranked for i in order]), [frames[i].frame for i in order],
-                     clip_fps, settings.viterbi)
+                     clip_fps, conf.viterbi)
     if path[0] < 0:
         log.warning("clip %r: no finite path through the teaching frames; matching its frames one by one", clip)
-        return [choose(library, s, settings, clip=clip) for s in scores]
+        return [choose(library, s, conf, clip=clip) for s in scores]
     best = dict(zip(order.tolist(), path.tolist()))
-    return [choose(library, s, settings, best=best[i], clip=clip) for i, s in enumerate(scores)]
+    return [choose(library, s, conf, best=best[i], clip=clip) for i, s in enumerate(scores)]

@@ -28,6 +28,7 @@ import numpy as np
 from base.errors import InputError
 from base.files import atomic_path
 from base.joints import LIMB_JOINTS
+from match.config import IndexConfig
 from teaching.library import Library
 
 log = logging.getLogger(__name__)
@@ -86,8 +87,10 @@ class CoarseIndex:
         return self.features.nbytes
 
     @classmethod
-    def build(cls, library: Library, n_views: int = 64) -> "CoarseIndex":
-        """Project every frame of ``library`` from ``n_views`` directions (in chunks of frames)."""
+    def build(cls, library: Library, n_views: int | None = None) -> "CoarseIndex":
+        """Project every frame of ``library`` from ``n_views`` directions (None: ``[match.index] views``), in
+        chunks of frames."""
+        n_views = IndexConfig.default("views") if n_views is None else n_views
         joints = tuple(j for j in LIMB_JOINTS if j in library.joint_names)
         if len(joints) < 3:
             raise InputError(f"teaching set has only {list(joints)} of the limb joints; an index needs 3")
@@ -209,11 +212,13 @@ def load_index(path: str | os.PathLike, key: str) -> CoarseIndex | None:
         return None
 
 
-def load_or_build(library: Library, n_views: int = 64, cache: str | os.PathLike | None = None) -> CoarseIndex:
+def load_or_build(library: Library, n_views: int | None = None, cache: str | os.PathLike | None = None
+                  ) -> CoarseIndex:
     """The index of ``library``: from ``cache`` when it is valid and current, else built (and written there).
 
     A cache that cannot be written (a read-only directory) is logged and skipped.
     """
+    n_views = IndexConfig.default("views") if n_views is None else n_views
     key = library_key(library, n_views)
     if cache is not None:
         found = load_index(cache, key)

@@ -18,7 +18,7 @@ import numpy as np
 
 from base.errors import InputError
 from base.joints import parts_for
-from match.presets import DEFAULT, SMOOTHING, MatchSettings
+from match.config import DEFAULT, SMOOTHING, MatchConfig
 from match.residuals import Targets, build_targets
 from match.result import Clicks, MatchResult, RunnerUp
 from match.viewpoint import ViewpointFit, fit_viewpoint
@@ -31,18 +31,19 @@ AMBIGUITY_WINDOW = 3
 NOT_PROPOSED = "not proposed by the coarse index"
 
 
-def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str = "3tap") -> np.ndarray:
+def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None = None) -> np.ndarray:
     """Smooth per-frame scores over neighbouring teaching frames, never across a motion boundary.
 
     Args:
         e: ``(N,)`` scores, pixels; +inf (or NaN) marks a failed frame.
         motion_index: ``(N,)`` motion of each frame, frames grouped motion after motion.
         smoothing: ``"3tap"`` (mean of the finite taps among n-1, n, n+1 of the same motion); ``"none"`` and
-            ``"viterbi"`` (which smooths over the clip instead) return ``e``.
+            ``"viterbi"`` (which smooths over the clip instead) return ``e``. None: the ``[match]`` default.
 
     Returns:
         ``(N,)`` smoothed scores; a failed centre stays +inf.
     """
+    smoothing = DEFAULT.smoothing if smoothing is None else smoothing
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}, got {smoothing!r}")
     e = np.where(np.isfinite(e), e, np.inf)
@@ -90,7 +91,7 @@ class FrameScores:
         fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
         pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
-        e: ``(N,)`` scores (``settings.score``: ``e_n`` or ``rss``), pixels (inf: failed or not fitted);
+        e: ``(N,)`` scores (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not fitted);
             e_w: ``(N,)`` smoothed.
         eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
         reasons: ``(N,)`` why a row has no score.
@@ -119,33 +120,34 @@ def frame_score(fit: ViewpointFit, score: str) -> np.ndarray:
     return np.where(np.isfinite(fit.e), np.sqrt(np.maximum(fit.cost, 0.0)), np.inf)
 
 
-def readings(clicks: Clicks, settings: MatchSettings) -> tuple[Targets, ...]:
-    """The clicks as labelled and (``settings.swap``) left/right-swapped, as fit targets.
+def readings(clicks: Clicks, conf: MatchConfig) -> tuple[Targets, ...]:
+    """The clicks as labelled and (``conf.swap``) left/right-swapped, as fit targets.
 
     Raises:
         InputError: fewer than 3 usable parts.
     """
-    parts = parts_for(settings.parts)
-    plain = build_targets(clicks, parts, settings.residual, tangential_weight=settings.tangential_weight)
-    if not settings.swap:
+    parts = parts_for(conf.parts)
+    plain = build_targets(clicks, parts, conf.residual, tangential_weight=conf.tangential_weight)
+    if not conf.swap:
         return (plain,)
-    return plain, build_targets(clicks.swapped(), parts, settings.residual,
-                                tangential_weight=settings.tangential_weight)
+    return plain, build_targets(clicks.swapped(), parts, conf.residual,
+                                tangential_weight=conf.tangential_weight)
 
 
-def score_frames(library: Library, clicks: Clicks, settings: MatchSettings = DEFAULT, index=None) -> FrameScores:
+def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None) -> FrameScores:
     """Fit the teaching frames (all, or the index's candidates and their neighbours) to ``clicks``.
 
     Args:
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
         clicks: one broadcast frame's clicked joints, pixels.
-        settings: parts, residual, swap, fit and smoothing.
+        conf: parts, residual, swap, fit and smoothing.
         index: a :class:`match.index.CoarseIndex` of ``library`` to search through, or None to fit every frame.
 
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
     """
-    targets = readings(clicks, settings)
+    conf = DEFAULT if conf is None else conf
+    targets = readings(clicks, conf)
     absent = [j for j in targets[0].joint_names if j not in library.joint_names]
     if absent:
         raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
@@ -157,13 +159,13 @@ def score_frames(library: Library, clicks: Clicks, settings: MatchSettings = DEF
         if index is None:
             rows = np.arange(n)
         else:
-            proposed = index.candidates((t,), settings.index.candidates, sims[r:r + 1])
-            rows = _with_neighbours(library, proposed, settings.smoothing == "3tap")
+            proposed = index.candidates((t,), conf.index.candidates, sims[r:r + 1])
+            rows = _with_neighbours(library, proposed, conf.smoothing == "3tap")
             eligible[proposed] = True
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
-                            settings.fit)
+                            conf.fit)
         fits.append(fit)
-        e_r[r, rows] = frame_score(fit, settings.score) + (settings.swap_penalty_px if r == 1 else 0.0)
+        e_r[r, rows] = frame_score(fit, conf.score) + (conf.swap_penalty_px if r == 1 else 0.0)
         pos_r[r, rows] = np.arange(len(rows))
         reasons = np.full(n, NOT_PROPOSED if index is not None else "", dtype=object)
         reasons[rows] = np.array(fit.reasons, dtype=object)
@@ -174,7 +176,7 @@ def score_frames(library: Library, clicks: Clicks, settings: MatchSettings = DEF
     reading = np.where(pos >= 0, reading, 0)
     pos = pos_r[reading, cols]
     reasons = np.array(reasons_r, dtype=object)[reading, cols]
-    e_w = smooth_scores(e, library.motion_index, settings.smoothing)
+    e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
                        tuple(reasons.tolist()))
 
@@ -189,13 +191,13 @@ def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np
     return np.unique(near[library.motion_index[near] == library.motion_index[home]])
 
 
-def choose(library: Library, scores: FrameScores, settings: MatchSettings, best: int | None = None,
+def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int | None = None,
            clip: str = "") -> MatchResult:
     """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible ``e_w``)."""
     ranked = scores.ranked
     if best is None:
         if len(ranked) == 0 or not np.isfinite(ranked).any():
-            return _failed(library, scores, settings, _failure_summary(scores.reasons), clip)
+            return _failed(library, scores, conf, _failure_summary(scores.reasons), clip)
         best = int(np.argmin(ranked))
     fit = scores.fits[scores.reading[best]]
     i = scores.pos[best]
@@ -211,7 +213,7 @@ def choose(library: Library, scores: FrameScores, settings: MatchSettings, best:
         swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
         ambiguity=ambiguity(ranked, library.motion_index, best), mirror_ambiguity=fit.mirror_ambiguity(i),
-        runner_up=_runner(library, ranked, best, rival), residual=settings.residual, smoothing=settings.smoothing,
+        runner_up=_runner(library, ranked, best, rival), residual=conf.residual, smoothing=conf.smoothing,
         query_frame=scores.clicks.frame, clip=clip)
 
 
@@ -223,15 +225,16 @@ def _runner(library: Library, ranked: np.ndarray, best: int, rival: int) -> Runn
                     float(ranked[rival]), float(ratio))
 
 
-def match_clicks(library: Library, clicks: Clicks, settings: MatchSettings = DEFAULT, index=None,
+def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None,
                  clip: str = "") -> MatchResult:
     """Fit the teaching frames to one frame's clicks and return the best one (paper §3, vectorised over frames).
 
     Args:
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
         clicks: one broadcast frame's clicked joints, pixels.
-        settings: :data:`match.presets.DEFAULT` (ours) or :data:`match.presets.PAPER`, or any other
-            :class:`MatchSettings`; ``"viterbi"`` smoothing acts as ``"none"`` on a single frame.
+        conf: the ``[match]`` table, :data:`match.config.DEFAULT` (ours, when None) or :data:`match.config.PAPER`
+            or any other :class:`~match.config.MatchConfig`; ``"viterbi"`` smoothing acts as ``"none"`` on a single
+            frame.
         index: a :class:`match.index.CoarseIndex` of ``library``, or None to fit every frame.
         clip: the clip id to record in the result.
 
@@ -241,10 +244,11 @@ def match_clicks(library: Library, clicks: Clicks, settings: MatchSettings = DEF
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
     """
-    return choose(library, score_frames(library, clicks, settings, index), settings, clip=clip)
+    conf = DEFAULT if conf is None else conf
+    return choose(library, score_frames(library, clicks, conf, index), conf, clip=clip)
 
 
-def _failed(library: Library, scores: FrameScores, settings: MatchSettings, reason: str, clip: str) -> MatchResult:
+def _failed(library: Library, scores: FrameScores, conf: MatchConfig, reason: str, clip: str) -> MatchResult:
     """Falsy MatchResult when no teaching frame could be fitted."""
     j, p = len(library.joint_names), len(scores.targets[0].part_names)
     return MatchResult(
@@ -252,8 +256,8 @@ def _failed(library: Library, scores: FrameScores, settings: MatchSettings, reas
         frame_reasons=scores.reasons, part_names=scores.targets[0].part_names, part_residuals_px=np.full(p, np.nan),
         camera=None, mirrored=False, swapped=False, joint_names=library.joint_names,
         joints3d=np.full((j, 3), np.nan), joints2d=np.full((j, 2), np.nan), joints_cam=np.full((j, 3), np.nan),
-        ambiguity=np.nan, mirror_ambiguity=np.nan, runner_up=None, residual=settings.residual,
-        smoothing=settings.smoothing, query_frame=scores.clicks.frame, clip=clip)
+        ambiguity=np.nan, mirror_ambiguity=np.nan, runner_up=None, residual=conf.residual,
+        smoothing=conf.smoothing, query_frame=scores.clicks.frame, clip=clip)
 
 
 def _failure_summary(reasons: tuple[str, ...]) -> str:

@@ -24,8 +24,8 @@ import numpy as np
 from base.arrays import frozen_array
 from base.errors import InputError
 from base.joints import LimbPart
+from match.config import RESIDUALS, MatchConfig
 
-RESIDUALS = ("line", "point", "normal_tangential")
 _SQRT3 = np.sqrt(3.0)
 
 def hesse_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,7 +80,7 @@ class Targets:
     ends: np.ndarray
     joint_weight: np.ndarray
     part_weight: np.ndarray
-    tangential_weight: float = 1.0
+    tangential_weight: float
     image_wh: np.ndarray | None = None
     lines: tuple = field(init=False, repr=False)
     basis: np.ndarray = field(init=False, repr=False)
@@ -170,8 +170,8 @@ class Targets:
         return np.sqrt(sq[:, self.ends].mean(-1))
 
 
-def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_parts: int = 3,
-                  tangential_weight: float = 1.0) -> Targets:
+def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str, min_parts: int = 3,
+                  tangential_weight: float | None = None) -> Targets:
     """Select the parts whose two joints were both clicked and gather what the fit needs.
 
     Args:
@@ -179,7 +179,7 @@ def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_p
         parts: candidate limb parts, e.g. ``PARTS_4`` (paper) or ``PARTS_8``.
         kind: one of :data:`RESIDUALS`.
         min_parts: fewest usable parts accepted.
-        tangential_weight: see :class:`Targets`.
+        tangential_weight: see :class:`Targets` (None: the ``[match]`` default).
 
     Raises:
         InputError: fewer than ``min_parts`` usable parts (the message lists what each part lacks), or a part
@@ -188,6 +188,8 @@ def build_targets(clicks, parts: tuple[LimbPart, ...], kind: str = "line", min_p
     """
     if kind not in RESIDUALS:
         raise ValueError(f"residual must be one of {RESIDUALS}, got {kind!r}")
+    if tangential_weight is None:
+        tangential_weight = MatchConfig.default("tangential_weight")
     clicked = dict(zip(clicks.joint_names, range(len(clicks))))
     usable = [p for p in parts if p.proximal in clicked and p.distal in clicked]
     if len(usable) < min_parts:

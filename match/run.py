@@ -23,9 +23,8 @@ from base.errors import InputError
 from base.files import write_text_atomic
 from match.annotations import Annotations, load_annotations
 from match.clip import match_clip
-from match.config import PRESET_KEYS, MatchConfig
+from match.config import MatchConfig, with_preset
 from match.index import cache_path, load_or_build
-from match.presets import MatchSettings
 from match.result import MatchResult
 from teaching.library import Library
 from teaching.teaching_set import TeachingSet
@@ -33,12 +32,11 @@ from teaching.teaching_set import TeachingSet
 log = logging.getLogger(__name__)
 
 
-def prepare_index(library: Library, settings: MatchSettings, cache: Path | None = None):
-    """The coarse index when ``settings.index`` asks for one on a library this size (cached at ``cache``), else
-    None."""
-    if not settings.index.use(len(library)):
+def prepare_index(library: Library, conf: MatchConfig, cache: Path | None = None):
+    """The coarse index when ``conf.index`` asks for one on a library this size (cached at ``cache``), else None."""
+    if not conf.index.use(len(library)):
         return None
-    return load_or_build(library, settings.index.views, cache)
+    return load_or_build(library, conf.index.views, cache)
 
 
 def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Annotations,
@@ -47,7 +45,7 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
 
     Args:
         conf: the ``[match]`` table.
-        teaching: the teaching set (.h5); its coarse index is cached beside it when ``conf.index_cache``.
+        teaching: the teaching set (.h5); its coarse index is cached beside it when ``conf.index.cache``.
         annotations: an annotation file, or already loaded annotations.
         library: the set's library when already read (skips reading ``teaching``).
 
@@ -61,15 +59,14 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
         with TeachingSet(teaching) as ts:
             library = ts.library()
     notes = annotations if isinstance(annotations, Annotations) else load_annotations(annotations)
-    settings = conf.settings()
-    index = prepare_index(library, settings, cache_path(teaching) if conf.index_cache else None)
+    index = prepare_index(library, conf, cache_path(teaching) if conf.index.cache else None)
     clips: dict[str, list[int]] = {}
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)
     out: list[MatchResult | None] = [None] * len(notes.frames)
     for clip, rows in tqdm(clips.items(), desc="matching clips", unit="clip", disable=None, leave=False):
         try:
-            results = match_clip(library, [notes.frames[i].clicks for i in rows], notes.fps, settings, index, clip)
+            results = match_clip(library, [notes.frames[i].clicks for i in rows], notes.fps, conf, index, clip)
         except InputError as exc:
             where = annotations if not isinstance(annotations, Annotations) else None
             raise InputError(exc.detail, where) from None
@@ -103,7 +100,4 @@ def main(conf: MatchConfig, teaching: Path, annotations: Path, output: Path, fig
     return Path(output)
 
 
-def with_preset(conf: MatchConfig, preset: str) -> MatchConfig:
-    """``conf`` with ``preset`` deciding every preset key (:data:`match.config.PRESET_KEYS`); other keys kept."""
-    data = {k: v for k, v in conf.model_dump().items() if k not in PRESET_KEYS}
-    return MatchConfig.model_validate({**data, "preset": preset})
+__all__ = ["match_annotations", "main", "prepare_index", "results_document", "with_preset"]

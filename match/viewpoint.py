@@ -18,66 +18,16 @@ import numpy as np
 
 from base.arrays import frozen_array
 from base.errors import ShapeError
-from base.losses import check_loss, irls_weights, rho
+from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
+from match.config import FitConfig
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.perspective import depth_ratio, make_project_perspective, project_weak, skew
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
-CAMERAS = ("weak", "perspective")
 #: Two solutions whose rotations differ by less than this are the same solution (no mirror ambiguity), degrees.
 SAME_SOLUTION_DEG = 5.0
-
-
-@dataclass(frozen=True)
-class FitOptions:
-    """Defaults of the viewpoint fit; the only place they live."""
-
-    camera: str = "weak"                 # "weak" (rotation, log-scale, 2D translation) or "perspective" (+ log f)
-    sigma_img_px: float = 2.0            # expected click error, px: the unit every prior is weighed against
-    sigma_rot_deg: float = 30.0          # prior std of the rotation about the closed-form start, degrees
-    sigma_log_scale: float = 0.3         # prior std of log(scale) about the start (~ x/÷ 1.35)
-    sigma_t_px: float = 50.0             # prior std of the image translation about the start, px
-    focal_prior_px: float = 20000.0      # perspective: prior mean of the focal length, px (broadcast telephoto)
-    sigma_log_focal: float = 1.0         # perspective: prior std of log(focal length) (~ x/÷ 2.7)
-    robust: str = "none"                 # robust loss of the residual rows: "none", "huber" or "cauchy"
-    robust_scale_px: float = 10.0        # where the robust loss starts to discount a residual, px
-    lambda0: float = 1.0                 # initial LM damping, multiplies the prior W^T W (dimensionless)
-    lambda_min: float = 1e-12            # floor of the damping, so that 10 x lambda can always grow again
-    lambda_max: float = 1e8              # a frame whose damping exceeds this is stuck: no step lowers its cost
-    max_iter: int = 50                   # Gauss-Newton iterations at most (early stop once all frames converged)
-    ftol: float = 1e-6                   # converged when an accepted step lowers the cost by less than this fraction
-    min_scale_px_per_m: float = 1.0      # a fitted scale below this is implausible, px/m (a body < 2 px tall)
-    max_scale_px_per_m: float = 1e5      # a fitted scale above this is implausible, px/m (a body > 100k px tall)
-    mirror_start: bool = True            # also fit from the depth-flipped start and keep the lower final cost
-
-    def __post_init__(self):
-        if self.camera not in CAMERAS:
-            raise ValueError(f"FitOptions.camera must be one of {CAMERAS}, got {self.camera!r}")
-        check_loss(self.robust)
-        for name in ("sigma_img_px", "sigma_rot_deg", "sigma_log_scale", "sigma_t_px", "focal_prior_px",
-                     "sigma_log_focal", "robust_scale_px", "lambda0", "lambda_min", "lambda_max"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"FitOptions.{name} must be positive and finite, got {value}")
-        if not (0 < self.min_scale_px_per_m < self.max_scale_px_per_m):
-            raise ValueError("FitOptions: need 0 < min_scale_px_per_m < max_scale_px_per_m, got "
-                             f"{self.min_scale_px_per_m}, {self.max_scale_px_per_m}")
-        if int(self.max_iter) != self.max_iter or self.max_iter < 0:
-            raise ValueError(f"FitOptions.max_iter must be a non-negative integer, got {self.max_iter}")
-
-    @property
-    def n_params(self) -> int:
-        """6 (weak perspective) or 7 (perspective)."""
-        return 6 if self.camera == "weak" else 7
-
-    @property
-    def prior_weights(self) -> np.ndarray:
-        """``(Q,)`` diagonal of W = sigma_img / sigma_j, in px per parameter unit."""
-        sig = [np.deg2rad(self.sigma_rot_deg)] * 3 + [self.sigma_log_scale] + [self.sigma_t_px] * 2
-        sig += [self.sigma_log_focal] if self.camera == "perspective" else []
-        return self.sigma_img_px / np.array(sig)
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,23 +137,23 @@ def project_centred(xyz_c, R, log_s, t_c, jacobian=False):
 def _objective(project, xyz_c, targets, R, p, dq, w2, options) -> np.ndarray:
     """``(N,)`` ``sum rho(r) + |W dq|^2``, px^2; NaN -> inf."""
     r = targets.residuals(project(xyz_c, R, p))
-    cost = rho(r, options.robust, options.robust_scale_px).sum(-1) + (w2 * dq ** 2).sum(-1)
+    cost = rho(r, options.loss, options.loss_scale_px).sum(-1) + (w2 * dq ** 2).sum(-1)
     return np.where(np.isfinite(cost), cost, np.inf)
 
 
-def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitOptions):
+def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig):
     """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched."""
     r, J = targets.residuals(u, du)
     Jt = J.transpose(0, 2, 1)
-    if options.robust != "none":
-        omega = irls_weights(r, options.robust, options.robust_scale_px)
+    if options.loss != "linear":
+        omega = irls_weights(r, options.loss, options.loss_scale_px)
         J, r = J * omega[..., None], r * omega
     A = Jt @ J + (1 + lam)[:, None, None] * np.diag(w2)
     g = (Jt @ r[..., None])[..., 0] + w2 * dq
     return A, g
 
 
-def lowe_fit(xyz_c, targets: Targets, R, p, options: FitOptions, project=project_weak):
+def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_weak):
     """Lowe's stabilised Gauss-Newton from the given start, all N frames at once.
 
     Args:
@@ -237,20 +187,22 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitOptions, project=project
     return R, p, cost
 
 
-def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitOptions = FitOptions()) -> ViewpointFit:
+def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None = None) -> ViewpointFit:
     """Fit a camera to ``targets`` for each of N model frames, from the closed-form start and
     (``options.mirror_start``) its depth-flipped mirror, keeping the lower final cost per frame.
 
     Args:
         xyz: ``(N, K, 3)`` model joints in ``targets.joint_names`` order, metres, uncentred (teaching coordinates).
         targets: from :func:`match.residuals.build_targets` (perspective needs ``targets.image_wh``).
-        options: camera model, priors, robust loss, damping, iteration count and plausible scale bounds.
+        options: the ``[match.fit]`` table: camera model, priors, robust loss, damping, iteration count and plausible
+            scale bounds (None: its defaults).
 
     Returns:
         A :class:`ViewpointFit`. Frames with NaN joints, degenerate points, a non-finite cost, a scale outside
         ``[min_scale_px_per_m, max_scale_px_per_m]`` or (perspective) points behind the camera are failed: a
         reason, and ``e = +inf``.
     """
+    options = FitConfig() if options is None else options
     xyz = np.asarray(xyz, dtype=float)
     if xyz.ndim != 3 or xyz.shape[1:] != (len(targets.joint_names), 3):
         raise ShapeError("xyz", f"(N, {len(targets.joint_names)}, 3)", xyz.shape)
@@ -280,14 +232,14 @@ def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitOptions = FitOp
                         arr(sol["angle"], "angle", (None,)), reasons)
 
 
-def _principal_point(targets: Targets, options: FitOptions) -> np.ndarray:
+def _principal_point(targets: Targets, options: FitConfig) -> np.ndarray:
     """The image centre (OpenCV convention) for perspective fits; the clicks' centroid without an image size."""
     if targets.image_wh is None:
         return targets.xy.mean(0)
     return (targets.image_wh - 1.0) / 2.0
 
 
-def _world_translation(R, p, centroid, principal, options: FitOptions):
+def _world_translation(R, p, centroid, principal, options: FitConfig):
     """Weak: ``t = t_c - s (R c)_xy`` px; perspective: ``t = T - R c`` with ``T = ((t_c - c_img) / s, f / s)`` m."""
     n = len(R)
     s, Rc = np.exp(p[:, 0]), np.einsum("nij,nj->ni", R, centroid)
@@ -298,7 +250,7 @@ def _world_translation(R, p, centroid, principal, options: FitOptions):
     return np.full((n, 2), np.nan), focal, T - Rc
 
 
-def _start(xyz_c, targets: Targets, options: FitOptions):
+def _start(xyz_c, targets: Targets, options: FitConfig):
     """Closed-form starts ``R (N, 3, 3)``, ``p (N, Q - 3)`` and the ``(N,)`` mask of degenerate frames."""
     R, s0, t_c = closed_form_start(xyz_c, targets.xy)
     degenerate = ~(np.isfinite(s0) & (s0 > 0) & np.isfinite(R).all(axis=(1, 2)))
@@ -309,7 +261,7 @@ def _start(xyz_c, targets: Targets, options: FitOptions):
     return R, p, degenerate
 
 
-def _fit_from_both_starts(xyz_c, targets: Targets, options: FitOptions, project):
+def _fit_from_both_starts(xyz_c, targets: Targets, options: FitConfig, project):
     """Lowe fits of ``(N, K, 3)`` centred points from the closed-form start and its mirror, stacked as one batch
     of 2N; per frame the lower final cost wins (ties keep the plain start).
 
@@ -333,7 +285,7 @@ def _fit_from_both_starts(xyz_c, targets: Targets, options: FitOptions, project)
     return out, degenerate
 
 
-def _reasons(missing, degenerate, behind, cost, e, scale, options: FitOptions) -> tuple[str, ...]:
+def _reasons(missing, degenerate, behind, cost, e, scale, options: FitConfig) -> tuple[str, ...]:
     """``(N,)`` failure reasons, most basic first; ``""`` for a good fit."""
     lo, hi = options.min_scale_px_per_m, options.max_scale_px_per_m
     finite = np.isfinite(cost) & np.isfinite(e) & np.isfinite(scale)

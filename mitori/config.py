@@ -6,15 +6,15 @@ The schema of each table is its stage's config class (the only place defaults li
 
 from __future__ import annotations
 
-import difflib
 import os
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, Field
 
+from base.config import StageConfig, validate_table
 from base.errors import ConfigError
 from base.files import read_document, write_text_atomic
 from capture.calibration.config import CalibrateConfig
@@ -25,10 +25,8 @@ from teaching.config import TeachConfig
 from triangulate.config import TriangulateConfig
 
 
-class RunConfig(BaseModel):
+class RunConfig(StageConfig):
     """A whole run: one table per stage."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
     run: RunTable = Field(default_factory=RunTable, description="how the run executes")
     inputs: InputsConfig = Field(default_factory=InputsConfig, description="the session's input files")
@@ -71,43 +69,9 @@ def _deep_copy(doc: dict) -> dict:
     return {k: _deep_copy(v) if isinstance(v, dict) else v for k, v in doc.items()}
 
 
-def _model_at(loc: tuple) -> type[BaseModel] | None:
-    """The config class that holds the key at ``loc`` (a pydantic error location)."""
-    model: type[BaseModel] = RunConfig
-    for part in loc[:-1]:
-        if part.isdigit():  # an index into a list of tables, e.g. inputs.trials.0
-            continue
-        annotation = getattr(model.model_fields.get(part), "annotation", None)
-        annotation = next(iter(getattr(annotation, "__args__", ())), annotation)  # list[Trial] -> Trial
-        if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
-            return None
-        model = annotation
-    return model
-
-
-def _describe(error: dict) -> str:
-    loc = tuple(str(p) for p in error["loc"])
-    key = ".".join(loc)
-    if error["type"] == "extra_forbidden":
-        model = _model_at(loc)
-        known = list(model.model_fields) if model else []
-        close = difflib.get_close_matches(loc[-1], known, n=1)
-        hint = f" (did you mean {'.'.join(loc[:-1] + (close[0],))!r}?)" if close else (
-            f" (known keys: {', '.join(known)})" if known else "")
-        return f"unknown key {key!r}{hint}"
-    got = error.get("input")
-    return f"{key}: {error['msg']} (got {got!r})" if not isinstance(got, dict) else f"{key}: {error['msg']}"
-
-
 def validate_config(doc: dict, source: str | os.PathLike | None = None) -> RunConfig:
     """Validate a config document; ``ConfigError`` naming ``source`` and the first bad key otherwise."""
-    try:
-        return RunConfig.model_validate(doc)
-    except ValidationError as exc:
-        # an unknown key (a typo) explains the "field required" beside it: report it first
-        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-        more = f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
-        raise ConfigError(_describe(errors[0]) + more, source) from None
+    return validate_table(RunConfig, doc, source)
 
 
 def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> RunConfig:
@@ -168,19 +132,31 @@ def commented_template(config: RunConfig | None = None, tables: tuple[str, ...] 
     config = config or RunConfig()
     lines = list(_HEADER)
     for table, field in RunConfig.model_fields.items():
-        if tables is not None and table not in tables:
-            continue
-        section = getattr(config, table)
-        lines.append(f"[{table}]  # {field.description}")
-        for key, sub in type(section).model_fields.items():
-            value = getattr(section, key)
-            if examples and table == "inputs" and key in _INPUT_EXAMPLES and not value:
-                lines.append(f"# {key}: {sub.description}")
-                lines.extend(_INPUT_EXAMPLES[key])
-                continue
-            text = f"{key} = {_toml_value(value)}" if value is not None else f"# {key} = (unset)"
-            if key in getattr(type(section), "TEMPLATE_COMMENTED", ()):  # e.g. keys a preset decides
-                text = "# " + text
-            lines.append(f"{text:<32} # {sub.description}")
-        lines.append("")
+        if tables is None or table in tables:
+            section = getattr(config, table)
+            commented = set(getattr(type(section), "TEMPLATE_COMMENTED", ()))  # e.g. keys a preset decides
+            lines += _table_lines(table, field.description, section, commented, examples)
     return "\n".join(lines)
+
+
+def _table_lines(name: str, description: str, section: BaseModel, commented: set[str], examples: bool) -> list[str]:
+    """``[name]`` with each key and its description; nested tables follow as ``[name.key]``."""
+    lines, nested = [f"[{name}]  # {description}"], []
+    for key, sub in type(section).model_fields.items():
+        value = getattr(section, key)
+        if isinstance(value, BaseModel):
+            nested.append((key, sub.description, value))
+            continue
+        if examples and name == "inputs" and key in _INPUT_EXAMPLES and not value:
+            lines.append(f"# {key}: {sub.description}")
+            lines.extend(_INPUT_EXAMPLES[key])
+            continue
+        text = f"{key} = {_toml_value(value)}" if value is not None else f"# {key} = (unset)"
+        if key in commented:
+            text = "# " + text
+        lines.append(f"{text:<32} # {sub.description}")
+    lines.append("")
+    for key, text, value in nested:
+        inner = {k.split(".", 1)[1] for k in commented if k.startswith(key + ".")}
+        lines += _table_lines(f"{name}.{key}", text, value, inner, examples)
+    return lines

@@ -10,6 +10,7 @@ import numpy as np
 from base.errors import InputError
 from base.files import file_sha256, package_version
 from base.joints import COCO17, parts_for
+from teaching.config import TeachConfig
 from teaching.dedup import remove_duplicates
 from teaching.names import joint_order
 from teaching.teaching_set import StoredMotion, TeachingSet
@@ -29,21 +30,25 @@ def create(path: Pathish, overwrite: bool = False) -> Path:
     return path
 
 
-def dedup_motion(motion: Motion3D, threshold_mm: float, n_parts: int = 8,
+def dedup_motion(motion: Motion3D, conf: TeachConfig | None,
                  frame_index: np.ndarray | None = None) -> tuple[Motion3D, np.ndarray]:
-    """Duplicate removal on ``motion``; returns the kept frames and their original frame numbers."""
-    kept = remove_duplicates(motion.xyz, motion.joint_names, threshold_mm / 1000.0, parts_for(n_parts))
+    """Duplicate removal on ``motion`` with ``conf.dedup_threshold_mm`` and ``conf.dedup_parts`` (None: keep every
+    frame); returns the kept frames and their original frame numbers."""
+    threshold_m = 0.0 if conf is None else conf.dedup_threshold_mm / 1000.0
+    parts = parts_for(TeachConfig.default("dedup_parts") if conf is None else conf.dedup_parts)
+    kept = remove_duplicates(motion.xyz, motion.joint_names, threshold_m, parts)
     original = np.arange(motion.n_frames) if frame_index is None else np.asarray(frame_index)
     return Motion3D(motion.xyz[kept], motion.joint_names, motion.fps, motion.name), original[kept]
 
 
 def add(path: Pathish, source: Pathish | Motion3D, *, name: str | None = None, mapping: dict | None = None,
-        dedup_threshold_mm: float = 0.0, dedup_parts: int = 8, metadata: dict | None = None,
+        dedup: TeachConfig | None = None, metadata: dict | None = None,
         quality: dict | None = None, provenance: dict | None = None, y_up: bool = True) -> dict:
     """Add a motion (a ``Motion3D`` or a TRC/C3D/CSV/HDF5/NPZ file) to the set at ``path`` (created if missing).
 
     Joint names are mapped onto the set's (or, for a new set, the canonical COCO-17 names) by
-    :func:`teaching.names.map_joints`; duplicates are removed with ``dedup_threshold_mm`` (0 keeps every frame).
+    :func:`teaching.names.map_joints`; duplicates are removed as the ``[teach]`` table ``dedup`` says (None, or a
+    threshold of 0, keeps every frame).
 
     Returns:
         ``{"motion", "kept", "original"}``.
@@ -53,12 +58,12 @@ def add(path: Pathish, source: Pathish | Motion3D, *, name: str | None = None, m
         set needs but the motion lacks, an empty or all-NaN motion.
     """
     with TeachingSet(path, "a") as ts:
-        return add_to(ts, source, name=name, mapping=mapping, dedup_threshold_mm=dedup_threshold_mm,
-                      dedup_parts=dedup_parts, metadata=metadata, quality=quality, provenance=provenance, y_up=y_up)
+        return add_to(ts, source, name=name, mapping=mapping, dedup=dedup, metadata=metadata, quality=quality,
+                      provenance=provenance, y_up=y_up)
 
 
 def add_to(ts: TeachingSet, source: Pathish | Motion3D, *, name: str | None = None, mapping: dict | None = None,
-           dedup_threshold_mm: float = 0.0, dedup_parts: int = 8, metadata: dict | None = None,
+           dedup: TeachConfig | None = None, metadata: dict | None = None,
            quality: dict | None = None, provenance: dict | None = None, y_up: bool = True) -> dict:
     """:func:`add` into a teaching set already open for writing."""
     prov = dict(provenance or {})
@@ -69,11 +74,12 @@ def add_to(ts: TeachingSet, source: Pathish | Motion3D, *, name: str | None = No
             quality = read_motion_quality(path, source)
     motion = source if name is None else Motion3D(source.xyz, source.joint_names, source.fps, name)
     prov.setdefault("mitori_version", package_version())
-    prov["dedup"] = {"threshold_mm": dedup_threshold_mm, "parts": dedup_parts}
+    prov["dedup"] = ({"threshold_mm": 0.0, "parts": TeachConfig.default("dedup_parts")} if dedup is None else
+                     {"threshold_mm": dedup.dedup_threshold_mm, "parts": dedup.dedup_parts})
     target = ts.joint_names or COCO17
     order = joint_order(motion.joint_names, target, mapping, f"motion {motion.name!r}")
     motion = Motion3D(motion.xyz[:, order], target, motion.fps, motion.name)
-    kept_motion, frame_index = dedup_motion(motion, dedup_threshold_mm, dedup_parts)
+    kept_motion, frame_index = dedup_motion(motion, dedup)
     kept_quality = {k: np.asarray(v)[frame_index][:, order] for k, v in (quality or {}).items()}
     ts.add_motion(kept_motion, frame_index, prov, metadata, kept_quality, motion.n_frames)
     return {"motion": motion.name, "kept": kept_motion.n_frames, "original": motion.n_frames}
@@ -133,8 +139,9 @@ def merge(inputs: list[Pathish], output: Pathish) -> list[str]:
     return added
 
 
-def dedup(path: Pathish, threshold_mm: float, n_parts: int = 8, names: list[str] | None = None) -> dict[str, int]:
-    """Remove duplicate frames from stored motions (composing the frame map); returns kept counts.
+def dedup(path: Pathish, conf: TeachConfig, names: list[str] | None = None) -> dict[str, int]:
+    """Remove duplicate frames from stored motions (composing the frame map) with ``conf.dedup_threshold_mm``
+    and ``conf.dedup_parts``; returns kept counts.
 
     The stored frames are the kept ones, so running it again with the same threshold changes nothing.
     """
@@ -142,10 +149,10 @@ def dedup(path: Pathish, threshold_mm: float, n_parts: int = 8, names: list[str]
     with TeachingSet(path, "a") as ts:
         for name in names or ts.motion_names:
             s = ts.read_motion(name)
-            motion, frame_index = dedup_motion(s.motion, threshold_mm, n_parts, s.frame_index)
+            motion, frame_index = dedup_motion(s.motion, conf, s.frame_index)
             local = np.searchsorted(s.frame_index, frame_index)
             quality = {k: v[local] for k, v in s.quality.items()}
-            prov = dict(s.provenance, dedup={"threshold_mm": threshold_mm, "parts": n_parts})
+            prov = dict(s.provenance, dedup={"threshold_mm": conf.dedup_threshold_mm, "parts": conf.dedup_parts})
             ts.replace_motion(StoredMotion(motion, frame_index, s.original_frames, prov, s.metadata, quality))
             kept[name] = motion.n_frames
     return kept

@@ -27,8 +27,7 @@ def main(conf: TeachConfig, motions: list[Path], output: Path) -> dict[str, int]
     kept: dict[str, int] = {}
     with TeachingSet(output, "w") as ts:
         for path in motions:
-            row = ops.add_to(ts, path, dedup_threshold_mm=conf.dedup_threshold_mm, dedup_parts=conf.dedup_parts,
-                             provenance={"config": conf.model_dump(mode="json")})
+            row = ops.add_to(ts, path, dedup=conf, provenance={"config": conf.model_dump(mode="json")})
             kept[row["motion"]] = row["kept"]
             log.info("motion %r: kept %d of %d frames", row["motion"], row["kept"], row["original"])
     return kept

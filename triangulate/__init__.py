@@ -10,7 +10,7 @@ _EXPORTS = {
     "triangulate": "triangulate.points", "reprojection_error": "triangulate.points",
     "triangulate_robust": "triangulate.robust", "choose_people": "triangulate.people",
     "butterworth": "triangulate.filters", "fill_gaps": "triangulate.filters", "savitzky_golay": "triangulate.filters",
-    "Motion3D": "triangulate.motion", "RefineOptions": "triangulate.refine", "refine_clip": "triangulate.refine",
+    "Motion3D": "triangulate.motion", "refine_clip": "triangulate.refine",
     "triangulate_tracks": "triangulate.reconstruct", "TriangulateConfig": "triangulate.config",
     "read_motion": "triangulate.formats", "write_motion": "triangulate.formats",
 }

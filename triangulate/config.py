@@ -1,12 +1,17 @@
-"""The ``[triangulate]`` config table: every default of the triangulate stage lives here."""
+"""The ``[triangulate]`` config table: every default of the triangulate stage lives here.
+
+The library reads its settings from this object (``triangulate(..., conf)``, ``refine_clip(..., conf)``).
+``huber_px`` of earlier versions is read as ``loss_scale_px`` (with ``loss = "huber"``, the default).
+"""
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from base.config import StageConfig
+from base.losses import Loss
 
 
 class TriangulateConfig(StageConfig):
@@ -24,8 +29,10 @@ class TriangulateConfig(StageConfig):
         "acceleration", description="the derivative whose size the smoothness term penalises")
     smooth_sigma_mm: float = Field(1.5, gt=0.0, description="expected per-frame finite difference of that "
                                    "derivative (mm per frame^d); smaller is smoother")
-    huber_px: float = Field(3.0, gt=0.0, description="reprojection errors beyond this count linearly, not "
-                            "quadratically, in the refinement (px)")
+    loss: Loss = Field("huber", description="robust loss of the refinement's reprojection errors: linear, huber, "
+                       "soft_l1 or cauchy")
+    loss_scale_px: float = Field(3.0, gt=0.0, description="reprojection error where the robust loss starts to "
+                                 "discount, in the refinement (px; huber: linear beyond it)")
     bone_lengths: bool = Field(False, description="in the refinement, keep each bone near its median length "
                                "over the clip")
     bone_sigma_mm: float = Field(10.0, gt=0.0, description="allowed deviation of a bone from its median length (mm)")
@@ -39,3 +46,20 @@ class TriangulateConfig(StageConfig):
     savgol_window_frames: int = Field(9, ge=3, description="Savitzky-Golay window (frames, odd)")
     pixel_noise_px: float = Field(0.0, ge=0.0, description="2D noise for the 3D uncertainty estimate (px); "
                                   "0 estimates it from the residuals")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _earlier_keys(cls, data):
+        if isinstance(data, dict) and "huber_px" in data:
+            data = {k: v for k, v in data.items() if k != "huber_px"} | {"loss_scale_px": data["huber_px"]}
+        return data
+
+    @property
+    def smooth_sigma_m(self) -> float:
+        """``smooth_sigma_mm`` in metres (per frame^d)."""
+        return self.smooth_sigma_mm / 1000.0
+
+    @property
+    def bone_sigma_m(self) -> float:
+        """``bone_sigma_mm`` in metres."""
+        return self.bone_sigma_mm / 1000.0

@@ -158,10 +158,11 @@ def finish_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: 
 
 
 def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
-                       min_cameras: int = 2, gauss_newton_iters: int = 0) -> Triangulation:
+                       min_cameras: int, gauss_newton_iters: int) -> Triangulation:
     """Weighted DLT of every point (all observing cameras), with errors, cameras used and covariances.
 
-    Args and raises: as :func:`triangulate.points.triangulate`. Returns a :class:`Triangulation`.
+    Args and raises: as :func:`triangulate.points.triangulate`, with ``min_cameras`` and ``gauss_newton_iters``
+    as in the ``[triangulate]`` table. Returns a :class:`Triangulation`.
     """
     obs = prepare(cameras, xy, score)
     X = dlt_points(cameras, obs, min_cameras)

@@ -10,43 +10,43 @@ import numpy as np
 
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
+from triangulate.config import TriangulateConfig
 from triangulate.dlt import dlt_points, triangulate_points
 from triangulate.observations import check_xy, prepare
 from triangulate.robust import triangulate_robust
 
 
-def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, min_cameras: int = 2,
-                *, robust: bool = False, max_reproj_error_px: float = 10.0, gauss_newton_iters: int = 0) -> np.ndarray:
-    """Triangulate 2D observations by the confidence-weighted linear DLT.
+def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
+                conf: TriangulateConfig | None = None) -> np.ndarray:
+    """Triangulate 2D observations by the confidence-weighted linear DLT, as ``conf`` says.
 
     Each observation is undistorted to normalised coordinates; the weighted DLT is solved in closed form for
-    the whole batch at once. Optionally the result is refined by Gauss-Newton on the pixel reprojection error
-    (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``robust`` drops
-    cameras that disagree (:func:`triangulate.robust.triangulate_robust`).
+    the whole batch at once. ``conf.gauss_newton_iters`` steps then refine it on the pixel reprojection error
+    (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``conf.robust`` drops
+    cameras that disagree by more than ``conf.max_reproj_error_px`` (:func:`triangulate.robust.triangulate_robust`).
+    ``TriangulateConfig(robust=False, gauss_newton_iters=0)`` is the plain DLT.
 
     Args:
         cameras: the C calibrated cameras.
         xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
         score: ``(C, ...)`` confidences >= 0 (weights); default all 1. Zero weight means unused.
-        min_cameras: fewer observing (robust: consistent) cameras than this gives NaN; at least 2 are needed.
-        robust: gate each camera on its reprojection error, keeping the largest consistent camera set.
-        max_reproj_error_px: the robust gate, pixels.
-        gauss_newton_iters: Gauss-Newton steps on the reprojection error after the DLT (0: plain DLT).
+        conf: the ``[triangulate]`` table (None: its defaults, robust with one Gauss-Newton step); its
+            ``min_cameras``, ``robust``, ``max_reproj_error_px`` and ``gauss_newton_iters`` are used.
 
     Returns:
-        ``(..., 3)`` world points, metres; NaN where fewer than ``min_cameras`` cameras saw the point.
+        ``(..., 3)`` world points, metres; NaN where fewer than ``min_cameras`` (consistent) cameras saw the point.
 
     Raises:
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
-    if robust:
-        return triangulate_robust(cameras, xy, score, min_cameras=min_cameras, gauss_newton_iters=gauss_newton_iters,
-                                  max_reproj_error_px=max_reproj_error_px).xyz
-    if gauss_newton_iters > 0:
-        return triangulate_points(cameras, xy, score, min_cameras=min_cameras,
-                                  gauss_newton_iters=gauss_newton_iters).xyz
+    conf = TriangulateConfig() if conf is None else conf
+    if conf.robust:
+        return triangulate_robust(cameras, xy, score, conf).xyz
+    if conf.gauss_newton_iters > 0:
+        return triangulate_points(cameras, xy, score, min_cameras=conf.min_cameras,
+                                  gauss_newton_iters=conf.gauss_newton_iters).xyz
     obs = prepare(cameras, xy, score)
-    return dlt_points(cameras, obs, min_cameras).reshape(obs.batch + (3,))
+    return dlt_points(cameras, obs, conf.min_cameras).reshape(obs.batch + (3,))
 
 
 def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from triangulate.motion import Motion3D
 from triangulate.observations import prepare, whitening
 from triangulate.points import reprojection_error
 from triangulate.quality import pixel_noise, summary, uncertainty_mm
-from triangulate.refine import RefineOptions, refine_clip
+from triangulate.refine import refine_clip
 from triangulate.robust import triangulate_robust
 
 log = logging.getLogger(__name__)
@@ -30,8 +30,7 @@ def _bones(joint_names) -> tuple[tuple[int, int], ...]:
 
 def _triangulate(cams: CameraGroup, xy, score, conf: TriangulateConfig) -> Triangulation:
     if conf.robust:
-        return triangulate_robust(cams, xy, score, max_reproj_error_px=conf.max_reproj_error_px,
-                                  min_cameras=conf.min_cameras, gauss_newton_iters=conf.gauss_newton_iters)
+        return triangulate_robust(cams, xy, score, conf)
     return triangulate_points(cams, xy, score, min_cameras=conf.min_cameras,
                               gauss_newton_iters=conf.gauss_newton_iters)
 
@@ -39,11 +38,9 @@ def _triangulate(cams: CameraGroup, xy, score, conf: TriangulateConfig) -> Trian
 def _smooth(cams: CameraGroup, tracks: Tracks2D, score, tri: Triangulation, conf: TriangulateConfig) -> np.ndarray:
     """The clip-wide refinement; gaps longer than ``max_gap_frames`` stay NaN."""
     obs = prepare(cams, tracks.xy, score)
-    options = RefineOptions(conf.smooth_derivative, conf.smooth_sigma_mm / 1000, conf.huber_px,
-                            _bones(tracks.joint_names) if conf.bone_lengths else (), conf.bone_sigma_mm / 1000,
-                            conf.refine_iterations)
+    bones = _bones(tracks.joint_names) if conf.bone_lengths else ()
     used = np.moveaxis(tri.used, 0, -1).reshape(-1, len(cams))
-    X, _ = refine_clip(cams, fill_gaps(tri.xyz), obs, whitening(cams, obs.u), used, options)
+    X, _ = refine_clip(cams, fill_gaps(tri.xyz), obs, whitening(cams, obs.u), used, conf, bones)
     too_long = gap_lengths(~np.isfinite(tri.xyz).all(-1)) > conf.max_gap_frames
     X[too_long] = np.nan
     return X
@@ -59,7 +56,7 @@ def _postprocess(xyz: np.ndarray, fps: float, conf: TriangulateConfig) -> np.nda
     return xyz
 
 
-def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "motion", min_cameras: int = 2,
+def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "motion",
                        conf: TriangulateConfig | None = None) -> tuple[Motion3D, dict]:
     """Reconstruct every joint of every frame of ``tracks``.
 
@@ -69,8 +66,7 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
         cameras: the calibrated cameras (a superset of the tracks' cameras).
         tracks: ``(C, F, J, 2)`` 2D tracks.
         name: the motion's name.
-        min_cameras: used when ``conf`` is None (then the config defaults apply otherwise).
-        conf: the ``[triangulate]`` settings.
+        conf: the ``[triangulate]`` settings (None: its defaults).
 
     Returns:
         The motion and its quality: arrays ``cameras_used (F, J)``, ``reproj_error_px (C, F, J)`` (against the
@@ -81,7 +77,7 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     Raises:
         InputError: a track camera missing from the calibration.
     """
-    conf = conf or TriangulateConfig(min_cameras=min_cameras)
+    conf = TriangulateConfig() if conf is None else conf
     missing = [c for c in tracks.camera_names if c not in cameras.names]
     if missing:
         raise InputError(f"tracks name cameras {missing} that the calibration does not have "

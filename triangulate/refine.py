@@ -2,8 +2,9 @@
 
 Unknowns: every joint of every frame, ``X (F, J, 3)`` metres. Cost, in units of pixel variance:
 
-- reprojection: ``sum rho(|W (pi_c(X) - u)|^2)`` over the observations kept by triangulation, Huber-robust
-  with threshold ``huber_px`` (iteratively reweighted), each weighted by its confidence;
+- reprojection: ``sum rho(|W (pi_c(X) - u)|)`` over the observations kept by triangulation, under the robust
+  ``loss`` with scale ``loss_scale_px`` (iteratively reweighted; :mod:`base.losses`), each weighted by its
+  confidence;
 - smoothness: ``sum |Delta^d X / sigma_d|^2`` over each joint's d-th finite difference along frames
   (d = 1 velocity, 2 acceleration, 3 jerk), ``sigma_d`` in metres per frame^d;
 - optional bones: ``sum ((|X_a - X_b| - L_ab) / sigma_bone)^2``, ``L_ab`` re-estimated each iteration as the
@@ -20,13 +21,14 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 from tqdm import tqdm
 
+from base.losses import irls_weights
 from capture.cameras.group import CameraGroup
+from triangulate.config import TriangulateConfig
 from triangulate.observations import Observations, normal_equations
 
 log = logging.getLogger(__name__)
@@ -34,18 +36,6 @@ log = logging.getLogger(__name__)
 DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3}
 _PRIOR = 1e-6     # px^2 per m^2 pull toward the start: keeps the system definite where nothing is observed
 _CG_ITERS, _CG_TOL = 50, 1e-6
-
-
-@dataclass(frozen=True)
-class RefineOptions:
-    """Weights of the clip-wide problem (see the module docstring)."""
-
-    derivative: str = "acceleration"
-    smooth_sigma_m: float = 0.002
-    huber_px: float = 3.0
-    bones: tuple[tuple[int, int], ...] = ()
-    bone_sigma_m: float = 0.01
-    iterations: int = 4
 
 
 def difference_bands(n_frames: int, order: int) -> np.ndarray:
@@ -70,11 +60,10 @@ def _apply_bands(bands: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
-def _huber(err2: np.ndarray, delta: float) -> np.ndarray:
-    """IRLS weights of the Huber loss for squared errors (1 inside ``delta``, ``delta/e`` beyond; 0 for NaN)."""
+def _robust_weights(err2: np.ndarray, loss: str, scale_px: float) -> np.ndarray:
+    """IRLS weights of the robust loss for squared pixel errors (see :mod:`base.losses`); 0 for NaN."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        e = np.sqrt(err2)
-        w = np.where(e <= delta, 1.0, delta / e)
+        w = irls_weights(np.sqrt(err2), loss, scale_px)
     return np.where(np.isfinite(w), w, 0.0)
 
 
@@ -170,7 +159,8 @@ def _banded_matvec(ab: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def refine_clip(cameras: CameraGroup, X0: np.ndarray, obs: Observations, M: np.ndarray, used: np.ndarray,
-                options: RefineOptions = RefineOptions()) -> tuple[np.ndarray, np.ndarray]:
+                conf: TriangulateConfig | None = None, bones: tuple[tuple[int, int], ...] = ()
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Refine a whole clip.
 
     Args:
@@ -179,32 +169,35 @@ def refine_clip(cameras: CameraGroup, X0: np.ndarray, obs: Observations, M: np.n
         obs: the observations, flattened as ``N = F J`` points (frame-major).
         M: ``(N, C, 3)`` pixel metric of each observation.
         used: ``(N, C)`` observations to use (e.g. the robust inliers).
-        options: the weights.
+        conf: the ``[triangulate]`` table: ``smooth_derivative``, ``smooth_sigma_mm``, ``loss``,
+            ``loss_scale_px``, ``bone_sigma_mm``, ``refine_iterations`` (None: its defaults).
+        bones: ``(a, b)`` joint index pairs whose length is kept near its median over the clip (none: no bone term).
 
     Returns:
         The refined ``(F, J, 3)`` points and the final squared pixel errors ``(N, C)``.
     """
+    conf = TriangulateConfig() if conf is None else conf
     f, j, _ = X0.shape
-    d = DERIVATIVES[options.derivative]
+    d = DERIVATIVES[conf.smooth_derivative]
     bands = difference_bands(f, d)
-    lam = 1.0 / options.smooth_sigma_m ** 2
+    lam = 1.0 / conf.smooth_sigma_m ** 2
     valid = np.isfinite(X0).all(-1)                                   # (F, J)
     start = np.where(valid[..., None], X0, 0.0).transpose(1, 0, 2).copy()   # (J, F, 3)
     X = start.copy()
     base_w2 = np.where(used, obs.w * obs.w, 0.0)
-    for it in tqdm(range(options.iterations), desc="refining clip", unit="it", disable=None, leave=False):
+    for it in tqdm(range(conf.refine_iterations), desc="refining clip", unit="it", disable=None, leave=False):
         flat = X.transpose(1, 0, 2).reshape(-1, 3)
         err2, _, _ = normal_equations(cameras, flat, obs.u, M, base_w2)
-        _, H, g = normal_equations(cameras, flat, obs.u, M, base_w2 * _huber(err2, options.huber_px))
+        _, H, g = normal_equations(cameras, flat, obs.u, M, base_w2 * _robust_weights(err2, conf.loss, conf.loss_scale_px))
         H = H.reshape(f, j, 6).transpose(1, 0, 2)
         grad = g.reshape(f, j, 3).transpose(1, 0, 2) + lam * _apply_bands(bands, X) + _PRIOR * (X - start)
         ab = _banded(H, bands, lam, (j, f))
         blocks = ()
-        if options.bones:
-            bone_grad, blocks, lengths = _bone_terms(X, options.bones, options.bone_sigma_m)
+        if bones:
+            bone_grad, blocks, lengths = _bone_terms(X, bones, conf.bone_sigma_m)
             grad += bone_grad
-            _add_bone_blocks(ab, blocks, options.bones, (j, f))
-        X = X + _solve(ab, -grad, blocks, options.bones)
+            _add_bone_blocks(ab, blocks, bones, (j, f))
+        X = X + _solve(ab, -grad, blocks, bones)
         log.debug("refinement iteration %d: |step| max %.3g m", it, float(np.abs(grad).max()))
     X = X.transpose(1, 0, 2)
     err2 = normal_equations(cameras, X.reshape(-1, 3), obs.u, M, base_w2)[0]

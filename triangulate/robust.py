@@ -17,6 +17,7 @@ import logging
 import numpy as np
 
 from capture.cameras.group import CameraGroup
+from triangulate.config import TriangulateConfig
 from triangulate.dlt import Triangulation, camera_terms, finish_points, solve_normal
 from triangulate.observations import Observations, prepare, squared_errors, whitening
 
@@ -57,29 +58,27 @@ def _resolve(cameras, obs, M, terms, inliers, gate):
     return X, _errors(cameras, X, obs, M) <= gate
 
 
-def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
-                       max_reproj_error_px: float = 10.0, min_cameras: int = 2,
-                       gauss_newton_iters: int = 1) -> Triangulation:
+def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
+                       conf: TriangulateConfig | None = None) -> Triangulation:
     """Triangulate, dropping cameras whose reprojection error exceeds ``max_reproj_error_px``.
 
     Args:
         cameras: the C calibrated cameras.
         xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
         score: ``(C, ...)`` confidences >= 0 (DLT weights); default all 1.
-        max_reproj_error_px: gate on a camera's reprojection error, pixels.
-        min_cameras: points with fewer consistent cameras are NaN (a 2-camera point whose two rays disagree
-            by more than the gate cannot say which camera is wrong, and is NaN too).
-        gauss_newton_iters: Gauss-Newton steps on the inliers' pixel error after the linear solve.
+        conf: the ``[triangulate]`` table (None: its defaults): ``max_reproj_error_px``, the gate on a camera's
+            reprojection error (pixels); ``min_cameras``, below which a point is NaN (a 2-camera point whose two
+            rays disagree by more than the gate cannot say which camera is wrong, and is NaN too);
+            ``gauss_newton_iters``, steps on the inliers' pixel error after the linear solve.
 
     Returns:
         A :class:`~triangulate.dlt.Triangulation`; ``used`` marks the inlier cameras.
 
     Raises:
         ShapeError: ``xy`` or ``score`` does not match the cameras.
-        ValueError: a gate that is not positive.
     """
-    if not max_reproj_error_px > 0:
-        raise ValueError(f"max_reproj_error_px: expected a positive gate in pixels, got {max_reproj_error_px}")
+    conf = TriangulateConfig() if conf is None else conf
+    max_reproj_error_px, min_cameras = conf.max_reproj_error_px, conf.min_cameras
     obs = prepare(cameras, xy, score)
     M = whitening(cameras, obs.u)
     terms = camera_terms(cameras, obs)                             # (N, C, 9)
@@ -96,4 +95,4 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         X[doubtful], used[doubtful] = X_d, inliers
     log.debug("robust triangulation: %d of %d points had a camera beyond %.1f px; %.1f%% of observations dropped",
               doubtful.size, len(X), max_reproj_error_px, 100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
-    return finish_points(cameras, X, obs, used, max(min_cameras, 2), gauss_newton_iters, M)
+    return finish_points(cameras, X, obs, used, max(min_cameras, 2), conf.gauss_newton_iters, M)

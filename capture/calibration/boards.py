@@ -238,12 +238,13 @@ class CharucoBoard:
         size = (self.squares_x * px_per_square + 2 * margin, self.squares_y * px_per_square + 2 * margin)
         return self._cv.generateImage(size, marginSize=margin, borderBits=1)
 
-    def detect(self, image: np.ndarray, min_corners: int = 4) -> BoardDetection:
+    def detect(self, image: np.ndarray, min_detected: int = 4) -> BoardDetection:
         """Find the ChArUco corners visible in ``image``, sub-pixel.
 
         Args:
             image: ``(H, W)`` or ``(H, W, 3)`` image.
-            min_corners: fewer corners than this (or collinear ones) is a failed detection.
+            min_detected: fewer corners than this (or collinear ones) is a failed detection (views a calibration
+                uses need ``[calibrate] min_corners``, more).
 
         Returns:
             A :class:`BoardDetection` (ids ascending), or a falsy one with the reason.
@@ -261,8 +262,8 @@ class CharucoBoard:
         ids = np.asarray(ids).reshape(-1)
         if np.any(ids >= self.n_corners):
             return BoardDetection.failed(wh, "corner ids beyond this board's size: a different (larger) board?")
-        if len(ids) < min_corners:
-            return BoardDetection.failed(wh, f"only {len(ids)} corners found, need {min_corners}")
+        if len(ids) < min_detected:
+            return BoardDetection.failed(wh, f"only {len(ids)} corners found, need {min_detected}")
         if self._cv.checkCharucoCornersCollinear(ids.reshape(-1, 1).astype(np.int32)):
             return BoardDetection.failed(wh, f"the {len(ids)} corners found are collinear")
         return BoardDetection(ids, np.asarray(corners, np.float64).reshape(-1, 2), wh)
@@ -271,17 +272,19 @@ class CharucoBoard:
 Board = Checkerboard | CharucoBoard
 
 
-def board_from_spec(kind: str, squares_x: int, squares_y: int, square_m: float, marker_m: float = 0.0,
-                    dictionary: str = "DICT_4X4_50") -> Board:
+def board_from_spec(kind: str, squares_x: int, squares_y: int, square_m: float, marker_m: float | None = None,
+                    dictionary: str | None = None) -> Board:
     """A board from its description: ``kind`` is ``"charuco"`` or ``"checkerboard"``; sizes are in squares.
 
     A checkerboard of ``squares_x x squares_y`` squares has ``(squares_x - 1) x (squares_y - 1)`` inner corners.
+    ChArUco: ``marker_m`` None is 0.75 ``square_m``; ``dictionary`` None is :class:`CharucoBoard`'s default.
 
     Raises:
         InputError: unknown kind or impossible sizes.
     """
     if kind == "charuco":
-        return CharucoBoard(squares_x, squares_y, square_m, marker_m or 0.75 * square_m, dictionary)
+        extra = {} if dictionary is None else {"dictionary": dictionary}
+        return CharucoBoard(squares_x, squares_y, square_m, marker_m or 0.75 * square_m, **extra)
     if kind == "checkerboard":
         return Checkerboard(squares_x - 1, squares_y - 1, square_m)
     raise InputError(f"board kind must be 'charuco' or 'checkerboard', got {kind!r}")

@@ -27,6 +27,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix
 from scipy.spatial.transform import Rotation
 
+from capture.calibration.config import CalibrateConfig
 from capture.calibration.schur import levenberg_marquardt
 from capture.cameras.distortion import distort_fisheye, distort_pinhole
 
@@ -176,9 +177,8 @@ class _Problem:
 
 
 def bundle_adjust(intrinsics: Intrinsics, cam_from_world: np.ndarray, world_from_board: np.ndarray,
-                  points: np.ndarray, obs: Observations, *, reference: int = 0, loss: str = "soft_l1",
-                  loss_scale_px: float = 1.0, refine_intrinsics: bool = False, prior_rel: float = 0.01,
-                  prior_dist: float = 0.02, max_nfev: int = 100, solver: str = "schur") -> AdjustResult:
+                  points: np.ndarray, obs: Observations, conf: CalibrateConfig | None = None, *,
+                  reference: int = 0) -> AdjustResult:
     """Minimise the robust reprojection error of all board corners over camera and board poses.
 
     Args:
@@ -187,20 +187,22 @@ def bundle_adjust(intrinsics: Intrinsics, cam_from_world: np.ndarray, world_from
         world_from_board: ``(V, 3, 4)`` starting board poses, metres.
         points: ``(N, 3)`` board corner coordinates, metres.
         obs: the observations (camera, view and corner indices, pixels).
+        conf: the ``[calibrate]`` table (None: its defaults): the robust ``loss`` (:mod:`base.losses`) and
+            ``loss_scale_px``; ``refine_intrinsics`` also adjusts ``fx, fy, cx, cy`` and distortion, with a prior
+            of standard deviation ``intrinsics_prior_rel * fx`` (pixels) on the first four and
+            ``distortion_prior`` on each coefficient (a deviation of one standard deviation costs as much as one
+            corner 1 px off); ``max_iterations`` bounds the iterations (``schur``) or function evaluations
+            (``scipy``) of the ``ba_solver``.
         reference: the camera whose pose is held fixed (the gauge).
-        loss: ``linear``, ``huber``, ``soft_l1`` or ``cauchy`` (scipy's definitions).
-        loss_scale_px: residual size where the robust loss starts to flatten, pixels.
-        refine_intrinsics: also adjust ``fx, fy, cx, cy`` and distortion, with a prior of standard deviation
-            ``prior_rel * fx`` (pixels) on the first four and ``prior_dist`` on each coefficient (a deviation
-            of one standard deviation costs as much as one corner 1 px off).
-        max_nfev: at most this many iterations (``schur``) or function evaluations (``scipy``).
-        solver: ``"schur"`` or ``"scipy"``.
 
     Returns:
         :class:`AdjustResult` (residuals are per observation, pixels, before the robust loss).
     """
+    conf = CalibrateConfig() if conf is None else conf
+    loss, loss_scale_px, max_nfev, solver = conf.loss, conf.loss_scale_px, conf.max_iterations, conf.ba_solver
     problem = _Problem(intrinsics, np.asarray(cam_from_world, float), np.asarray(world_from_board, float),
-                       np.asarray(points, float), obs, reference, refine_intrinsics, prior_rel, prior_dist)
+                       np.asarray(points, float), obs, reference, conf.refine_intrinsics, conf.intrinsics_prior_rel,
+                       conf.distortion_prior)
     if solver == "schur":
         x, nfev, message = _solve_schur(problem, loss, loss_scale_px, max_nfev)
     elif solver == "scipy":

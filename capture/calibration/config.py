@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 
 from base.config import StageConfig
+from base.losses import Loss
 
 
 class CalibrateConfig(StageConfig):
@@ -27,8 +28,8 @@ class CalibrateConfig(StageConfig):
     min_coverage: float = Field(0.3, ge=0.0, le=1.0, description="warn when corners cover less of the image (0..1)")
     parallel_deg: float = Field(10.0, ge=0.0, le=90.0, description="warn when every board view is within this angle "
                                                                    "of one orientation (deg)")
-    loss: Literal["linear", "huber", "soft_l1", "cauchy"] = Field("soft_l1", description="robust loss of the "
-                                                                                         "bundle adjustment")
+    loss: Loss = Field("soft_l1", description="robust loss of the bundle adjustment: linear, huber, soft_l1 or "
+                       "cauchy")
     loss_scale_px: float = Field(1.0, gt=0.0, description="residual where the robust loss starts to flatten (px)")
     outlier_px: float = Field(3.0, gt=0.0, description="corners reprojecting further than this after the first "
                                                        "adjustment are dropped (px)")

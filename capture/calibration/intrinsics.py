@@ -17,6 +17,7 @@ import numpy as np
 
 from base.errors import InputError
 from capture.calibration.boards import Board, BoardDetection
+from capture.calibration.config import CalibrateConfig
 from capture.calibration.images import check_same_size, iter_images
 from capture.cameras.distortion import distort_fisheye, distort_pinhole
 from capture.cameras.group import CameraGroup
@@ -72,19 +73,20 @@ class IntrinsicsResult:
                            np.asarray(self.image_wh, float)[None], self.fisheye)
 
 
-def detect_views(images, board: Board, every_n: int = 1) -> tuple[list[BoardDetection], list[str]]:
+def detect_views(images, board: Board, every_n_frames: int | None = None) -> tuple[list[BoardDetection], list[str]]:
     """Detect ``board`` in every image; returns the detections and the views' labels, in order.
 
     Args:
         images: image paths, ``(H, W[, 3])`` arrays, a video path (sampled every ``every_n`` frames), or
             :class:`BoardDetection` objects (passed through).
         board: the board.
-        every_n: video sampling step, frames.
+        every_n_frames: video sampling step, frames (None: the ``[calibrate]`` default).
 
     Raises:
         FileNotFoundError, InputError: an unreadable file (see :mod:`capture.calibration.images`); images of
             different sizes; no images at all.
     """
+    every_n = CalibrateConfig.default("every_n_frames") if every_n_frames is None else every_n_frames
     if isinstance(images, (list, tuple)) and images and all(isinstance(d, BoardDetection) for d in images):
         detections, labels = list(images), [f"view[{i}]" for i in range(len(images))]
     else:
@@ -134,24 +136,21 @@ def _failed(detections, labels, fisheye, wh, rejected, reason) -> IntrinsicsResu
                             tuple(detections), tuple(labels), (), reason)
 
 
-def calibrate_intrinsics(images, board: Board, fisheye: bool = False, *, every_n: int = 10, min_corners: int = 8,
-                         view_outlier_factor: float = 3.0, max_view_rms_px: float = 1.0, min_views: int = 3,
-                         min_coverage: float = 0.3, parallel_deg: float = 10.0) -> IntrinsicsResult:
+def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = None, *, min_views: int = 3
+                         ) -> IntrinsicsResult:
     """Calibrate one camera's intrinsics from images (or detections) of ``board``.
 
     Args:
-        images: image paths, ``(H, W[, 3])`` arrays, a video path sampled every ``every_n`` frames, or
-            :class:`BoardDetection` objects.
+        images: image paths, ``(H, W[, 3])`` arrays, a video path sampled every ``conf.every_n_frames`` frames,
+            or :class:`BoardDetection` objects.
         board: the board.
-        fisheye: fit the OpenCV fisheye model (4 coefficients) instead of the 5-coefficient pinhole one.
-        every_n: video sampling step, frames.
-        min_corners: views with fewer detected corners are rejected.
-        view_outlier_factor, max_view_rms_px: a view whose RMS exceeds both ``view_outlier_factor`` times the
-            median view RMS and ``max_view_rms_px`` is rejected and the fit redone.
+        conf: the ``[calibrate]`` table (None: its defaults). ``fisheye`` fits the OpenCV fisheye model (4
+            coefficients) instead of the 5-coefficient pinhole one; views with fewer than ``min_corners`` detected
+            corners are rejected; a view whose RMS exceeds both ``view_outlier_factor`` times the median view RMS
+            and ``max_view_rms_px`` is rejected and the fit redone; a warning is logged when the used corners
+            cover less of the image than ``min_coverage`` (0..1), or when every board normal lies within
+            ``parallel_deg`` of their mean (parallel boards: focal length and distance are confounded).
         min_views: fewest usable views for a fit.
-        min_coverage: warn when the used corners cover less of the image than this (0..1).
-        parallel_deg: warn when every board normal lies within this angle of their mean (parallel boards:
-            focal length and distance are confounded).
 
     Returns:
         :class:`IntrinsicsResult`, falsy with a reason when too few views are usable or the fit fails.
@@ -159,7 +158,9 @@ def calibrate_intrinsics(images, board: Board, fisheye: bool = False, *, every_n
     Raises:
         FileNotFoundError, InputError: unreadable or differently sized images (see :func:`detect_views`).
     """
-    detections, labels = detect_views(images, board, every_n)
+    conf = CalibrateConfig() if conf is None else conf
+    fisheye, min_corners = conf.fisheye, conf.min_corners
+    detections, labels = detect_views(images, board, conf.every_n_frames)
     wh = detections[0].image_wh
     rejected = {}
     for v, det in enumerate(detections):
@@ -179,14 +180,15 @@ def calibrate_intrinsics(images, board: Board, fisheye: bool = False, *, every_n
             return _failed(detections, labels, fisheye, wh, rejected, fit)
         K, dist, poses = fit
         errors = np.array([_rms(project_board(K, dist, fisheye, p, o) - i) for p, o, i in zip(poses, obj, img)])
-        limit = max(view_outlier_factor * np.median(errors), max_view_rms_px)
+        limit = max(conf.view_outlier_factor * np.median(errors), conf.max_view_rms_px)
         outliers = [v for v, e in zip(used, errors) if e > limit]
         if not outliers:
             break
         for v, e in zip(used, errors):
             if e > limit:
                 rejected[v] = f"outlier view (RMS {e:.2f} px > {limit:.2f} px)"
-    return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, min_coverage, parallel_deg)
+    return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, conf.min_coverage,
+                   conf.parallel_deg)
 
 
 def _rms(residuals: np.ndarray) -> float:

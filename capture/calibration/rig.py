@@ -110,10 +110,7 @@ def _intrinsics(detections, board, given, conf: CalibrateConfig) -> tuple[Camera
     results = dict(given or {})
     for name in names:
         if name not in results:
-            results[name] = calibrate_intrinsics(
-                detections[name], board, conf.fisheye, min_corners=conf.min_corners,
-                view_outlier_factor=conf.view_outlier_factor, max_view_rms_px=conf.max_view_rms_px,
-                min_coverage=conf.min_coverage, parallel_deg=conf.parallel_deg)
+            results[name] = calibrate_intrinsics(detections[name], board, conf)
     computed = {n: r for n, r in results.items() if given is None or n not in given}
     return intrinsics_group({n: results[n] for n in names}), computed
 
@@ -229,14 +226,11 @@ def _world_frame(cams, boards, floor_view):
 def _adjust(intr: CameraGroup, cams0, boards0, board, obs, conf: CalibrateConfig):
     """Two passes: robust adjustment, drop corners beyond ``outlier_px``, adjust again."""
     lens = Intrinsics(np.array(intr.K), np.array(intr.dist), intr.fisheye)
-    kwargs = dict(loss=conf.loss, loss_scale_px=conf.loss_scale_px, refine_intrinsics=conf.refine_intrinsics,
-                  prior_rel=conf.intrinsics_prior_rel, prior_dist=conf.distortion_prior,
-                  max_nfev=conf.max_iterations, solver=conf.ba_solver)
-    first = bundle_adjust(lens, cams0, boards0, board.corners, obs, **kwargs)
+    first = bundle_adjust(lens, cams0, boards0, board.corners, obs, conf)
     inlier = np.linalg.norm(first.residuals, axis=1) <= conf.outlier_px
     log.info("%d of %d corners beyond %.1f px dropped", int((~inlier).sum()), len(obs), conf.outlier_px)
     second = bundle_adjust(first.intrinsics, first.cam_from_world, first.world_from_board, board.corners,
-                           obs.select(inlier), **kwargs)
+                           obs.select(inlier), conf)
     return second, obs.select(inlier), int((~inlier).sum())
 
 

@@ -77,10 +77,7 @@ def main_intrinsics(conf: CalibrateConfig, images: list, output: Path, name: str
         FileNotFoundError, InputError: unreadable images; a fit that failed (the reason is the message).
     """
     board = board_from_config(conf)
-    result = calibrate_intrinsics(expand_sources(images), board, conf.fisheye, every_n=conf.every_n_frames,
-                                  min_corners=conf.min_corners, view_outlier_factor=conf.view_outlier_factor,
-                                  max_view_rms_px=conf.max_view_rms_px, min_coverage=conf.min_coverage,
-                                  parallel_deg=conf.parallel_deg)
+    result = calibrate_intrinsics(expand_sources(images), board, conf)
     if not result:
         raise InputError(f"camera {name}: {result.reason}")
     result.camera(name).save(output, _metadata(conf, result.rms_px))

@@ -4,7 +4,7 @@ The rig problem has few cameras (C <= ~20, each ``6`` pose and optionally ``4 + 
 and many board views (each 6 pose parameters) that never share a residual with each other, so the normal
 equations are an arrowhead: eliminating every board's 6 x 6 block leaves a dense system of only
 ``C (6 + n_lens)`` unknowns, solved exactly. Robust losses enter as iteratively reweighted least squares
-(weights ``rho'(|r|^2 / s^2)`` per corner, scipy's loss definitions); Jacobian blocks are forward differences
+(weights ``rho'(|r|^2 / s^2)`` per corner, scipy's loss definitions, :mod:`base.losses`); Jacobian blocks are forward differences
 taken for all cameras (or all boards) at once, since each residual depends on one of each.
 """
 
@@ -14,31 +14,21 @@ import logging
 
 import numpy as np
 
+from base.losses import irls_weights, rho
+
 log = logging.getLogger(__name__)
 
 _STEP = 1e-7  # forward-difference step, relative to max(1, |x|)
 
 
 def robust_weights(sq: np.ndarray, loss: str, scale: float) -> np.ndarray:
-    """IRLS weights ``rho'(z)`` for squared residual norms ``sq (M,)``, ``z = sq / scale^2``."""
-    z = sq / scale ** 2
-    if loss == "linear":
-        return np.ones_like(z)
-    if loss == "huber":
-        return np.where(z <= 1, 1.0, 1 / np.sqrt(np.maximum(z, 1e-300)))
-    if loss == "soft_l1":
-        return 1 / np.sqrt(1 + z)
-    if loss == "cauchy":
-        return 1 / (1 + z)
-    raise ValueError(f"unknown loss {loss!r}")
+    """IRLS weights (:func:`base.losses.irls_weights`) for squared residual norms ``sq (M,)``, pixels^2."""
+    return irls_weights(np.sqrt(sq), loss, scale)
 
 
 def robust_cost(sq: np.ndarray, loss: str, scale: float) -> float:
-    """``sum rho(z) scale^2 / 2`` (scipy's cost), ``z = sq / scale^2``."""
-    z = sq / scale ** 2
-    rho = {"linear": lambda: z, "huber": lambda: np.where(z <= 1, z, 2 * np.sqrt(z) - 1),
-           "soft_l1": lambda: 2 * (np.sqrt(1 + z) - 1), "cauchy": lambda: np.log1p(z)}[loss]()
-    return float(0.5 * scale ** 2 * rho.sum())
+    """``sum rho / 2`` (scipy's cost; :func:`base.losses.rho`) for squared residual norms ``sq (M,)``."""
+    return float(0.5 * rho(np.sqrt(sq), loss, scale).sum())
 
 
 def _jacobians(residual_fn, cams, boards, cam_idx, view_idx):
@@ -95,8 +85,8 @@ def _solve(U, V, W, gc, gb, lam, free):
     return dc, db
 
 
-def levenberg_marquardt(residual_fn, cams, boards, cam_idx, view_idx, free, *, loss="soft_l1", scale=1.0,
-                        prior=None, max_iterations=100, tol=1e-12):
+def levenberg_marquardt(residual_fn, cams, boards, cam_idx, view_idx, free, *, loss: str, scale: float,
+                        max_iterations: int, prior=None, tol=1e-12):
     """Minimise ``sum rho(|r_m|^2)`` (+ a quadratic prior) over camera and board parameters.
 
     Args:

@@ -32,7 +32,7 @@ def _add_parsers(ops) -> None:
                         "such as LShoulder or L_Shoulder are recognised without it)")
     q.add_argument("--dedup-mm", type=float, default=0.0,
                    help="drop frames where every body part moved less than this (mm); default 0 keeps all")
-    q.add_argument("--parts", type=int, choices=(4, 8), default=8, help="body parts compared by --dedup-mm")
+    q.add_argument("--parts", type=int, choices=(4, 8), help="body parts compared by --dedup-mm (default: [teach] dedup_parts)")
     q.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
                    help="free-form metadata, e.g. --meta athlete=A.B. --meta date=2026-12-01 (repeatable)")
     q.add_argument("--raw-axes", action="store_true", help="TRC only: the file is z up already (not OpenSim y up)")
@@ -73,7 +73,7 @@ def _add_parsers(ops) -> None:
     q = ops.add_parser("dedup", help="remove duplicate frames from stored motions")
     q.add_argument("teaching", type=Path)
     q.add_argument("--dedup-mm", type=float, required=True, help="displacement threshold (mm)")
-    q.add_argument("--parts", type=int, choices=(4, 8), default=8)
+    q.add_argument("--parts", type=int, choices=(4, 8), help="body parts compared (default: [teach] dedup_parts)")
     q.add_argument("--motion", dest="names", action="append", help="only this motion (repeatable)")
     q.set_defaults(run=_dedup)
 
@@ -99,12 +99,19 @@ def _create(args) -> int:
     return 0
 
 
-def _add(args) -> int:
-    if args.dedup_mm < 0:
+def _dedup_config(args):
+    """``--dedup-mm`` and ``--parts`` as a validated ``[teach]`` table; ConfigError (exit 2) naming the flag."""
+    from teaching.config import TeachConfig
+
+    if not args.dedup_mm >= 0:
         raise ConfigError(f"--dedup-mm must be >= 0, got {args.dedup_mm}")
+    parts = {} if args.parts is None else {"dedup_parts": args.parts}
+    return TeachConfig(dedup_threshold_mm=args.dedup_mm, **parts)
+
+
+def _add(args) -> int:
     row = _ops().add(args.teaching, args.motion, name=args.name, mapping=_pairs(args.mapping, "--map"),
-                     dedup_threshold_mm=args.dedup_mm, dedup_parts=args.parts, metadata=_pairs(args.meta, "--meta"),
-                     y_up=not args.raw_axes)
+                     dedup=_dedup_config(args), metadata=_pairs(args.meta, "--meta"), y_up=not args.raw_axes)
     print(f"added {row['motion']}: kept {row['kept']} of {row['original']} frames")
     return 0
 
@@ -135,7 +142,7 @@ def _validate(args) -> int:
 
 
 def _dedup(args) -> int:
-    for name, kept in _ops().dedup(args.teaching, args.dedup_mm, args.parts, args.names).items():
+    for name, kept in _ops().dedup(args.teaching, _dedup_config(args), args.names).items():
         print(f"{name}: {kept} frames kept")
     return 0
 

@@ -8,6 +8,7 @@ import pytest
 
 from base.errors import InputError
 from capture.calibration.boards import CharucoBoard, Checkerboard
+from capture.calibration.config import CalibrateConfig
 from capture.calibration.intrinsics import calibrate_intrinsics, detect_views
 from capture.cameras.group import CameraGroup
 from mitori.synthetic.board_views import intrinsic_board_poses, pixel_rays, render_board
@@ -36,7 +37,7 @@ def test_known_intrinsics(board, fisheye):
     # The floors: focal <= 0.2 %, principal point <= 2 px. Measured with 16 views (blur 0.7 px,
     # noise 2 grey levels): focal error <= 0.065 %, principal point <= 0.73 px over the four cases.
     camera = _camera(fisheye)
-    result = calibrate_intrinsics(_render(camera, board, 16, seed=11), board, fisheye=fisheye)
+    result = calibrate_intrinsics(_render(camera, board, 16, seed=11), board, CalibrateConfig(fisheye=fisheye))
     assert result, result.reason
     f_err = 100 * np.abs(result.K[[0, 1], [0, 1]] / camera.K[0][[0, 1], [0, 1]] - 1)
     assert f_err.max() <= 0.2
@@ -54,7 +55,7 @@ def test_rejects_views_with_reasons():
     few = images[0].copy()
     cols = np.flatnonzero(few.min(axis=0) < 50)
     few[:, cols[0] + 25:] = 100  # only the first column of corners remains
-    result = calibrate_intrinsics(images + [blank, few], CHARUCO, min_corners=8)
+    result = calibrate_intrinsics(images + [blank, few], CHARUCO, CalibrateConfig(min_corners=8))
     assert result and result.used[:8].all()
     assert "contrast" in result.rejected[8]
     assert set(result.rejected) == {8, 9}
@@ -99,7 +100,7 @@ def test_video_input_sampled_every_n(tmp_path):
     for frame in frames:
         writer.write(frame)
     writer.release()
-    detections, labels = detect_views(path, CHARUCO, every_n=2)
+    detections, labels = detect_views(path, CHARUCO, every_n_frames=2)
     assert labels == [f"{path}#0", f"{path}#2", f"{path}#4"] and all(detections)
 
 

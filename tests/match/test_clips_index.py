@@ -7,7 +7,7 @@ from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motio
 from match.clip import best_path, match_clip, transition_cost
 from match.index import CoarseIndex, cache_path, load_or_build, save_index
 from match.matcher import match_clicks, readings
-from match.presets import DEFAULT, IndexOptions, ViterbiOptions
+from match.config import DEFAULT, IndexConfig, ViterbiConfig
 from match.result import Clicks
 from mitori.synthetic.broadcast import held_out_scene, make_query
 from teaching.library import Library
@@ -17,7 +17,7 @@ def test_transition_cost_respects_time_order_motions_and_the_frame_rate():
     motion = synthetic_motion(10)
     library = make_library(motion, motion)                           # frame_index 2 f + 5, two motions
     cost = transition_cost(library, np.array([2]), np.arange(20), dq=4, clip_fps=60.0,
-                           options=ViterbiOptions(jump_px=1.0, slack_frames=0.0, speed_tolerance=0.0))
+                           options=ViterbiConfig(jump_px=1.0, slack_frames=0.0, speed_tolerance=0.0))
     # teaching fps 30, clip 60: 4 clip frames = 2 teaching frames = one library row ahead (frames step by 2).
     assert cost[0, 3] == 0 and cost[0, 4] == 2.0 and cost[0, 2] == 2.0
     assert np.isinf(cost[0, :2]).all() and np.isinf(cost[0, 10:]).all()   # backwards; the other motion
@@ -28,7 +28,7 @@ def test_viterbi_path_follows_the_clip():
     e[0, 4], e[1, 6], e[2, 8] = 1.0, 1.0, 1.0
     e[1, 15] = 0.0                                                    # a lone better frame far off the path
     library = make_library(synthetic_motion(20))
-    path = best_path(library, e, [0, 4, 8], 60.0, ViterbiOptions(jump_px=5.0))
+    path = best_path(library, e, [0, 4, 8], 60.0, ViterbiConfig(jump_px=5.0))
     assert path.tolist() == [4, 6, 8]
     assert best_path(library, np.full((2, 20), np.inf), [0, 1], 60.0).tolist() == [-1, -1]
 
@@ -42,8 +42,8 @@ def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
         _, c = broadcast_view(motion[k], seed=6)
         # Rows are 2 teaching frames apart at 30 fps: 2 rows = 4 teaching frames = 8 clip frames at 60 fps.
         frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
-    single = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="none"))]
-    joint = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.with_(smoothing="viterbi"))]
+    single = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.model_copy(update={"smoothing": "none"}))]
+    joint = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}))]
     # 12 px noise: frame by frame the choice wanders (measured [10, 11, 14, 16, 19]); the path keeps the order
     # and every frame within one row.
     assert np.all(np.diff(joint) >= 0) and max(abs(j - k) for j, k in zip(joint, range(10, 20, 2))) <= 1
@@ -51,11 +51,11 @@ def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
     # The same clicks 4 clip frames apart claim a performer twice as fast as the teaching one: outside the
     # default's speed tolerance, the path lags (measured [11, 12, 14, 15, 16]) unless the tolerance is raised.
     fast = [Clicks(c.joint_names, c.xy, IMAGE_WH, frame=4 * i) for i, c in enumerate(frames)]
-    loose = DEFAULT.with_(smoothing="viterbi", viterbi=ViterbiOptions(speed_tolerance=1.0))
-    lagging = [r.library_index for r in match_clip(library, fast, 60.0, DEFAULT.with_(smoothing="viterbi"))]
+    loose = DEFAULT.model_copy(update={"smoothing": "viterbi", "viterbi": ViterbiConfig(speed_tolerance=1.0)})
+    lagging = [r.library_index for r in match_clip(library, fast, 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}))]
     followed = [r.library_index for r in match_clip(library, fast, 60.0, loose)]
     assert lagging[-1] < 17 and max(abs(j - k) for j, k in zip(followed, range(10, 20, 2))) <= 1
-    alone = match_clip(library, frames[:1], 60.0, DEFAULT.with_(smoothing="viterbi"), clip="b")
+    alone = match_clip(library, frames[:1], 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}), clip="b")
     assert alone[0].library_index == single[0] and alone[0].clip == "b"
 
 
@@ -86,7 +86,7 @@ def test_index_match_equals_the_full_match_when_the_truth_is_proposed():
     library = make_library(motion)
     _, clicks = broadcast_view(motion[30], seed=2)
     index = CoarseIndex.build(library, 64)
-    via = match_clicks(library, clicks, DEFAULT.with_(index=IndexOptions(mode="on", candidates=8)), index)
+    via = match_clicks(library, clicks, DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=8)}), index)
     full = match_clicks(library, clicks, DEFAULT)
     assert via.library_index == full.library_index == 30 and via.score == pytest.approx(full.score, abs=1e-9)
     assert "not proposed by the coarse index" in via.frame_reasons

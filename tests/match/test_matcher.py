@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from base.errors import InputError
 from base.joints import COCO17, LIMB_JOINTS
 from match.matcher import ambiguity, match_clicks, smooth_scores
-from match.presets import DEFAULT, PAPER
+from match.config import DEFAULT, PAPER
 from match.result import Clicks, WeakPerspectiveCamera
 from teaching.library import Library
 
@@ -51,7 +51,7 @@ def synthetic_motion(n_frames=N_FRAMES):
 
 def paper_with(**changes):
     """The paper's settings (no swap, least squares, no index) with ``changes``."""
-    return PAPER.with_(**changes)
+    return PAPER.model_copy(update={**changes})
 
 
 def make_library(*motions):
@@ -98,8 +98,8 @@ def test_noise_free_query_selects_its_teaching_frame(seed, k, parts, residual):
 
 
 def test_presets():
-    assert (PAPER.parts, PAPER.residual, PAPER.smoothing, PAPER.swap, PAPER.fit.robust, PAPER.fit.camera,
-            PAPER.index.mode) == (4, "line", "3tap", False, "none", "weak", "off")
+    assert (PAPER.parts, PAPER.residual, PAPER.smoothing, PAPER.swap, PAPER.fit.loss, PAPER.fit.camera,
+            PAPER.index.mode) == (4, "line", "3tap", False, "linear", "weak", "off")
     assert (DEFAULT.parts, DEFAULT.residual) == (8, "point")
     motion = synthetic_motion()
     _, clicks = broadcast_view(motion[20], seed=4)
@@ -127,7 +127,7 @@ def test_nan_and_failed_fits_never_win(smoothing):
     assert np.isinf(result.e_w[[k, j]]).all()
     # Without the scale bound the toy-sized copy explains the clicks exactly (2.5e6 px/m) and would win.
     loose = match_clicks(library, clicks, paper_with(parts=8, residual="point", smoothing="none",
-                                                     max_scale_px_per_m=1e9))
+                                                     **{"fit.max_scale_px_per_m": 1e9}))
     assert loose.library_index == j and loose.e[j] < 1e-6 and loose.frame_reasons[j] == ""
 
 

@@ -11,7 +11,7 @@ from base.joints import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
 from base.poses import rotation_angle_deg
 from match.config import MatchConfig
 from match.matcher import match_clicks
-from match.presets import DEFAULT, PAPER
+from match.config import DEFAULT, PAPER
 from match.residuals import hesse_line
 from match.result import Clicks
 from match.viewpoint import closed_form_start, mirror_rotation, plane_normal
@@ -27,18 +27,18 @@ def test_noise_free_query_selects_k_in_every_mode(parts, residual):
     _, clicks = broadcast_view(motion[K], seed=2)
     for smoothing, tol in (("none", 0), ("3tap", 1), ("viterbi", 0)):
         for base in (PAPER, DEFAULT):
-            result = match_clicks(library, clicks, base.with_(parts=parts, residual=residual, smoothing=smoothing))
+            result = match_clicks(library, clicks, base.model_copy(update={"parts": parts, "residual": residual, "smoothing": smoothing}))
             assert result.ok and abs(result.library_index - K) <= tol, (smoothing, base is PAPER)
 
 
-@pytest.mark.parametrize("changes", [dict(camera="perspective"), dict(robust="cauchy"), dict(swap=False),
-                                     dict(camera="perspective", focal_prior_px=3000.0)])
+@pytest.mark.parametrize("changes", [{"fit.camera": "perspective"}, {"fit.loss": "cauchy"}, {"swap": False},
+                                     {"fit.camera": "perspective", "fit.focal_prior_px": 3000.0}])
 def test_noise_free_query_selects_k_with_each_fit_option(changes):
     motion = synthetic_motion()
     _, clicks = broadcast_view(motion[K], seed=3)
-    result = match_clicks(make_library(motion), clicks, DEFAULT.with_(smoothing="none", **changes))
+    result = match_clicks(make_library(motion), clicks, DEFAULT.model_copy(update={"smoothing": "none", **changes}))
     assert result.library_index == K
-    assert result.camera.model == ("perspective" if changes.get("camera") == "perspective" else "weak_perspective")
+    assert result.camera.model == ("perspective" if changes.get("fit.camera") == "perspective" else "weak_perspective")
 
 
 def test_missing_clicks_are_handled():
@@ -46,7 +46,7 @@ def test_missing_clicks_are_handled():
     _, clicks = broadcast_view(motion[K], seed=1)
     keep = [i for i, n in enumerate(clicks.joint_names) if n not in ("left_wrist", "right_knee")]
     partial = Clicks(tuple(clicks.joint_names[i] for i in keep), clicks.xy[keep], IMAGE_WH)
-    result = match_clicks(make_library(motion), partial, DEFAULT.with_(smoothing="none"))
+    result = match_clicks(make_library(motion), partial, DEFAULT.model_copy(update={"smoothing": "none"}))
     assert result.library_index == K
     assert "left_forearm" not in result.part_names and "right_thigh" not in result.part_names
 
@@ -56,12 +56,12 @@ def test_swapped_labels_are_scored_both_ways():
     _, clicks = broadcast_view(motion[K], seed=1)
     swapped = Clicks(tuple(mirror_name(n) for n in clicks.joint_names), clicks.xy, IMAGE_WH)
     library = make_library(motion)
-    result = match_clicks(library, swapped, DEFAULT.with_(smoothing="none"))
+    result = match_clicks(library, swapped, DEFAULT.model_copy(update={"smoothing": "none"}))
     # Noise-free: the swapped reading fits exactly; its score is the swap penalty alone.
     assert result.library_index == K and result.swapped
     assert result.score == pytest.approx(DEFAULT.swap_penalty_px, abs=1e-6)
     # Without the second reading the swapped labels cannot be explained (measured best 9.6 px at another frame).
-    plain = match_clicks(library, swapped, DEFAULT.with_(smoothing="none", swap=False))
+    plain = match_clicks(library, swapped, DEFAULT.model_copy(update={"smoothing": "none", "swap": False}))
     assert plain.score > 1.0 and not plain.swapped
     assert not match_clicks(library, clicks, DEFAULT).swapped
 
@@ -75,10 +75,9 @@ def test_perspective_fit_recovers_a_close_pinhole_camera():
     uv = f * x[:, :2] / x[:, 2:] + c
     rows = [COCO17.index(j) for j in LIMB_JOINTS]
     clicks = Clicks(LIMB_JOINTS, uv[rows], IMAGE_WH)
-    settings = DEFAULT.with_(score="e_n", smoothing="none", swap=False, robust="none", camera="perspective",
-                             focal_prior_px=1000.0, sigma_log_focal=2.0)
+    settings = DEFAULT.model_copy(update={"score": "e_n", "smoothing": "none", "swap": False, "fit.loss": "linear", "fit.camera": "perspective", "fit.focal_prior_px": 1000.0, "fit.sigma_log_focal": 2.0})
     result = match_clicks(make_library(motion), clicks, settings)
-    weak = match_clicks(make_library(motion), clicks, settings.with_(camera="weak"))
+    weak = match_clicks(make_library(motion), clicks, settings.model_copy(update={"fit.camera": "weak"}))
     assert result.library_index == K
     # Noise-free pinhole clicks (e_n: residuals alone, not the prior): the perspective model fits to round-off up to
     # its weak focal prior (measured 0.004 px at f 1203 px); weak perspective cannot (measured 4.3 px).
@@ -133,12 +132,12 @@ def test_paper_preset_equals_a_transcription_of_the_formulas():
     _, clicks = broadcast_view(motion[4], seed=5)
     rows = [clicks.joint_names.index(p) for part in PARTS_4 for p in (part.proximal, part.distal)]
     noisy = Clicks(tuple(clicks.joint_names[i] for i in rows), clicks.xy[rows] + rng.normal(0, 3, (8, 2)), IMAGE_WH)
-    paper = MatchConfig(preset="paper").settings()
+    paper = MatchConfig(preset="paper")
     assert paper == PAPER
     # Lowe's rotation prior weighs the sum of the accepted increments, which is path-dependent; the transcription
     # weighs the total rotation vector. With the rotation prior made negligible both minimise the same objective:
     # measured agreement 2.2e-4 px in e_n at worst (the LM's relative stopping rule, ftol 1e-6, on a far frame).
-    flat = paper.with_(sigma_rot_deg=1e6)
+    flat = paper.model_copy(update={"fit.sigma_rot_deg": 1e6})
     result = match_clicks(make_library(motion), noisy, flat)
     e_n, e_w, best = _paper_by_hand(motion, noisy, flat)
     np.testing.assert_allclose(result.e, e_n, atol=1e-3)
@@ -173,7 +172,7 @@ def test_swap_penalty_keeps_the_labels_and_the_camera_of_a_symmetric_pose(penalt
     for seed in range(20):
         camera, clicks = broadcast_view(pose, seed=seed)
         noisy = Clicks(clicks.joint_names, clicks.xy + rng.normal(0, 2.0, clicks.xy.shape), IMAGE_WH)
-        r = match_clicks(library, noisy, DEFAULT.with_(swap_penalty_px=penalty, smoothing="none"))
+        r = match_clicks(library, noisy, DEFAULT.model_copy(update={"swap_penalty_px": penalty, "smoothing": "none"}))
         swapped += r.swapped
         wrong_side += rotation_angle_deg(r.camera.R, camera.R) > 15
     # Without a penalty the two readings of a symmetric pose tie up to the noise, and the swapped one (the camera

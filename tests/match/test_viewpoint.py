@@ -5,10 +5,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from base.joints import PARTS_4, PARTS_8
+from match.config import PAPER
 from match.residuals import build_targets, hesse_line, line_distances
 from match.result import Clicks
 from match.viewpoint import (
-    FitOptions,
     closed_form_start,
     fit_viewpoint,
     mirror_rotation,
@@ -85,7 +85,7 @@ def test_fit_keeps_noise_free_start_and_acts_on_world_points():
     R_true = Rotation.random(random_state=5).as_matrix()
     xy, t_true = render(X, R_true)
     for kind in ("line", "point"):
-        fit = fit_viewpoint(X[None], build_targets(Clicks(JOINTS_8, xy, (1920, 1080)), PARTS_8, kind))
+        fit = fit_viewpoint(X[None], build_targets(Clicks(JOINTS_8, xy, (1920, 1080)), PARTS_8, kind), PAPER.fit)
         assert fit.reasons == ("",) and not fit.mirrored[0]
         assert fit.e[0] < 1e-9                                    # px; measured ~1e-12
         assert angle_deg(fit.R[0], R_true) < 1e-7
@@ -139,8 +139,8 @@ def test_mirror_start_escapes_the_depth_flipped_minimum():
     clicks = Clicks(JOINTS_4, slide_clicks_to_mirror_start(X, xy, R_true, 250.0), (1920, 1080))
     assert np.abs(clicks.xy - xy).max() < 50                     # plausible click slips (measured 39 px)
     targets = build_targets(clicks, PARTS_4, "line")
-    plain = fit_viewpoint(X[None], targets, FitOptions(mirror_start=False))
-    both = fit_viewpoint(X[None], targets)
+    plain = fit_viewpoint(X[None], targets, PAPER.fit.model_copy(update={"mirror_start": False}))
+    both = fit_viewpoint(X[None], targets, PAPER.fit)
     # The plain start converges to a wrong local minimum (measured 4.3 px, 31 deg off) ...
     assert plain.e[0] > 1.0 and angle_deg(plain.R[0], R_true) > 20
     # ... the mirror start reaches the exact answer (line cost 0 by construction) and is the one kept.

@@ -23,13 +23,29 @@ def test_defaults_and_file_values(tmp_path):
 
 @pytest.mark.parametrize("text, value", [
     ("triangulate.min_cameras=3", 3), ("match.residual=point", "point"), ('match.residual="point"', "point"),
-    ("match.mirror_start=false", False), ("teach.dedup_threshold_mm=2.5", 2.5),
+    ("match.fit.mirror_start=false", False), ("teach.dedup_threshold_mm=2.5", 2.5), ("match.index.mode=off", "off"),
 ])
 def test_overrides_are_typed_like_toml(text, value):
     parts, parsed = parse_override(text)
     assert parsed == value
-    conf = load_config(None, [text])
-    assert getattr(getattr(conf, parts[0]), parts[1]) == value
+    node = load_config(None, [text])
+    for part in parts:
+        node = getattr(node, part)
+    assert node == value
+
+
+@pytest.mark.parametrize("text, key, value", [
+    ("match.robust=none", "fit.loss", "linear"), ("match.robust=cauchy", "fit.loss", "cauchy"),
+    ("match.max_iter=7", "fit.max_iter", 7), ("match.index=off", "index.mode", "off"),
+    ("match.index_candidates=5", "index.candidates", 5), ("match.viterbi_jump_px=1.5", "viterbi.jump_px", 1.5),
+    ("triangulate.huber_px=4.0", "loss_scale_px", 4.0),
+])
+def test_keys_of_earlier_versions_are_still_read(text, key, value):
+    """Flat ``[match]`` keys (and ``triangulate.huber_px``) of earlier configs land in today's keys."""
+    node = getattr(load_config(None, [text]), text.split(".")[0])
+    for part in key.split("."):
+        node = getattr(node, part)
+    assert node == value
 
 
 def test_override_beats_file(tmp_path):
@@ -44,7 +60,9 @@ def test_override_beats_file(tmp_path):
     ("[triangulate]\nmin_cameras = 1\n", r"triangulate\.min_cameras: Input should be greater than or equal to 2"),
     ("[match]\nparts = 5\n", r"match\.parts: Input should be 4, 8 or 'all'"),
     ("[match]\nresidual = 'points'\n", r"match\.residual: Input should be 'line', 'point' or 'normal_tangential'"),
-    ("[match]\nsigma_img_px = nan\n", r"match\.sigma_img_px"),
+    ("[match]\nsigma_img_px = nan\n", r"match\.fit\.sigma_img_px"),
+    ("[match.fit]\nloss = 'none'\n", r"match\.fit\.loss: Input should be 'linear', 'huber', 'soft_l1' or 'cauchy'"),
+    ("[match.fit]\nmin_scale_px_per_m = 10.0\nmax_scale_px_per_m = 5.0\n", r"match\.fit: .*min_scale_px_per_m"),
     ("match = 3\n", r"match: Input should be"),
     ("[match\nparts = 8\n", r"not a valid TOML file"),
 ])

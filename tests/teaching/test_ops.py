@@ -8,6 +8,7 @@ import pytest
 
 from base.joints import COCO17
 from teaching import ops
+from teaching.config import TeachConfig
 from teaching.names import canonical_name, map_joints
 from teaching.teaching_set import TeachingSet
 from triangulate import Motion3D
@@ -50,7 +51,7 @@ def test_map_joints_reorders_and_drops(rng):
 def test_add_from_trc_with_openpose_names(tmp_path, rng):
     m = _moving(rng)
     src = write_motion(Motion3D(m.xyz, OPENPOSE_NAMES, 60.0, "take"), tmp_path / "take_01.trc")
-    row = ops.add(tmp_path / "t.h5", src, name="swing", dedup_threshold_mm=10, metadata={"athlete": "A"})
+    row = ops.add(tmp_path / "t.h5", src, name="swing", dedup=TeachConfig(dedup_threshold_mm=10.0), metadata={"athlete": "A"})
     # the pause (frames 10-19 identical to frame 9) collapses onto frame 9
     assert row == {"motion": "swing", "kept": 20, "original": 30}
     with TeachingSet(tmp_path / "t.h5") as ts:
@@ -100,13 +101,13 @@ def test_merge_and_clash(tmp_path, rng):
 def test_dedup_in_place_is_idempotent(tmp_path, rng):
     path = tmp_path / "t.h5"
     ops.add(path, _moving(rng, name="a"))
-    assert ops.dedup(path, 10.0) == {"a": 20}
+    assert ops.dedup(path, TeachConfig(dedup_threshold_mm=10.0)) == {"a": 20}
     with TeachingSet(path) as ts:
         first = ts.read_motion("a").frame_index
-    assert ops.dedup(path, 10.0) == {"a": 20}
+    assert ops.dedup(path, TeachConfig(dedup_threshold_mm=10.0)) == {"a": 20}
     with TeachingSet(path) as ts:
         np.testing.assert_array_equal(ts.read_motion("a").frame_index, first)
-    assert ops.dedup(path, 30.0)["a"] < 20  # a larger threshold drops more, composing the frame map
+    assert ops.dedup(path, TeachConfig(dedup_threshold_mm=30.0))["a"] < 20  # a larger threshold drops more, composing the frame map
 
 
 def test_validate(tmp_path, rng):
@@ -125,7 +126,7 @@ def test_validate(tmp_path, rng):
 def test_quality_follows_kept_frames(tmp_path, rng):
     m = _moving(rng)
     q = np.arange(30 * 17, dtype=float).reshape(30, 17)
-    ops.add(tmp_path / "t.h5", m, dedup_threshold_mm=10, quality={"reproj_error_px": q})
+    ops.add(tmp_path / "t.h5", m, dedup=TeachConfig(dedup_threshold_mm=10.0), quality={"reproj_error_px": q})
     with TeachingSet(tmp_path / "t.h5") as ts:
         s = ts.read_motion("m")
     np.testing.assert_array_equal(s.quality["reproj_error_px"], q[s.frame_index])
@@ -139,7 +140,7 @@ def test_add_keeps_the_triangulation_quality_of_the_kept_frames(tmp_path, rng):
     err = np.arange(f, dtype=float)[:, None] * np.ones((1, 17))                  # frame number as the error
     save_motion_npz(motion, tmp_path / "q.npz", reproj_error_px=np.stack([err, err + 2]),
                     cameras_used=np.full((f, 17), 3))
-    row = ops.add(tmp_path / "set.h5", tmp_path / "q.npz", dedup_threshold_mm=5.0)
+    row = ops.add(tmp_path / "set.h5", tmp_path / "q.npz", dedup=TeachConfig(dedup_threshold_mm=5.0))
     with TeachingSet(tmp_path / "set.h5") as ts:
         stored = ts.read_motion("q")
     assert row["kept"] < f and sorted(stored.quality) == ["cameras_used", "reproj_error_px"]

@@ -11,6 +11,10 @@ from rigs import make_rig
 from base.errors import InputError, ShapeError
 from capture.keypoints.tracks2d import Tracks2D
 from triangulate import reprojection_error, triangulate, triangulate_tracks
+from triangulate.config import TriangulateConfig
+
+#: The plain weighted DLT (the [triangulate] defaults are robust, with a Gauss-Newton step).
+DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)
 
 
 @settings(max_examples=40, deadline=None)
@@ -18,7 +22,7 @@ from triangulate import reprojection_error, triangulate, triangulate_tracks
 def test_noise_free_points_come_back(n_cameras, seed, fisheye):
     rig = make_rig(n_cameras, seed=seed, fisheye=fisheye)
     pts = np.random.default_rng(seed).uniform([-1, -1, 0], [1, 1, 2], (50, 3))
-    xyz = triangulate(rig, rig.project(pts))
+    xyz = triangulate(rig, rig.project(pts), conf=DLT)
     np.testing.assert_allclose(xyz, pts, atol=1e-6)  # the bound; measured ~1e-12 m
 
 
@@ -28,7 +32,7 @@ def test_batch_shape_and_missing_views(rng):
     xy = rig.project(pts)
     xy[0, 0, 0] = np.nan          # seen by 2 cameras: still exact
     xy[:2, 1, 1] = np.nan         # seen by 1 camera: NaN
-    xyz = triangulate(rig, xy)
+    xyz = triangulate(rig, xy, conf=DLT)
     assert xyz.shape == (4, 5, 3)
     np.testing.assert_allclose(xyz[0, 0], pts[0, 0], atol=1e-9)
     assert np.isnan(xyz[1, 1]).all()
@@ -42,7 +46,7 @@ def test_zero_score_means_unused(rng):
     xy[2] += 500.0                # a wildly wrong camera, given zero weight
     score = np.ones(xy.shape[:-1])
     score[2] = 0.0
-    np.testing.assert_allclose(triangulate(rig, xy, score), pts, atol=1e-9)
+    np.testing.assert_allclose(triangulate(rig, xy, score, conf=DLT), pts, atol=1e-9)
 
 
 def test_permuting_cameras_changes_nothing(rng):
@@ -50,7 +54,7 @@ def test_permuting_cameras_changes_nothing(rng):
     pts = rng.uniform([-1, -1, 0], [1, 1, 2], (30, 3))
     xy = rig.project(pts) + rng.normal(0, 1.0, (5, 30, 2))
     order = rng.permutation(5)
-    np.testing.assert_allclose(triangulate(rig.subset(order), xy[order]), triangulate(rig, xy), atol=1e-10)
+    np.testing.assert_allclose(triangulate(rig.subset(order), xy[order], conf=DLT), triangulate(rig, xy, conf=DLT), atol=1e-10)
 
 
 def test_noise_gives_millimetre_error(rng):
@@ -58,16 +62,16 @@ def test_noise_gives_millimetre_error(rng):
     rig = make_rig(4, seed=10)
     pts = rng.uniform([-0.8, -0.8, 0.2], [0.8, 0.8, 1.8], (2000, 3))
     xy = rig.project(pts) + rng.normal(0, 1.0, (4, 2000, 2))
-    err = np.linalg.norm(triangulate(rig, xy) - pts, axis=-1)
+    err = np.linalg.norm(triangulate(rig, xy, conf=DLT) - pts, axis=-1)
     assert err.mean() < 0.005
-    assert np.nanmean(reprojection_error(rig, triangulate(rig, xy), xy)) < 1.5
+    assert np.nanmean(reprojection_error(rig, triangulate(rig, xy, conf=DLT), xy)) < 1.5
 
 
 def test_shape_errors(rig4):
     with pytest.raises(ShapeError, match=r"xy: expected shape \(4, \.\.\., 2\)"):
-        triangulate(rig4, np.zeros((3, 10, 2)))
+        triangulate(rig4, np.zeros((3, 10, 2)), conf=DLT)
     with pytest.raises(ShapeError, match="score"):
-        triangulate(rig4, np.zeros((4, 10, 2)), np.ones((4, 9)))
+        triangulate(rig4, np.zeros((4, 10, 2)), np.ones((4, 9)), conf=DLT)
 
 
 def test_tracks_match_cameras_by_name(rng):

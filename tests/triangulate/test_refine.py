@@ -10,7 +10,7 @@ from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
 from triangulate import butterworth, fill_gaps, refine_clip, savitzky_golay, triangulate_robust, triangulate_tracks
 from triangulate.config import TriangulateConfig
 from triangulate.observations import prepare, whitening
-from triangulate.refine import RefineOptions, difference_bands
+from triangulate.refine import difference_bands
 
 
 @pytest.fixture(scope="module")
@@ -24,17 +24,19 @@ def _err(xyz, truth):
     return float(np.nanmean(np.linalg.norm(xyz - truth, axis=-1)))
 
 
-def _refine(rig, tracks, **options):
+def _refine(rig, tracks, bones=(), **settings):
+    """Robust DLT, then the clip-wide refinement with ``[triangulate]`` ``settings``."""
     tri = triangulate_robust(rig, tracks.xy, tracks.score)
     obs = prepare(rig, tracks.xy, tracks.score)
     used = np.moveaxis(tri.used, 0, -1).reshape(-1, len(rig))
-    return tri, refine_clip(rig, tri.xyz, obs, whitening(rig, obs.u), used, RefineOptions(**options))[0]
+    conf = TriangulateConfig(**settings)
+    return tri, refine_clip(rig, tri.xyz, obs, whitening(rig, obs.u), used, conf, bones)[0]
 
 
 @pytest.mark.parametrize("derivative", ["acceleration", "jerk"])
 def test_refinement_cuts_the_error_by_40_percent(swing, derivative):
     rig, motion, tracks = swing
-    tri, X = _refine(rig, tracks, derivative=derivative, smooth_sigma_m=0.0015)
+    tri, X = _refine(rig, tracks, smooth_derivative=derivative, smooth_sigma_mm=1.5)
     # measured: 3.34 mm -> 1.72 mm (acceleration, -49 %), 1.68 mm (jerk, -50 %)
     assert _err(X, motion.xyz) <= 0.6 * _err(tri.xyz, motion.xyz)
 
@@ -42,8 +44,8 @@ def test_refinement_cuts_the_error_by_40_percent(swing, derivative):
 def test_bone_term_is_consistent(swing):
     rig, motion, tracks = swing
     bones = tuple((COCO17.index(a), COCO17.index(b)) for a, b in COCO_BONES)
-    tri, X = _refine(rig, tracks, smooth_sigma_m=0.0015, bones=bones, bone_sigma_m=0.005)
-    _, plain = _refine(rig, tracks, smooth_sigma_m=0.0015)
+    tri, X = _refine(rig, tracks, smooth_sigma_mm=1.5, bones=bones, bone_sigma_mm=5.0)
+    _, plain = _refine(rig, tracks, smooth_sigma_mm=1.5)
     spread = [np.std(np.linalg.norm(X[:, a] - X[:, b], axis=-1)) for a, b in bones]
     spread_plain = [np.std(np.linalg.norm(plain[:, a] - plain[:, b], axis=-1)) for a, b in bones]
     # bone lengths vary less over the clip than without the term (measured 1.4 mm vs 1.6 mm)
@@ -54,7 +56,7 @@ def test_bone_term_is_consistent(swing):
 def test_noise_free_refinement_stays_close(swing):
     rig, motion, _ = swing
     tracks = observe(rig, motion, noise_px=0.0, seed=2)
-    _, X = _refine(rig, tracks, smooth_sigma_m=0.0015)
+    _, X = _refine(rig, tracks, smooth_sigma_mm=1.5)
     # the smoothness prior biases fast phases slightly: measured mean 0.4 mm
     assert _err(X, motion.xyz) < 0.001
 

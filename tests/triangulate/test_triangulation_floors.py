@@ -8,7 +8,11 @@ from rigs import make_rig
 from scipy.optimize import least_squares
 
 from mitori.synthetic import ring_rig
+from triangulate.config import TriangulateConfig
 from triangulate import triangulate, triangulate_points, triangulate_robust
+
+#: The plain weighted DLT (the [triangulate] defaults are robust, with a Gauss-Newton step).
+DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)
 
 
 def _points(rng, n):
@@ -31,15 +35,16 @@ def test_noise_free_is_exact_with_every_mode(fisheye, rng):
     pts = _points(rng, 200)
     xy = rig.project(pts)
     for kwargs in ({}, {"gauss_newton_iters": 3}, {"robust": True}):
-        np.testing.assert_allclose(triangulate(rig, xy, **kwargs), pts, atol=1e-9)  # measured ~1e-13 m
+        conf = TriangulateConfig(**{"robust": False, "gauss_newton_iters": 0, **kwargs})
+        np.testing.assert_allclose(triangulate(rig, xy, conf=conf), pts, atol=1e-9)  # measured ~1e-13 m
 
 
 def test_one_pixel_noise_is_within_5_percent_of_optimal(rng):
     rig = make_rig(4, seed=4)
     pts = _points(rng, 300)
     xy = rig.project(pts) + rng.normal(0, 1.0, (4, 300, 2))
-    dlt = triangulate(rig, xy)
-    gn = triangulate(rig, xy, gauss_newton_iters=2)
+    dlt = triangulate(rig, xy, conf=DLT)
+    gn = triangulate(rig, xy, conf=TriangulateConfig(robust=False, gauss_newton_iters=2))
     best = _optimal(rig, xy, dlt)
     e_best = np.linalg.norm(best - pts, axis=-1).mean()
     # The floor (within 5 % of optimal) holds for Gauss-Newton: measured +0.001 %. The algebraic DLT alone
@@ -57,10 +62,10 @@ def test_gross_outliers_robust_error_within_1_5x_clean(rng):
     out = rng.random((6, 3000)) < 0.05
     angle = rng.uniform(0, 2 * np.pi, out.sum())
     dirty[out] += rng.uniform(30, 200, out.sum())[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
-    e_clean = np.linalg.norm(triangulate(rig, clean, gauss_newton_iters=2) - pts, axis=-1).mean()
+    e_clean = np.linalg.norm(triangulate(rig, clean, conf=TriangulateConfig(robust=False, gauss_newton_iters=2)) - pts, axis=-1).mean()
     result = triangulate_robust(rig, dirty)
     e_robust = np.nanmean(np.linalg.norm(result.xyz - pts, axis=-1))
-    e_plain = np.linalg.norm(triangulate(rig, dirty) - pts, axis=-1).mean()
+    e_plain = np.linalg.norm(triangulate(rig, dirty, conf=DLT) - pts, axis=-1).mean()
     # measured: clean 2.6 mm, robust 2.7 mm (1.03x), plain DLT on the dirty data 30 mm
     assert e_robust <= 1.5 * e_clean
     assert e_plain > 3 * e_clean
@@ -76,7 +81,7 @@ def test_robust_prefers_more_cameras_over_lower_error(rng):
     rig = make_rig(4, seed=6)
     pts = _points(rng, 500)
     xy = rig.project(pts) + rng.normal(0, 2.0, (4, 500, 2))
-    result = triangulate_robust(rig, xy, max_reproj_error_px=15.0)
+    result = triangulate_robust(rig, xy, conf=TriangulateConfig(max_reproj_error_px=15.0))
     assert (result.cameras_used == 4).all()
 
 
@@ -87,7 +92,7 @@ def test_lens_distortion_does_not_degrade(rng):
     for k1 in (0.0, -0.2):
         rig = ring_rig(4, seed=7, k1=k1, jitter=False)
         xy = rig.project(pts) + noise
-        errors[k1] = np.linalg.norm(triangulate(rig, xy, gauss_newton_iters=2) - pts, axis=-1).mean()
+        errors[k1] = np.linalg.norm(triangulate(rig, xy, conf=TriangulateConfig(robust=False, gauss_newton_iters=2)) - pts, axis=-1).mean()
     # measured: 3.22 mm (k1 = 0) vs 3.25 mm (k1 = -0.2), +1 %
     assert errors[-0.2] <= 1.05 * errors[0.0]
 
@@ -121,7 +126,7 @@ def test_covariance_predicts_the_error(rng):
     rig = make_rig(4, seed=10)
     pts = _points(rng, 4000)
     xy = rig.project(pts) + rng.normal(0, 1.0, (4, 4000, 2))
-    result = triangulate_points(rig, xy, gauss_newton_iters=2)
+    result = triangulate_points(rig, xy, min_cameras=2, gauss_newton_iters=2)
     predicted = np.sqrt(np.trace(result.covariance, axis1=1, axis2=2))
     actual = np.linalg.norm(result.xyz - pts, axis=-1)
     # RMS error vs RMS predicted 1-sigma: measured ratio 1.00
