@@ -22,6 +22,10 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from base.errors import ConfigError
 
 
+#: Names of motions (trials) in run configs and teaching sets: letters, digits, ``_ - .``.
+NAME_PATTERN = r"^[A-Za-z0-9_.\-]+$"
+
+
 class StageConfig(BaseModel):
     """A config table: every field has a default, a type, a range where it makes sense, and a description."""
 

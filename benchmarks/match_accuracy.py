@@ -101,7 +101,7 @@ def evaluate(library, motions, queries, settings, index=None):
             hits.append((False, False, False, np.nan, pa.min(), oracle, False))
             continue
         right = r.ok and r.motion == q.motion
-        strict, pose = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+        strict, pose = frame_hit(motions[m], q.frame, r.teaching_frame) if right else (False, False)
         err = batched_pa_mpjpe(r.joints3d[None], q.truth)[0] if r.ok else np.nan
         turn = rotation_angle_deg(r.camera.R, q.rotation) if r.ok else 180.0
         hits.append((right, strict, pose, err, pa.min(), oracle, turn <= CAMERA_OK_DEG))
@@ -162,7 +162,7 @@ def clip_table(n_clips: int) -> list[str]:
                         res = [None] * len(qs)
                     for q, r in zip(qs, res):
                         right = r is not None and r.motion == q.motion
-                        s, p = frame_hit(motions[m], q.frame, r.frame) if right else (False, False)
+                        s, p = frame_hit(motions[m], q.frame, r.teaching_frame) if right else (False, False)
                         tally += (right, s, p)
                         n += 1
                 t = 100 * tally / n

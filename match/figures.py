@@ -33,12 +33,13 @@ def _stem(result: MatchResult) -> str:
 
 
 def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
-    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean ``e_w`` over the library rows, one colour band
+    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean (the paper's ``e_w``) over the library rows, one colour band
     per motion, the choice marked."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 3.5))
     rows = np.arange(len(library))
-    curves = [("score", result.e, "-")] + ([("3-tap mean", result.e_w, "--")] if result.smoothing == "3tap" else [])
+    curves = [("score", result.scores, "-")] + ([("3-tap mean", result.smoothed_scores, "--")]
+                                                 if result.smoothing == "3tap" else [])
     for name, curve, style in curves:
         ax.plot(rows, np.where(np.isfinite(curve), curve, np.nan), style, lw=1, label=name)
     for m in range(len(library.motion_names)):
@@ -46,7 +47,7 @@ def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
         if inside.size and m % 2:
             ax.axvspan(inside[0] - 0.5, inside[-1] + 0.5, color="0.92", zorder=0)
     if result.ok:
-        ax.axvline(result.library_index, color="r", lw=1, label=f"{result.motion} frame {result.frame}")
+        ax.axvline(result.library_index, color="r", lw=1, label=f"{result.motion} frame {result.teaching_frame}")
     ax.set(xlabel="teaching frame (library row)", ylabel="score (px)", title=f"{_stem(result)}: score curve")
     ax.legend(loc="upper right", fontsize=8)
     return _save(fig, path)
@@ -99,7 +100,7 @@ def plot_pose(result: MatchResult, path: Path) -> Path:
         ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half),
                zlim=(centre[2] - half, centre[2] + half))
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
-           title=f"{result.motion} frame {result.frame}" if result.ok else "no fit")
+           title=f"{result.motion} frame {result.teaching_frame}" if result.ok else "no fit")
     return _save(fig, path)
 
 

@@ -91,8 +91,8 @@ class FrameScores:
         fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
         pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
-        e: ``(N,)`` scores (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not fitted);
-            e_w: ``(N,)`` smoothed.
+        scores: ``(N,)`` each row's score (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not
+            fitted); smoothed: ``(N,)`` after ``conf.smoothing`` (the paper's 3-tap ``e_w``).
         eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
         reasons: ``(N,)`` why a row has no score.
     """
@@ -102,22 +102,22 @@ class FrameScores:
     fits: tuple[ViewpointFit, ...]
     pos: np.ndarray
     reading: np.ndarray
-    e: np.ndarray
-    e_w: np.ndarray
+    scores: np.ndarray
+    smoothed: np.ndarray
     eligible: np.ndarray
     reasons: tuple[str, ...]
 
     @property
     def ranked(self) -> np.ndarray:
-        """``(N,)`` ``e_w`` where eligible, else inf: what the argmin runs over."""
-        return np.where(self.eligible, self.e_w, np.inf)
+        """``(N,)`` ``smoothed`` where eligible, else inf: what the argmin runs over."""
+        return np.where(self.eligible, self.smoothed, np.inf)
 
 
 def frame_score(fit: ViewpointFit, score: str) -> np.ndarray:
     """``(N,)`` each fitted frame's score, px: ``e_n`` (paper) or ``rss = sqrt(cost)``; +inf where the fit failed."""
     if score == "e_n":
-        return fit.e
-    return np.where(np.isfinite(fit.e), np.sqrt(np.maximum(fit.cost, 0.0)), np.inf)
+        return fit.error_px
+    return np.where(np.isfinite(fit.error_px), np.sqrt(np.maximum(fit.cost, 0.0)), np.inf)
 
 
 def readings(clicks: Clicks, conf: MatchConfig) -> tuple[Targets, ...]:
@@ -193,7 +193,7 @@ def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np
 
 def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int | None = None,
            clip: str = "") -> MatchResult:
-    """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible ``e_w``)."""
+    """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible smoothed scores)."""
     ranked = scores.ranked
     if best is None:
         if len(ranked) == 0 or not np.isfinite(ranked).any():
@@ -207,8 +207,8 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
     log.debug("clicks frame %d: library row %d, score %.3g px", scores.clicks.frame, best, ranked[best])
     return MatchResult(
         ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
-        frame=int(library.frame_index[best]), library_index=best, score=float(scores.e_w[best]), e=scores.e,
-        e_w=scores.e_w, frame_reasons=scores.reasons, part_names=scores.targets[0].part_names,
+        teaching_frame=int(library.frame_index[best]), library_index=best, score=float(scores.smoothed[best]),
+        scores=scores.scores, smoothed_scores=scores.smoothed, frame_reasons=scores.reasons, part_names=scores.targets[0].part_names,
         part_residuals_px=fit.part_rms_px[i], camera=camera, mirrored=bool(fit.mirrored[i]),
         swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
@@ -252,7 +252,8 @@ def _failed(library: Library, scores: FrameScores, conf: MatchConfig, reason: st
     """Falsy MatchResult when no teaching frame could be fitted."""
     j, p = len(library.joint_names), len(scores.targets[0].part_names)
     return MatchResult(
-        ok=False, reason=reason, motion="", frame=-1, library_index=-1, score=np.inf, e=scores.e, e_w=scores.e_w,
+        ok=False, reason=reason, motion="", teaching_frame=-1, library_index=-1, score=np.inf, scores=scores.scores,
+        smoothed_scores=scores.smoothed,
         frame_reasons=scores.reasons, part_names=scores.targets[0].part_names, part_residuals_px=np.full(p, np.nan),
         camera=None, mirrored=False, swapped=False, joint_names=library.joint_names,
         joints3d=np.full((j, 3), np.nan), joints2d=np.full((j, 2), np.nan), joints_cam=np.full((j, 3), np.nan),

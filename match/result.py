@@ -95,12 +95,12 @@ class RunnerUp:
     """The best rival of a choice: the lowest score more than ``AMBIGUITY_WINDOW`` frames away (or in another motion).
 
     Attributes:
-        motion: its motion's name; frame: its original frame index; library_index: its library row.
+        motion: its motion's name; teaching_frame: its original frame index; library_index: its library row.
         score: its score, pixels; ratio: ``score / chosen score`` (>= 1; inf when the choice scores 0).
     """
 
     motion: str
-    frame: int
+    teaching_frame: int
     library_index: int
     score: float
     ratio: float
@@ -117,11 +117,13 @@ class MatchResult:
         ok: False when every teaching frame failed; ``reason`` then says why.
         reason: ``""`` when ok.
         motion: chosen motion's name (``""`` when failed).
-        frame: chosen frame's original index in its motion (-1 when failed).
+        teaching_frame: chosen frame's original index in its motion (-1 when failed).
         library_index: chosen row of the library (-1 when failed).
-        score: the chosen row's score (``e_w``, or ``e`` for viterbi), pixels (inf when failed).
-        e: ``(N,)`` per-frame ``e_n = sum_k e'_k``, pixels; inf for failed or unevaluated frames.
-        e_w: ``(N,)`` smoothed ``e`` (3-tap), or ``e`` itself, pixels.
+        score: the chosen row's smoothed score (the score itself for viterbi), pixels (inf when failed).
+        scores: ``(N,)`` each library row's score (``[match] score``: the paper's ``e_n = sum_k e'_k``, or
+            ``rss``), pixels; inf for failed or unevaluated frames.
+        smoothed_scores: ``(N,)`` ``scores`` after ``[match] smoothing`` (3-tap: the paper's ``e_w``; otherwise
+            ``scores`` itself), pixels.
         frame_reasons: ``(N,)`` why a teaching frame has no score (``""`` when it has one).
         part_names: ``(P,)`` the parts used.
         part_residuals_px: ``(P,)`` ``e'_k`` at the chosen frame, RMS pixels.
@@ -134,20 +136,21 @@ class MatchResult:
         joints_cam: ``(J, 3)`` chosen pose in camera axes, metres (``R @ X`` for weak perspective, ``R @ X + t``
             for perspective).
         ambiguity: ``runner_up.score / score`` (>= 1; near 1: another pose explains the clicks as well; inf if none).
-        mirror_ambiguity: the other depth-flip solution's ``e`` divided by the chosen ``e`` at the chosen frame
+        mirror_ambiguity: the other depth-flip solution's ``error_px`` over the chosen one's at the chosen frame
             (near 1: the depth flip cannot be told apart; inf when both starts reached the same solution).
         runner_up: the best rival, or None.
-        residual, smoothing: the settings used; query_frame: ``Clicks.frame``; clip: the annotation's clip id.
+        residual, smoothing: the settings used; query_frame: the clicked (broadcast) frame, ``Clicks.frame``;
+            clip: the annotation's clip id.
     """
 
     ok: bool
     reason: str
     motion: str
-    frame: int
+    teaching_frame: int
     library_index: int
     score: float
-    e: np.ndarray
-    e_w: np.ndarray
+    scores: np.ndarray
+    smoothed_scores: np.ndarray
     frame_reasons: tuple[str, ...]
     part_names: tuple[str, ...]
     part_residuals_px: np.ndarray
@@ -168,7 +171,7 @@ class MatchResult:
 
     def __post_init__(self):
         n, p, j = len(self.frame_reasons), len(self.part_names), len(self.joint_names)
-        for name, shape in (("e", (n,)), ("e_w", (n,)), ("part_residuals_px", (p,)),
+        for name, shape in (("scores", (n,)), ("smoothed_scores", (n,)), ("part_residuals_px", (p,)),
                             ("joints3d", (j, 3)), ("joints2d", (j, 2)), ("joints_cam", (j, 3))):
             object.__setattr__(self, name, frozen_array(getattr(self, name), f"MatchResult.{name}", shape))
 
@@ -184,12 +187,14 @@ class MatchResult:
         return out
 
     def to_entry(self, curves: bool = True) -> dict:
-        """The results-file entry: ``{"clip", "frame", "motion", "teaching_frame", "score", "camera",
-        "joints3d": {name: [x, y, z]}, "runner_up", ...}`` (``frame`` is the annotated frame; joints in metres,
-        teaching coordinates); ``curves`` adds ``e`` and ``e_w`` over all library rows."""
+        """The results-file entry (format version 2, see :mod:`match.run`): ``{"clip", "query_frame", "motion",
+        "teaching_frame", "score", "camera", "joints3d": {name: [x, y, z]}, "runner_up", ...}`` (``query_frame``
+        is the annotated frame; joints in metres, teaching coordinates); ``curves`` adds ``scores`` and
+        ``smoothed_scores`` over all library rows."""
         named = lambda arr: {n: _json_safe(v) for n, v in zip(self.joint_names, arr)}  # noqa: E731
-        entry = {"clip": self.clip, "frame": self.query_frame, "ok": self.ok, "reason": self.reason,
-                 "motion": self.motion if self.ok else None, "teaching_frame": self.frame if self.ok else None,
+        entry = {"clip": self.clip, "query_frame": self.query_frame, "ok": self.ok, "reason": self.reason,
+                 "motion": self.motion if self.ok else None,
+                 "teaching_frame": self.teaching_frame if self.ok else None,
                  "library_index": self.library_index if self.ok else None, "score": _json_safe(self.score),
                  "camera": None if self.camera is None else self.camera.to_dict(),
                  "joints3d": named(self.joints3d), "joints2d": named(self.joints2d),
@@ -200,7 +205,7 @@ class MatchResult:
                  "part_residuals_px": dict(zip(self.part_names, _json_safe(self.part_residuals_px))),
                  "residual": self.residual, "smoothing": self.smoothing}
         if curves:
-            entry.update(e=_json_safe(self.e), e_w=_json_safe(self.e_w))
+            entry.update(scores=_json_safe(self.scores), smoothed_scores=_json_safe(self.smoothed_scores))
         return entry
 
 

@@ -1,14 +1,19 @@
 """The match stage as a step of a run: teaching set + annotation file -> results JSON (and optional pictures).
 
-Results file::
+Results file, format version 2::
 
-    {"frames": [{"clip": "...", "frame": 0, "motion": "...", "teaching_frame": 123, "score": 1.2,
-                 "camera": {...}, "joints3d": {"left_shoulder": [x, y, z], ...}, "runner_up": {...}, ...}, ...],
+    {"format": "mitori.match_results", "format_version": 2,
+     "frames": [{"clip": "...", "query_frame": 0, "motion": "...", "teaching_frame": 123, "score": 1.2,
+                 "camera": {...}, "joints3d": {"left_shoulder": [x, y, z], ...}, "runner_up": {...},
+                 "scores": [...], "smoothed_scores": [...], ...}, ...],
      "config": {...}, "teaching_set": "...", "annotations": "..."}
 
-``frame`` echoes the annotated frame and ``clip`` its clip; ``teaching_frame`` is the chosen frame's original
-index in ``motion``; ``joints3d`` holds every joint of the chosen teaching pose in the teaching set's
-coordinates, metres.
+``query_frame`` echoes the annotated (broadcast) frame and ``clip`` its clip; ``teaching_frame`` is the chosen
+frame's original index in ``motion`` (``runner_up`` names its frame ``teaching_frame`` too); ``joints3d`` holds
+every joint of the chosen teaching pose in the teaching set's coordinates, metres; ``scores`` and
+``smoothed_scores`` are every library row's score before and after smoothing. Version 1 (no ``format`` key)
+named the annotated frame ``frame``, the runner-up's frame ``frame`` and the curves ``e`` and ``e_w``
+(``docs/match_results.md``).
 """
 
 from __future__ import annotations
@@ -30,6 +35,9 @@ from teaching.library import Library
 from teaching.teaching_set import TeachingSet
 
 log = logging.getLogger(__name__)
+
+RESULTS_FORMAT = "mitori.match_results"
+RESULTS_VERSION = 2
 
 
 def prepare_index(library: Library, conf: MatchConfig, cache: Path | None = None):
@@ -77,7 +85,8 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
 
 def results_document(conf: MatchConfig, results: list[MatchResult], teaching: Path, annotations: Path) -> dict:
     """The results file's JSON document (see the module docstring)."""
-    return {"frames": [r.to_entry() for r in results], "config": conf.model_dump(mode="json"),
+    return {"format": RESULTS_FORMAT, "format_version": RESULTS_VERSION, "frames": [r.to_entry() for r in results],
+            "config": conf.model_dump(mode="json"),
             "teaching_set": str(teaching), "annotations": str(annotations)}
 
 

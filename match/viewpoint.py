@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from base.arrays import frozen_array
 from base.errors import ShapeError
@@ -22,7 +23,7 @@ from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
 from match.config import FitConfig
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
-from match.perspective import depth_ratio, make_project_perspective, project_weak, skew
+from match.perspective import depth_ratio, make_project_perspective, project_weak
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
@@ -44,8 +45,9 @@ class ViewpointFit:
         cost: ``(N,)`` final objective ``sum rho(r) + |W (q - q_prior)|^2``, px^2.
         mirrored: ``(N,)`` True where the depth-flipped start gave the lower cost.
         part_rms_px: ``(N, P)`` ``e'_k``, RMS pixels.
-        e: ``(N,)`` ``e_n = sum_k w_k e'_k``, pixels; +inf for failed frames.
-        e_other: ``(N,)`` ``e_n`` of the other start's solution (inf without a mirror start or if it failed).
+        error_px: ``(N,)`` the confidence-weighted sum of the parts' RMS residuals, ``sum_k w_k e'_k`` (the
+            paper's ``e_n``), pixels; +inf for failed frames.
+        other_error_px: ``(N,)`` ``error_px`` of the other start's solution (inf without a mirror start or if it failed).
         other_angle_deg: ``(N,)`` rotation between the two starts' solutions, degrees.
         reasons: ``(N,)`` ``""`` or why the frame failed.
     """
@@ -59,8 +61,8 @@ class ViewpointFit:
     cost: np.ndarray
     mirrored: np.ndarray
     part_rms_px: np.ndarray
-    e: np.ndarray
-    e_other: np.ndarray
+    error_px: np.ndarray
+    other_error_px: np.ndarray
     other_angle_deg: np.ndarray
     reasons: tuple[str, ...]
 
@@ -76,21 +78,10 @@ class ViewpointFit:
         return WeakPerspectiveCamera(self.R[i], self.scale_px_per_m[i], self.t_px[i])
 
     def mirror_ambiguity(self, i: int) -> float:
-        """``e_other / e`` at frame ``i`` when the two starts reached different solutions, else inf."""
-        if self.other_angle_deg[i] < SAME_SOLUTION_DEG or not np.isfinite(self.e_other[i]):
+        """``other_error_px / error_px`` at frame ``i`` when the two starts reached different solutions, else inf."""
+        if self.other_angle_deg[i] < SAME_SOLUTION_DEG or not np.isfinite(self.other_error_px[i]):
             return np.inf
-        return float(self.e_other[i] / self.e[i]) if self.e[i] > 0 else np.inf
-
-
-def rotation_exp(phi: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` rotations (Rodrigues)."""
-    theta = np.linalg.norm(phi, axis=-1)[:, None, None]
-    K = skew(phi)
-    small = theta < 1e-8
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta ** 2 / 6, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta ** 2 / 24, (1 - np.cos(safe)) / safe ** 2)
-    return np.eye(3) + a * K + b * (K @ K)
+        return float(self.other_error_px[i] / self.error_px[i]) if self.error_px[i] > 0 else np.inf
 
 
 def closed_form_start(xyz_c: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -176,7 +167,7 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
         A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = rotation_exp(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
+        R_new, p_new, dq_new = Rotation.from_rotvec(h[:, :3]).as_matrix() @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
         c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < cost[idx]
         small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
@@ -200,7 +191,7 @@ def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None =
     Returns:
         A :class:`ViewpointFit`. Frames with NaN joints, degenerate points, a non-finite cost, a scale outside
         ``[min_scale_px_per_m, max_scale_px_per_m]`` or (perspective) points behind the camera are failed: a
-        reason, and ``e = +inf``.
+        reason, and ``error_px = +inf``.
     """
     options = FitConfig() if options is None else options
     xyz = np.asarray(xyz, dtype=float)
@@ -228,7 +219,7 @@ def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None =
                         arr(focal, "focal", (None,)), arr(t_m, "t_m", (None, 3)), arr(principal, "pp", (2,)),
                         arr(cost, "cost", (None,)), arr(mirrored, "mirrored", (None,), bool),
                         arr(rms, "rms", (None, None)), arr(e, "e", (None,)),
-                        arr(np.where(failed, np.inf, sol["e_other"]), "e_other", (None,)),
+                        arr(np.where(failed, np.inf, sol["other_error_px"]), "other_error_px", (None,)),
                         arr(sol["angle"], "angle", (None,)), reasons)
 
 
@@ -265,7 +256,7 @@ def _fit_from_both_starts(xyz_c, targets: Targets, options: FitConfig, project):
     """Lowe fits of ``(N, K, 3)`` centred points from the closed-form start and its mirror, stacked as one batch
     of 2N; per frame the lower final cost wins (ties keep the plain start).
 
-    Returns ``({"R", "p", "cost", "mirrored", "e_other", "angle"}, degenerate (N,))``.
+    Returns ``({"R", "p", "cost", "mirrored", "other_error_px", "angle"}, degenerate (N,))``.
     """
     n = len(xyz_c)
     R, p, degenerate = _start(xyz_c, targets, options)
@@ -276,11 +267,11 @@ def _fit_from_both_starts(xyz_c, targets: Targets, options: FitConfig, project):
     R, p, cost = (a.reshape((k, n) + a.shape[1:]) for a in fit)
     best, rows = np.argmin(cost, axis=0), np.arange(n)
     out = {"R": R[best, rows], "p": p[best, rows], "cost": cost[best, rows], "mirrored": best == 1,
-           "e_other": np.full(n, np.inf), "angle": np.zeros(n)}
+           "other_error_px": np.full(n, np.inf), "angle": np.zeros(n)}
     if k == 2:
         other = 1 - best
         R_o, p_o = R[other, rows], p[other, rows]
-        out["e_other"] = (targets.part_rms(project(xyz_c, R_o, p_o)) * targets.part_weight).sum(-1)
+        out["other_error_px"] = (targets.part_rms(project(xyz_c, R_o, p_o)) * targets.part_weight).sum(-1)
         out["angle"] = rotation_angle_deg(out["R"], R_o)
     return out, degenerate
 

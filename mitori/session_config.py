@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from base.config import StageConfig
+from base.config import NAME_PATTERN, StageConfig
 
 
 class Trial(StageConfig):
     """One recorded trial: 2D keypoint tracks of every camera, triangulated into one motion."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.\-]+$", description="motion name in the teaching set")
+    name: str = Field(pattern=NAME_PATTERN, description="motion name in the teaching set")
     keypoints: str = Field(min_length=1, description="2D tracks file (.npz with xy, score, joint_names, camera_names, fps)")
 
 

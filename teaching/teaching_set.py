@@ -28,6 +28,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from base.config import NAME_PATTERN
 from base.errors import InputError, NotFoundError
 from base.files import AtomicFile, package_version
 from teaching.library import Library
@@ -37,7 +38,7 @@ log = logging.getLogger(__name__)
 
 SCHEMA = "mitori.teaching"
 SCHEMA_VERSION = 1
-_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_NAME = re.compile(NAME_PATTERN)
 _CHUNK_FRAMES = 1024
 
 

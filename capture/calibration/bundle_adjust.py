@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix
-from scipy.spatial.transform import Rotation
 
+from base.poses import from_rotvec, to_rotvec
 from capture.calibration.config import CalibrateConfig
 from capture.calibration.schur import levenberg_marquardt
-from capture.cameras.distortion import distort_fisheye, distort_pinhole
+from capture.cameras.projection import project_camera_points
 
 log = logging.getLogger(__name__)
 
@@ -80,13 +80,13 @@ class AdjustResult:
 
 
 def to_params(poses: np.ndarray) -> np.ndarray:
-    """``(n, 3, 4)`` poses -> ``(n, 6)`` (rotation vector, translation)."""
-    return np.concatenate([Rotation.from_matrix(poses[:, :, :3]).as_rotvec(), poses[:, :, 3]], axis=1)
+    """``(n, 3, 4)`` poses -> ``(n, 6)`` (rotation vector, translation): the solver's parameters."""
+    return np.concatenate(to_rotvec(poses), axis=1)
 
 
 def from_params(params: np.ndarray) -> np.ndarray:
     """``(n, 6)`` (rotation vector, translation) -> ``(n, 3, 4)`` poses."""
-    return np.concatenate([Rotation.from_rotvec(params[:, :3]).as_matrix(), params[:, 3:, None]], axis=2)
+    return from_rotvec(params[:, :3], params[:, 3:])
 
 
 def project_observations(K, dist, fisheye, cam_from_world, world_from_board, points, obs: Observations) -> np.ndarray:
@@ -95,13 +95,7 @@ def project_observations(K, dist, fisheye, cam_from_world, world_from_board, poi
     xw = np.einsum("mij,mj->mi", wb[:, :, :3], points[obs.corner]) + wb[:, :, 3]
     cw = cam_from_world[obs.camera]
     xc = np.einsum("mij,mj->mi", cw[:, :, :3], xw) + cw[:, :, 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xy = xc[:, :2] / xc[:, 2:]
-    d = dist[obs.camera].T
-    xd = distort_fisheye(xy, d) if fisheye else distort_pinhole(xy, d)
-    Km = K[obs.camera]
-    return np.stack([Km[:, 0, 0] * xd[:, 0] + Km[:, 0, 1] * xd[:, 1] + Km[:, 0, 2],
-                     Km[:, 1, 1] * xd[:, 1] + Km[:, 1, 2]], axis=1)
+    return project_camera_points(xc, K[obs.camera], dist[obs.camera], fisheye)
 
 
 class _Problem:

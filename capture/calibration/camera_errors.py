@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from base.poses import rotation_angle_deg
+from base.poses import centers, compose, invert, rotation_angle_deg
 from capture.cameras.group import CameraGroup
 
 
@@ -28,10 +28,8 @@ class CameraErrors:
 
 
 def _in_first_camera_frame(cams: CameraGroup) -> np.ndarray:
-    R0, t0 = cams.R[0], cams.t[0]
-    R = cams.R @ R0.T
-    t = cams.t - np.einsum("cij,j->ci", R, t0)
-    return np.concatenate([R, t[:, :, None]], axis=2)
+    """``(C, 3, 4)`` ``cam_from_cam0``: the poses re-expressed in the first camera's frame."""
+    return compose(cams.cam_from_world, invert(cams.cam_from_world[0]))
 
 
 def camera_errors(estimated: CameraGroup, truth: CameraGroup, frame: str = "world") -> CameraErrors:
@@ -54,8 +52,7 @@ def camera_errors(estimated: CameraGroup, truth: CameraGroup, frame: str = "worl
     focal = 100 * np.abs(f_e / f_t - 1).max(axis=1)
     principal = np.linalg.norm(estimated.K[:, :2, 2] - truth.K[:, :2, 2], axis=1)
     rotation = rotation_angle_deg(pose_e[:, :, :3], pose_t[:, :, :3])
-    c_e = -np.einsum("cji,cj->ci", pose_e[:, :, :3], pose_e[:, :, 3])
-    c_t = -np.einsum("cji,cj->ci", pose_t[:, :, :3], pose_t[:, :, 3])
+    c_e, c_t = centers(pose_e), centers(pose_t)
     center = 1000 * np.linalg.norm(c_e - c_t, axis=1)
     spread_t = np.linalg.norm(c_t - c_t.mean(0), axis=1).sum()
     scale = float(np.linalg.norm(c_e - c_e.mean(0), axis=1).sum() / spread_t) if spread_t > 0 else float("nan")

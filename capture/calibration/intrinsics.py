@@ -19,7 +19,7 @@ from base.errors import InputError
 from capture.calibration.boards import Board, BoardDetection
 from capture.calibration.config import CalibrateConfig
 from capture.calibration.images import check_same_size, iter_images
-from capture.cameras.distortion import distort_fisheye, distort_pinhole
+from capture.cameras.projection import project_camera_points
 from capture.cameras.group import CameraGroup
 
 log = logging.getLogger(__name__)
@@ -104,10 +104,7 @@ def detect_views(images, board: Board, every_n_frames: int | None = None) -> tup
 def project_board(K: np.ndarray, dist: np.ndarray, fisheye: bool, cam_from_board: np.ndarray,
                   points: np.ndarray) -> np.ndarray:
     """``(N, 3)`` board points seen at ``cam_from_board (3, 4)`` -> ``(N, 2)`` distorted pixels."""
-    cam = points @ cam_from_board[:, :3].T + cam_from_board[:, 3]
-    xy = cam[:, :2] / cam[:, 2:]
-    xd = distort_fisheye(xy, dist) if fisheye else distort_pinhole(xy, dist)
-    return xd @ K[:2, :2].T + K[:2, 2]
+    return project_camera_points(points @ cam_from_board[:, :3].T + cam_from_board[:, 3], K, dist, fisheye)
 
 
 def _fit(obj: list, img: list, wh, fisheye: bool):

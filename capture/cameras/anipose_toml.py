@@ -27,6 +27,7 @@ import numpy as np
 
 from base.errors import ConfigError
 from base.files import read_document, write_text_atomic
+from base.poses import from_rotvec, to_rotvec
 
 _REQUIRED = ("size", "matrix", "distortions", "rotation", "translation")
 
@@ -75,9 +76,7 @@ def _read_camera(path, table: str, entry: dict):
         raise ConfigError(f"[{table}]: image size and focal lengths must be positive", path)
     rvec = _numbers(path, table, "rotation", entry["rotation"], (3,))
     tvec = _numbers(path, table, "translation", entry["translation"], (3,))
-    from scipy.spatial.transform import Rotation
-
-    pose = np.hstack([Rotation.from_rotvec(rvec).as_matrix(), tvec[:, None]])
+    pose = from_rotvec(rvec[None], tvec[None])[0]
     name = entry.get("name", table)
     if not isinstance(name, str) or not name:
         raise ConfigError(f"[{table}].name must be a non-empty string, got {name!r}", path)
@@ -123,11 +122,9 @@ def read_camera_tables(path: str | os.PathLike) -> dict:
 
 def calibration_document(cameras, metadata: dict | None = None) -> dict:
     """The TOML document (as a dict) that :func:`save_calibration` writes for a ``CameraGroup``."""
-    from scipy.spatial.transform import Rotation
-
     doc: dict = {}
     for i, name in enumerate(cameras.names):
-        rvec = Rotation.from_matrix(cameras.R[i]).as_rotvec()
+        rvec = to_rotvec(cameras.cam_from_world[i:i + 1])[0][0]
         doc[f"cam_{i}"] = {
             "name": name,
             "size": [float(v) for v in cameras.image_wh[i]],

@@ -15,7 +15,8 @@ from base.arrays import frozen_array
 from base.errors import ShapeError
 from base.poses import centers as pose_centers
 from capture.cameras.anipose_toml import read_camera_tables, save_calibration
-from capture.cameras.distortion import distort_fisheye, distort_pinhole, undistort_fisheye, undistort_pinhole
+from capture.cameras.distortion import undistort_fisheye, undistort_pinhole
+from capture.cameras.projection import normalised, to_pixels
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,11 +107,9 @@ class CameraGroup:
         xy_norm = np.asarray(xy_norm, dtype=float)
         if xy_norm.shape[:1] != (len(self),) or xy_norm.shape[-1:] != (2,):
             raise ShapeError("xy_norm", f"({len(self)}, ..., 2)", xy_norm.shape)
-        model = distort_fisheye if self.fisheye else distort_pinhole
         out = np.empty_like(xy_norm)
         for c in range(len(self)):
-            xd = model(xy_norm[c], self.dist[c])
-            out[c] = xd @ self.K[c, :2, :2].T + self.K[c, :2, 2]
+            out[c] = to_pixels(xy_norm[c], self.K[c], self.dist[c], self.fisheye)
         return out
 
     def project(self, xyz: np.ndarray) -> np.ndarray:
@@ -118,11 +117,7 @@ class CameraGroup:
 
         Points on or behind a camera's image plane (z <= 0) project to NaN for that camera.
         """
-        cam = self.to_camera(xyz)
-        z = cam[..., 2:3]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xy = np.where(z > 0, cam[..., :2] / z, np.nan)
-        return self.distort(xy)
+        return self.distort(normalised(self.to_camera(xyz)))
 
     def undistort(self, xy: np.ndarray) -> np.ndarray:
         """``(C, ..., 2)`` pixels -> ``(C, ..., 2)`` normalised undistorted coordinates (x/z, y/z).

@@ -36,5 +36,5 @@ def run(args: argparse.Namespace) -> int:
         status = (f"motion {entry['motion']} frame {entry['teaching_frame']} (score {entry['score']:.2f} px)"
                   if entry["ok"] else f"no fit: {entry['reason']}")
         clip = f"clip {entry['clip']} " if entry["clip"] else ""
-        print(f"{clip}frame {entry['frame']}: {status}")
+        print(f"{clip}frame {entry['query_frame']}: {status}")
     return 0

@@ -117,15 +117,16 @@ def run_demo(out: Path, config: RunConfig) -> dict:
     entries = json.loads((out / "match" / f"{clicks_path.stem}.json").read_text())["frames"]
     papers = [r.to_entry(curves=False)
               for r in match_annotations(with_preset(config.match, "paper"), out / "teaching.h5", clicks_path)]
-    frames = [e["frame"] for e in entries]
+    frames = [e["query_frame"] for e in entries]
     middle = frames.index(scene.query_frame)
     summary = score(scene, out / "motions" / f"{scene.motion.name}.npz", kept)
     summary["calibration"] = calibration_score(scene, out)
     summary["match"] = match_score(scene, entries[middle])
     summary["match_paper"] = match_score(scene, papers[middle])
     summary["clip"] = {"frames": frames,
-                       "frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in entries],
-                       "paper_frame_errors": [match_score(scene, e, e["frame"])["frame_error"] for e in papers]}
+                       "frame_errors": [match_score(scene, e, e["query_frame"])["frame_error"] for e in entries],
+                       "paper_frame_errors": [match_score(scene, e, e["query_frame"])["frame_error"]
+                                              for e in papers]}
     summary["steps_run"] = sum(d.run for d in decisions)
     summary["elapsed_s"] = round(time.perf_counter() - start, 3)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")

@@ -82,9 +82,9 @@ def test_noise_free_query_selects_its_teaching_frame(seed, k, parts, residual):
     library = make_library(motion)
     camera, clicks = broadcast_view(motion[k], seed)
     exact = match_clicks(library, clicks, paper_with(parts=parts, residual=residual, smoothing="none"))
-    assert exact.ok and exact.library_index == k and exact.frame == 2 * k + 5 and exact.motion == "m0"
+    assert exact.ok and exact.library_index == k and exact.teaching_frame == 2 * k + 5 and exact.motion == "m0"
     # Frame k fits exactly (measured e < 5e-12 px); every other frame is off by more (measured min 0.25 px, 4 lines).
-    assert exact.score < 1e-8 and np.all(np.delete(exact.e, k) > 0.1)
+    assert exact.score < 1e-8 and np.all(np.delete(exact.scores, k) > 0.1)
     assert np.degrees(Rotation.from_matrix(exact.camera.R @ camera.R.T).magnitude()) < 1e-6
     np.testing.assert_allclose(exact.joints2d, camera.project(motion[k]), atol=1e-6)     # all 17 joints, px
     np.testing.assert_allclose(exact.joints_cam, motion[k] @ camera.R.T, atol=1e-9)
@@ -104,7 +104,7 @@ def test_presets():
     motion = synthetic_motion()
     _, clicks = broadcast_view(motion[20], seed=4)
     a, b = match_clicks(make_library(motion), clicks), match_clicks(make_library(motion), clicks, PAPER)
-    assert a.library_index == b.library_index == 20 and not np.array_equal(a.e_w, b.e_w)
+    assert a.library_index == b.library_index == 20 and not np.array_equal(a.smoothed_scores, b.smoothed_scores)
 
 
 @pytest.mark.parametrize("smoothing", ["none", "3tap"])
@@ -121,14 +121,14 @@ def test_nan_and_failed_fits_never_win(smoothing):
     # residual picks frame 0 here: measured e 2.9 px vs 3.3 and 4.2 px for k -+ 1).
     result = match_clicks(library, clicks, paper_with(parts=8, residual="point", smoothing=smoothing))
     assert result.ok and result.library_index not in (k, j) and abs(result.library_index - k) <= 1
-    assert result.e[k] == np.inf and result.frame_reasons[k] == "missing joint in teaching frame"
-    assert result.e[j] == np.inf and "implausible scale" in result.frame_reasons[j]
-    assert np.isfinite(result.e[j + 5]) and result.frame_reasons[j + 5] == ""
-    assert np.isinf(result.e_w[[k, j]]).all()
+    assert result.scores[k] == np.inf and result.frame_reasons[k] == "missing joint in teaching frame"
+    assert result.scores[j] == np.inf and "implausible scale" in result.frame_reasons[j]
+    assert np.isfinite(result.scores[j + 5]) and result.frame_reasons[j + 5] == ""
+    assert np.isinf(result.smoothed_scores[[k, j]]).all()
     # Without the scale bound the toy-sized copy explains the clicks exactly (2.5e6 px/m) and would win.
     loose = match_clicks(library, clicks, paper_with(parts=8, residual="point", smoothing="none",
                                                      **{"fit.max_scale_px_per_m": 1e9}))
-    assert loose.library_index == j and loose.e[j] < 1e-6 and loose.frame_reasons[j] == ""
+    assert loose.library_index == j and loose.scores[j] < 1e-6 and loose.frame_reasons[j] == ""
 
 
 def test_all_failed_library_is_a_falsy_result():
@@ -136,7 +136,7 @@ def test_all_failed_library_is_a_falsy_result():
     _, clicks = broadcast_view(motion[10], seed=0)
     result = match_clicks(make_library(np.full_like(motion, np.nan)), clicks, PAPER)
     assert not result and not result.ok and "missing joint in teaching frame" in result.reason
-    assert result.camera is None and result.library_index == -1 and np.isinf(result.e_w).all()
+    assert result.camera is None and result.library_index == -1 and np.isinf(result.smoothed_scores).all()
     as_dict = result.to_dict()
     json.dumps(as_dict, allow_nan=False)
     assert as_dict["score"] is None and as_dict["camera"] is None
@@ -157,11 +157,11 @@ def test_matching_two_motions_never_smooths_across_the_boundary():
     library = make_library(first, second)
     _, clicks = broadcast_view(first[-1], seed=2)
     result = match_clicks(library, clicks, paper_with(residual="point"))
-    e, last = result.e, N_FRAMES - 1
-    assert result.e_w[last] == pytest.approx((e[last - 1] + e[last]) / 2, rel=1e-12)
-    assert result.e_w[last + 1] == pytest.approx((e[last + 1] + e[last + 2]) / 2, rel=1e-12)
+    e, last = result.scores, N_FRAMES - 1
+    assert result.smoothed_scores[last] == pytest.approx((e[last - 1] + e[last]) / 2, rel=1e-12)
+    assert result.smoothed_scores[last + 1] == pytest.approx((e[last + 1] + e[last + 2]) / 2, rel=1e-12)
     # Both motions hold the query pose exactly (m0's last frame, m1's first); each has one neighbour only.
-    assert (result.motion, result.frame) in {("m0", 2 * last + 5), ("m1", 5)}
+    assert (result.motion, result.teaching_frame) in {("m0", 2 * last + 5), ("m1", 5)}
 
 
 def test_ambiguity_ignores_the_choice_neighbourhood():

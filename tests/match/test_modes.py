@@ -140,13 +140,13 @@ def test_paper_preset_equals_a_transcription_of_the_formulas():
     flat = paper.model_copy(update={"fit.sigma_rot_deg": 1e6})
     result = match_clicks(make_library(motion), noisy, flat)
     e_n, e_w, best = _paper_by_hand(motion, noisy, flat)
-    np.testing.assert_allclose(result.e, e_n, atol=1e-3)
-    np.testing.assert_allclose(result.e_w, e_w, atol=1e-3)
+    np.testing.assert_allclose(result.scores, e_n, atol=1e-3)
+    np.testing.assert_allclose(result.smoothed_scores, e_w, atol=1e-3)
     assert result.library_index == best
     # The preset itself: the two rotation priors differ at second order (measured up to 0.05 px, 0.8 %).
     result = match_clicks(make_library(motion), noisy, paper)
     e_n, e_w, best = _paper_by_hand(motion, noisy, paper)
-    np.testing.assert_allclose(result.e, e_n, rtol=0.02)
+    np.testing.assert_allclose(result.scores, e_n, rtol=0.02)
     assert result.library_index == best
 
 

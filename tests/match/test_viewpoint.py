@@ -14,7 +14,6 @@ from match.viewpoint import (
     mirror_rotation,
     plane_normal,
     project_centred,
-    rotation_exp,
 )
 
 JOINTS_8 = tuple(dict.fromkeys(j for p in PARTS_8 for j in (p.proximal, p.distal)))   # the 12 limb joints
@@ -49,7 +48,7 @@ def test_jacobian_matches_central_differences(kind):
     log_s, t = np.log([200.0, 260.0, 300.0]), rng.normal(960, 30, size=(3, 2))
 
     def rows(q):
-        return targets.residuals(project_centred(Xc, rotation_exp(q[:, :3]) @ R, log_s + q[:, 3], t + q[:, 4:]))
+        return targets.residuals(project_centred(Xc, Rotation.from_rotvec(q[:, :3]).as_matrix() @ R, log_s + q[:, 3], t + q[:, 4:]))
 
     _, J = targets.residuals(*project_centred(Xc, R, log_s, t, jacobian=True))
     h, J_fd = 1e-6, np.zeros_like(J)
@@ -87,7 +86,7 @@ def test_fit_keeps_noise_free_start_and_acts_on_world_points():
     for kind in ("line", "point"):
         fit = fit_viewpoint(X[None], build_targets(Clicks(JOINTS_8, xy, (1920, 1080)), PARTS_8, kind), PAPER.fit)
         assert fit.reasons == ("",) and not fit.mirrored[0]
-        assert fit.e[0] < 1e-9                                    # px; measured ~1e-12
+        assert fit.error_px[0] < 1e-9                                    # px; measured ~1e-12
         assert angle_deg(fit.R[0], R_true) < 1e-7
         assert np.abs(fit.t_px[0] - t_true).max() < 1e-7
 
@@ -142,9 +141,9 @@ def test_mirror_start_escapes_the_depth_flipped_minimum():
     plain = fit_viewpoint(X[None], targets, PAPER.fit.model_copy(update={"mirror_start": False}))
     both = fit_viewpoint(X[None], targets, PAPER.fit)
     # The plain start converges to a wrong local minimum (measured 4.3 px, 31 deg off) ...
-    assert plain.e[0] > 1.0 and angle_deg(plain.R[0], R_true) > 20
+    assert plain.error_px[0] > 1.0 and angle_deg(plain.R[0], R_true) > 20
     # ... the mirror start reaches the exact answer (line cost 0 by construction) and is the one kept.
-    assert both.mirrored[0] and both.e[0] < 1e-9 and angle_deg(both.R[0], R_true) < 1e-6
+    assert both.mirrored[0] and both.error_px[0] < 1e-9 and angle_deg(both.R[0], R_true) < 1e-6
     assert both.cost[0] < plain.cost[0]
 
 
@@ -203,7 +202,7 @@ def test_jacobians_of_every_residual_and_camera_match_central_differences(kind, 
         project = make_project_perspective(np.array([959.5, 539.5]))
 
     def rows(q):
-        return targets.residuals(project(Xc, rotation_exp(q[:, :3]) @ R, p + q[:, 3:]))
+        return targets.residuals(project(Xc, Rotation.from_rotvec(q[:, :3]).as_matrix() @ R, p + q[:, 3:]))
 
     _, J = targets.residuals(*project(Xc, R, p, jacobian=True))
     h, J_fd = 1e-6, np.zeros_like(J)

@@ -40,8 +40,10 @@ def test_results_file_has_the_documented_shape(inputs, tmp_path, capsys):
     assert "clip c1 frame 80: motion swing frame 80" in capsys.readouterr().out
     doc = json.loads(out.read_text())
     entry = doc["frames"][0]
-    assert {"clip", "frame", "motion", "teaching_frame", "score", "camera", "joints3d", "runner_up"} <= set(entry)
-    assert (entry["clip"], entry["frame"], entry["motion"], entry["teaching_frame"]) == ("c1", 80, "swing", 80)
+    assert {"clip", "query_frame", "motion", "teaching_frame", "score", "camera", "joints3d", "runner_up",
+            "scores", "smoothed_scores"} <= set(entry)
+    assert (doc["format"], doc["format_version"]) == ("mitori.match_results", 2)
+    assert (entry["clip"], entry["query_frame"], entry["motion"], entry["teaching_frame"]) == ("c1", 80, "swing", 80)
     assert set(entry["joints3d"]) == set(COCO17) and len(entry["joints3d"]["left_shoulder"]) == 3
     assert doc["config"]["preset"] == "default" and doc["config"]["parts"] == 8
     assert doc["frames"][1]["teaching_frame"] == 84
