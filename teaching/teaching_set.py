@@ -9,7 +9,8 @@ Layout (schema version 1)::
         joint_names        (J,) UTF-8 strings, the same for every motion of the set
         quality/<key>      optional (K, J) per-joint quality from triangulation (e.g. reproj_error_px)
 
-Writes never touch the file in place: a writer takes an exclusive lock (``.<name>.lock`` beside the file),
+Writes never touch the file in place: a writer takes an exclusive lock (``.<name>.lock`` beside the file, through
+``filelock``),
 works on a temporary copy, and renames it over the original when the ``with`` block ends without error. An
 interrupted, failed or killed write leaves the previous file intact, and readers are never disturbed: a reader
 that opened the old file keeps reading it.
@@ -17,7 +18,6 @@ that opened the old file keeps reading it.
 
 from __future__ import annotations
 
-import fcntl
 import json
 import logging
 import os
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from filelock import FileLock, Timeout
 
 from base.config import NAME_PATTERN
 from base.errors import InputError, NotFoundError
@@ -86,22 +87,21 @@ def open_existing(path: Path) -> h5py.File:
 
 
 class _WriterLock:
-    """An exclusive advisory lock beside ``path``; also clears temporary files a killed writer left."""
+    """An exclusive lock file beside ``path`` (``filelock``: flock on POSIX, msvcrt on Windows, released by the OS
+    when a writer dies); taking it also clears the temporary files a killed writer left."""
 
     def __init__(self, path: Path):
-        self.file = open(path.parent / f".{path.name}.lock", "a+")
+        self.lock = FileLock(path.parent / f".{path.name}.lock", timeout=0)
         try:
-            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self.file.close()
+            self.lock.acquire()
+        except Timeout:
             raise InputError("another process is writing this teaching set; try again when it is done",
                              path) from None
         for stale in path.parent.glob(f".{path.name}.*.tmp"):
             stale.unlink(missing_ok=True)  # we hold the lock, so no live writer owns it
 
     def release(self) -> None:
-        fcntl.flock(self.file, fcntl.LOCK_UN)
-        self.file.close()
+        self.lock.release()
 
 
 class TeachingSet:

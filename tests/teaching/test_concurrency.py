@@ -7,7 +7,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -78,8 +77,7 @@ def test_one_writer_at_a_time(tmp_path, rng):
             ops.add(path, Motion3D(np.ones((3, 17, 3)), COCO17, 60.0, "clash"))
     finally:
         proc.kill()
-        proc.wait()
-    time.sleep(0.05)
+        proc.wait()  # the lock dies with its process: no wait beyond this
     ops.add(path, Motion3D(np.ones((3, 17, 3)), COCO17, 60.0, "after"))
     with TeachingSet(path) as ts:
         assert ts.motion_names == ("old", "after")
