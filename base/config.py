@@ -21,7 +21,6 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from base.errors import ConfigError
 
-
 #: Names of motions (trials) in run configs and teaching sets: letters, digits, ``_ - .``.
 NAME_PATTERN = r"^[A-Za-z0-9_.\-]+$"
 

@@ -30,8 +30,8 @@ from base.errors import InputError
 from base.joints import COCO17, parts_for
 from base.poses import rotation_angle_deg
 from match.clip import match_clip
-from match.matcher import match_clicks
 from match.config import DEFAULT, PAPER
+from match.matcher import match_clicks
 from match.residuals import build_targets
 from match.result import Clicks
 from match.run import prepare_index
@@ -127,7 +127,8 @@ def accuracy_table(n_queries: int, modes: dict) -> list[str]:
             for noise in noises:
                 queries = draw_queries(motions, n_queries, noise, seed=zlib.crc32(f"{scenario}:{noise}".encode()))
                 r = evaluate(library, motions, queries, settings)
-                lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % | {100 * r['strict']:.1f} % "
+                lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % "
+                             f"| {100 * r['strict']:.1f} % "
                              f"| {100 * r['pose']:.1f} % | {100 * r['oracle_strict']:.1f} % "
                              f"| {100 * r['identifiable']:.1f} % | {r['pa']:.1f} "
                              f"| {r['oracle']:.1f} | {100 * r['camera']:.1f} % | {r['ms']:.1f} |")
@@ -178,7 +179,8 @@ def big_library(n_frames: int, seed: int = 0) -> Library:
     reps = -(-n_frames // len(base))
     yaw = rng.uniform(0, 2 * np.pi, reps)
     c, s = np.cos(yaw), np.sin(yaw)
-    Rz = np.stack([np.stack([c, -s, 0 * c], -1), np.stack([s, c, 0 * c], -1), np.stack([0 * c, 0 * c, 1 + 0 * c], -1)], -2)
+    zero, one = 0 * c, 1 + 0 * c
+    Rz = np.stack([np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)], -2)
     xyz = np.einsum("rij,nkj->rnki", Rz, base).reshape(-1, 17, 3)[:n_frames]
     xyz = xyz + rng.normal(0, 0.002, xyz.shape)
     names = tuple(performances(REFERENCE_BODY, 0)[0].joint_names)
@@ -209,7 +211,8 @@ def scipy_loop(library: Library, clicks: Clicks) -> int:
 
 
 def speed_table(n_queries: int, big: int) -> list[str]:
-    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB |", "|---|---|---|---|---|---|"]
+    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB |",
+             "|---|---|---|---|---|---|"]
     rng = np.random.default_rng(3)
     for n_frames in (1000, big):
         library = big_library(n_frames)
@@ -230,7 +233,8 @@ def speed_table(n_queries: int, big: int) -> list[str]:
         # count the chosen pose when it matches the queried one (PA-MPJPE under 10 mm; copies differ by ~2 mm noise).
         hit = np.mean([batched_pa_mpjpe(library.xyz[[f]], library.xyz[k])[0] < 0.010 for f, k in zip(found, rows)])
         lines.append(f"| {n_frames} | default (index, {DEFAULT.index.candidates} candidates; queried pose found in "
-                     f"{100 * hit:.0f} %) | {ours:.1f} | | {build_s:.1f} | {index.nbytes / 1e6:.0f} (peak build {peak:.0f}) |")
+                     f"{100 * hit:.0f} %) | {ours:.1f} | | {build_s:.1f} | {index.nbytes / 1e6:.0f} "
+                     f"(peak build {peak:.0f}) |")
         print(lines[-1], flush=True)
         if n_frames == 1000:
             t0 = time.perf_counter()

@@ -48,8 +48,8 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         session = make_session(Path(tmp), args.trials)
-        rows.append(("in-process (workers=1)",) + timed_run(session, Path(tmp) / "a", ["run.workers=1", *args.overrides]))
-        rows.append(("2 local worker processes",) + timed_run(session, Path(tmp) / "b", ["run.workers=2", *args.overrides]))
+        for label, folder, workers in (("in-process (workers=1)", "a", 1), ("2 local worker processes", "b", 2)):
+            rows.append((label,) + timed_run(session, Path(tmp) / folder, [f"run.workers={workers}", *args.overrides]))
         from distributed import LocalCluster
 
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:

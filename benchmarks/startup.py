@@ -61,7 +61,8 @@ def main() -> None:
                 ("mitori --help", ["-m", "mitori", "--help"]),
                 ("mitori teach --help", ["-m", "mitori", "teach", "--help"]),
                 ("python -c 'import mitori.config'", ["-c", "import mitori.config"])]
-        rows += [(f"mitori teach info ({n} motions)", ["-m", "mitori", "teach", "info", str(p)]) for n, p in sets.items()]
+        rows += [(f"mitori teach info ({n} motions)", ["-m", "mitori", "teach", "info", str(p)])
+                 for n, p in sets.items()]
         rows += [("python -c 'import capture, triangulate, teaching, match'",
                   ["-c", "import capture, triangulate, teaching, match"])]
         times = [(name, _wall(cmd, args.repeats)) for name, cmd in rows]

@@ -87,7 +87,8 @@ def main() -> None:
     for r in rows:
         print(f"{r['motions']:>8} {r['frames']:>9} {r['size_mb']:>8.1f} {r['write_s']:>8.2f} {r['load_s']:>7.2f} "
               f"{r['derive_axes_s']:>15.3f} {r['stored_axes_s']:>14.3f} "
-              f"{r['stored_axes_s'] / max(r['derive_axes_s'], 1e-9):>14.1f}x {r['dedup_s']:>8.2f} {r['kept_pct']:>7.1f}")
+              f"{r['stored_axes_s'] / max(r['derive_axes_s'], 1e-9):>14.1f}x {r['dedup_s']:>8.2f} "
+              f"{r['kept_pct']:>7.1f}")
 
 
 if __name__ == "__main__":

@@ -18,8 +18,8 @@ import numpy as np
 
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
 from triangulate import refine_clip, triangulate, triangulate_robust
-from triangulate.observations import prepare, whitening
 from triangulate.config import TriangulateConfig
+from triangulate.observations import prepare, whitening
 
 
 def baseline_dlt(cameras, xy):

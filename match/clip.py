@@ -15,8 +15,8 @@ import logging
 import numpy as np
 
 from base.errors import InputError
-from match.matcher import choose, score_frames
 from match.config import DEFAULT, MatchConfig, ViterbiConfig
+from match.matcher import choose, score_frames
 from match.result import Clicks, MatchResult
 from teaching.library import Library
 

@@ -32,22 +32,41 @@ INDEX_MODES = ("auto", "on", "off")
 class FitConfig(StageConfig):
     """The viewpoint fit (Lowe's stabilised Gauss-Newton, :mod:`match.viewpoint`): camera model, priors, loss."""
 
-    camera: Literal["weak", "perspective"] = Field("weak", description="weak: scaled orthographic (6 DOF); perspective: + focal length with a prior")
-    sigma_img_px: float = Field(2.0, gt=0, allow_inf_nan=False, description="expected click error (px): the unit every prior is weighed against")
-    sigma_rot_deg: float = Field(30.0, gt=0, allow_inf_nan=False, description="prior std of the rotation about the closed-form start (deg)")
-    sigma_log_scale: float = Field(0.3, gt=0, allow_inf_nan=False, description="prior std of log(scale) about the start (~ x/÷ 1.35)")
-    sigma_t_px: float = Field(50.0, gt=0, allow_inf_nan=False, description="prior std of the image translation about the start (px)")
-    focal_prior_px: float = Field(20000.0, gt=0, allow_inf_nan=False, description="perspective: prior mean of the focal length (px; broadcast telephoto)")
-    sigma_log_focal: float = Field(1.0, gt=0, allow_inf_nan=False, description="perspective: prior std of log(focal length) (~ x/÷ 2.7)")
-    loss: Loss = Field("huber", description="robust loss of the fit's residual rows: linear (plain least squares, paper), huber, soft_l1 or cauchy")
-    loss_scale_px: float = Field(10.0, gt=0, allow_inf_nan=False, description="residual where the robust loss starts to discount (px)")
-    max_iter: int = Field(15, ge=0, le=1000, description="Gauss-Newton iterations at most (early stop once every frame converged)")
-    ftol: float = Field(1e-6, gt=0, lt=1, description="a frame has converged when an accepted step lowers its cost by less than this fraction")
-    lambda0: float = Field(1.0, gt=0, allow_inf_nan=False, description="initial Levenberg-Marquardt damping of the prior W^T W")
-    lambda_min: float = Field(1e-12, gt=0, allow_inf_nan=False, description="floor of the damping, so that 10 x lambda can always grow again")
-    lambda_max: float = Field(1e8, gt=0, allow_inf_nan=False, description="a frame whose damping exceeds this is stuck: no step lowers its cost")
-    min_scale_px_per_m: float = Field(1.0, gt=0, allow_inf_nan=False, description="a fitted scale below this is implausible (px/m; a body < 2 px tall)")
-    max_scale_px_per_m: float = Field(1e5, gt=0, allow_inf_nan=False, description="a fitted scale above this is implausible (px/m; a body > 100k px tall)")
+    camera: Literal["weak", "perspective"] = Field("weak", description="weak: scaled orthographic (6 DOF); "
+                                                                       "perspective: + focal length with a prior")
+    sigma_img_px: float = Field(2.0, gt=0, allow_inf_nan=False, description="expected click error (px): the unit "
+                                                                            "every prior is weighed against")
+    sigma_rot_deg: float = Field(30.0, gt=0, allow_inf_nan=False, description="prior std of the rotation about the "
+                                                                              "closed-form start (deg)")
+    sigma_log_scale: float = Field(0.3, gt=0, allow_inf_nan=False, description="prior std of log(scale) about the "
+                                                                               "start (~ x/÷ 1.35)")
+    sigma_t_px: float = Field(50.0, gt=0, allow_inf_nan=False, description="prior std of the image translation "
+                                                                           "about the start (px)")
+    focal_prior_px: float = Field(20000.0, gt=0, allow_inf_nan=False, description="perspective: prior mean of the "
+                                                                                  "focal length (px; broadcast "
+                                                                                  "telephoto)")
+    sigma_log_focal: float = Field(1.0, gt=0, allow_inf_nan=False, description="perspective: prior std of log(focal "
+                                                                               "length) (~ x/÷ 2.7)")
+    loss: Loss = Field("huber", description="robust loss of the fit's residual rows: linear (plain least squares, "
+                                            "paper), huber, soft_l1 or cauchy")
+    loss_scale_px: float = Field(10.0, gt=0, allow_inf_nan=False, description="residual where the robust loss "
+                                                                              "starts to discount (px)")
+    max_iter: int = Field(15, ge=0, le=1000, description="Gauss-Newton iterations at most (early stop once every "
+                                                         "frame converged)")
+    ftol: float = Field(1e-6, gt=0, lt=1, description="a frame has converged when an accepted step lowers its cost "
+                                                      "by less than this fraction")
+    lambda0: float = Field(1.0, gt=0, allow_inf_nan=False, description="initial Levenberg-Marquardt damping of the "
+                                                                       "prior W^T W")
+    lambda_min: float = Field(1e-12, gt=0, allow_inf_nan=False, description="floor of the damping, so that 10 x "
+                                                                            "lambda can always grow again")
+    lambda_max: float = Field(1e8, gt=0, allow_inf_nan=False, description="a frame whose damping exceeds this is "
+                                                                          "stuck: no step lowers its cost")
+    min_scale_px_per_m: float = Field(1.0, gt=0, allow_inf_nan=False, description="a fitted scale below this is "
+                                                                                  "implausible (px/m; a body < 2 px "
+                                                                                  "tall)")
+    max_scale_px_per_m: float = Field(1e5, gt=0, allow_inf_nan=False, description="a fitted scale above this is "
+                                                                                  "implausible (px/m; a body > 100k "
+                                                                                  "px tall)")
     mirror_start: bool = Field(True, description="also fit from the depth-flipped start, keep the lower final cost")
 
     @model_validator(mode="after")
@@ -75,10 +94,13 @@ class FitConfig(StageConfig):
 class IndexConfig(StageConfig):
     """The coarse index for large libraries (:mod:`match.index`)."""
 
-    mode: Literal["auto", "on", "off"] = Field("auto", description="auto: use it from min_frames on; on; off: fit every teaching frame")
+    mode: Literal["auto", "on", "off"] = Field("auto", description="auto: use it from min_frames on; on; off: fit "
+                                                                   "every teaching frame")
     min_frames: int = Field(400, ge=0, description="auto: libraries with at least this many frames use the index")
-    candidates: int = Field(32, ge=1, le=100000, description="frames the index proposes per clicked frame and label reading")
-    views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over the sphere")
+    candidates: int = Field(32, ge=1, le=100000, description="frames the index proposes per clicked frame and label "
+                                                             "reading")
+    views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over "
+                                                      "the sphere")
     cache: bool = Field(True, description="keep the index beside the teaching set as <set>.index.npz")
 
     def use(self, n_frames: int) -> bool:
@@ -93,9 +115,12 @@ class ViterbiConfig(StageConfig):
     of a whole frame lets the path drift a library row per step for free where the scores cannot place it.
     """
 
-    jump_px: float = Field(4.0, ge=0, allow_inf_nan=False, description="cost per teaching frame off the expected advance (px)")
-    slack_frames: float = Field(0.5, ge=0, allow_inf_nan=False, description="deviation from the expected advance that costs nothing (teaching frames)")
-    speed_tolerance: float = Field(0.1, ge=0, allow_inf_nan=False, description="further free deviation, fraction of the expected advance")
+    jump_px: float = Field(4.0, ge=0, allow_inf_nan=False, description="cost per teaching frame off the expected "
+                                                                       "advance (px)")
+    slack_frames: float = Field(0.5, ge=0, allow_inf_nan=False, description="deviation from the expected advance "
+                                                                            "that costs nothing (teaching frames)")
+    speed_tolerance: float = Field(0.1, ge=0, allow_inf_nan=False, description="further free deviation, fraction of "
+                                                                               "the expected advance")
 
 
 #: The keys a preset decides (dotted for the sub-tables), and each preset's values for them.
@@ -158,17 +183,34 @@ class MatchConfig(StageConfig):
     #: Shown commented out in config templates, so that the preset decides them until a user sets one.
     TEMPLATE_COMMENTED: ClassVar[tuple[str, ...]] = PRESET_KEYS
 
-    preset: Literal["default", "paper"] = Field("default", description="default: ours (measured better); paper: the paper's method exactly (keys set explicitly still win)")
-    parts: Literal[4, 8, "all"] = Field(8, description="body parts fitted: 4 (paper: upper arms, thighs), 8 (+ forearms, shins) or \"all\" (+ torso sides)")
-    residual: Literal["line", "point", "normal_tangential"] = Field("point", description="line: distance to the clicked centreline (paper); point: joint to joint; normal_tangential: point split across/along the part")
-    tangential_weight: float = Field(0.5, gt=0, le=1, description="normal_tangential: weight of the along-part component (0-1]")
-    score: Literal["e_n", "rss"] = Field("rss", description="what ranks the teaching frames: e_n, the sum of each part's RMS residual (paper); rss, the root of the fit's own objective (px)")
-    smoothing: Literal["none", "3tap", "viterbi"] = Field("3tap", description="3tap: mean score of neighbouring teaching frames (paper); viterbi: a clip's frames jointly; none")
+    preset: Literal["default", "paper"] = Field("default", description="default: ours (measured better); paper: the "
+                                                                       "paper's method exactly (keys set explicitly "
+                                                                       "still win)")
+    parts: Literal[4, 8, "all"] = Field(8, description="body parts fitted: 4 (paper: upper arms, thighs), 8 (+ "
+                                                       "forearms, shins) or \"all\" (+ torso sides)")
+    residual: Literal["line", "point", "normal_tangential"] = Field("point", description="line: distance to the "
+                                                                                         "clicked centreline "
+                                                                                         "(paper); point: joint to "
+                                                                                         "joint; normal_tangential: "
+                                                                                         "point split across/along "
+                                                                                         "the part")
+    tangential_weight: float = Field(0.5, gt=0, le=1, description="normal_tangential: weight of the along-part "
+                                                                  "component (0-1]")
+    score: Literal["e_n", "rss"] = Field("rss", description="what ranks the teaching frames: e_n, the sum of each "
+                                                            "part's RMS residual (paper); rss, the root of the "
+                                                            "fit's own objective (px)")
+    smoothing: Literal["none", "3tap", "viterbi"] = Field("3tap", description="3tap: mean score of neighbouring "
+                                                                              "teaching frames (paper); viterbi: a "
+                                                                              "clip's frames jointly; none")
     swap: bool = Field(True, description="also score the left/right-swapped labels and keep the better reading")
-    swap_penalty_px: float = Field(2.0, ge=0, description="added to the swapped reading's score (px): prefers the labels as given where both readings explain the clicks alike")
-    fit: FitConfig = Field(default_factory=FitConfig, description="the viewpoint fit: camera model, priors, robust loss, iterations")
+    swap_penalty_px: float = Field(2.0, ge=0, description="added to the swapped reading's score (px): prefers the "
+                                                          "labels as given where both readings explain the clicks "
+                                                          "alike")
+    fit: FitConfig = Field(default_factory=FitConfig, description="the viewpoint fit: camera model, priors, robust "
+                                                                  "loss, iterations")
     index: IndexConfig = Field(default_factory=IndexConfig, description="the coarse index for large libraries")
-    viterbi: ViterbiConfig = Field(default_factory=ViterbiConfig, description="smoothing = viterbi: the clip path's transition cost")
+    viterbi: ViterbiConfig = Field(default_factory=ViterbiConfig, description="smoothing = viterbi: the clip path's "
+                                                                              "transition cost")
 
     @model_validator(mode="before")
     @classmethod

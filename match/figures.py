@@ -33,7 +33,8 @@ def _stem(result: MatchResult) -> str:
 
 
 def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
-    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean (the paper's ``e_w``) over the library rows, one colour band
+    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean (the paper's ``e_w``) over the library rows,
+    one colour band
     per motion, the choice marked."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 3.5))

@@ -208,7 +208,8 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
     return MatchResult(
         ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
         teaching_frame=int(library.frame_index[best]), library_index=best, score=float(scores.smoothed[best]),
-        scores=scores.scores, smoothed_scores=scores.smoothed, frame_reasons=scores.reasons, part_names=scores.targets[0].part_names,
+        scores=scores.scores, smoothed_scores=scores.smoothed, frame_reasons=scores.reasons,
+        part_names=scores.targets[0].part_names,
         part_residuals_px=fit.part_rms_px[i], camera=camera, mirrored=bool(fit.mirrored[i]),
         swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),

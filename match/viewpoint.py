@@ -21,8 +21,8 @@ from base.arrays import frozen_array
 from base.errors import ShapeError
 from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
-from match.config import FitConfig
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
+from match.config import FitConfig
 from match.perspective import depth_ratio, make_project_perspective, project_weak
 from match.residuals import Targets
 
@@ -47,7 +47,8 @@ class ViewpointFit:
         part_rms_px: ``(N, P)`` ``e'_k``, RMS pixels.
         error_px: ``(N,)`` the confidence-weighted sum of the parts' RMS residuals, ``sum_k w_k e'_k`` (the
             paper's ``e_n``), pixels; +inf for failed frames.
-        other_error_px: ``(N,)`` ``error_px`` of the other start's solution (inf without a mirror start or if it failed).
+        other_error_px: ``(N,)`` ``error_px`` of the other start's solution (inf without a mirror start or if it
+            failed).
         other_angle_deg: ``(N,)`` rotation between the two starts' solutions, degrees.
         reasons: ``(N,)`` ``""`` or why the frame failed.
     """

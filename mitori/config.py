@@ -30,7 +30,8 @@ class RunConfig(StageConfig):
 
     run: RunTable = Field(default_factory=RunTable, description="how the run executes")
     inputs: InputsConfig = Field(default_factory=InputsConfig, description="the session's input files")
-    calibrate: CalibrateConfig = Field(default_factory=CalibrateConfig, description="board images -> calibrated cameras")
+    calibrate: CalibrateConfig = Field(default_factory=CalibrateConfig, description="board images -> calibrated "
+                                                                                    "cameras")
     demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene (mitori demo)")
     triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
     teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")

@@ -16,13 +16,14 @@ log = logging.getLogger(__name__)
 
 
 @contextlib.contextmanager
-def open_executor(scheduler: str = "local", workers: int = 1):
+def open_executor(scheduler: str, workers: int, timeout_s: float):
     """Yield ``submit(callable) -> future``, or None to run in this process.
 
     Args:
         scheduler: ``"local"`` for worker processes on this machine, or a Dask scheduler address such as
             ``tcp://host:8786`` (requires ``dask[distributed]``).
         workers: local worker processes; 1 runs in this process.
+        timeout_s: how long to wait for a Dask scheduler to answer, seconds.
 
     Raises:
         ConfigError: a Dask address without dask.distributed installed, or a scheduler that cannot be reached.
@@ -37,9 +38,10 @@ def open_executor(scheduler: str = "local", workers: int = 1):
     try:
         from distributed import Client
     except ImportError:
-        raise ConfigError(f"[run] scheduler = {scheduler!r} needs dask.distributed: pip install 'mitori[dask]'") from None
+        raise ConfigError(f"[run] scheduler = {scheduler!r} needs dask.distributed: "
+                          "pip install 'mitori[dask]'") from None
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"[run] scheduler {scheduler!r} cannot be reached ({exc})") from None
     log.info("running steps on the Dask cluster at %s", scheduler)

@@ -116,7 +116,7 @@ def run_session(config: RunConfig, base: Path, *, force: bool = False, from_stag
     if dry_run:
         return plan(steps, stamps, force, from_stage)
     save_resolved(config, out / "config.resolved.toml")
-    with open_executor(config.run.scheduler, config.run.workers) as submit:
+    with open_executor(config.run.scheduler, config.run.workers, config.run.scheduler_timeout_s) as submit:
         return execute(steps, stamps, force, from_stage, submit=submit)
 
 

@@ -34,7 +34,8 @@ def remove_duplicates(xyz: np.ndarray, joint_names, threshold_m: float,
     ``threshold_m`` from the last kept frame. A part's displacement is the larger of its two endpoints'
     displacements: the most any point of the segment moved, since points between move by the interpolated
     amount. The first frame is always kept. A frame with a missing (NaN) part joint is kept (it cannot be
-    shown to be a duplicate), and so is the frame after it. Removing duplicates from the kept frames again keeps them all (idempotent).
+    shown to be a duplicate), and so is the frame after it. Removing duplicates from the kept frames again keeps them
+    all (idempotent).
 
     Args:
         xyz: ``(F, J, 3)`` joints, metres.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import zlib
 
 import numpy as np
@@ -20,3 +21,14 @@ def rig4() -> CameraGroup:
 def rng(request) -> np.random.Generator:
     """A generator seeded from the test id, so a failure reproduces on its own."""
     return np.random.default_rng(zlib.crc32(request.node.nodeid.encode()))
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory):
+    """One ``mitori demo`` for the whole test session: ``(out folder, summary)``. Tests that rerun steps in it
+    must leave its outputs as they found them (a rerun with the same config writes the same bytes)."""
+    from mitori.cli import main
+
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(out)]) == 0
+    return out, json.loads((out / "summary.json").read_text())

@@ -5,13 +5,14 @@ calibration (z up when the world is a floor board; the synthetic scenes are z up
 
 | format | units in the file | axes in the file |
 |---|---|---|
-| ``.trc`` (OpenSim) | the header's ``Units`` (``m`` written; ``mm``/``cm`` read) | **y up** (OpenSim): ours (x, y, z) is written (x, z, -y) unless ``y_up=False`` |
+| ``.trc`` (OpenSim) | header ``Units`` (``m`` written; ``mm``, ``cm`` read) | **y up**: (x, y, z) written (x, z, -y) |
 | ``.csv`` | metres | ours |
 | ``.c3d`` | the ``POINT:UNITS`` parameter (``mm`` written) | ours (C3D readers take the lab's z up) |
 | ``.h5`` / ``.hdf5`` | metres | ours |
 | ``.npz`` | metres | ours |
 
-Missing joints are NaN in memory; TRC and CSV leave the cells empty, C3D marks them with residual -1.
+TRC is written y up unless ``y_up=False``. Missing joints are NaN in memory; TRC and CSV leave the cells empty,
+C3D marks them with residual -1.
 
 NPZ and HDF5 motion files written by ``mitori triangulate`` also carry per-joint quality arrays
 (``cameras_used``, ``uncertainty_mm`` per frame and joint; ``reproj_error_px`` per camera, frame and joint):

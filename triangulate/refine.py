@@ -109,8 +109,8 @@ def _add_bone_blocks(ab: np.ndarray, blocks: np.ndarray, bones, shape) -> None:
     for (a, b), blk in zip(bones, blocks):
         for joint in (a, b):
             for k in range(3):
-                for l in range(k, 3):
-                    view[u + k - l, joint, :, l] += blk[:, k, l]
+                for m in range(k, 3):
+                    view[u + k - m, joint, :, m] += blk[:, k, m]
 
 
 def _cross_matvec(v: np.ndarray, blocks: np.ndarray, bones) -> np.ndarray:
@@ -188,7 +188,8 @@ def refine_clip(cameras: CameraGroup, X0: np.ndarray, obs: Observations, M: np.n
     for it in tqdm(range(conf.refine_iterations), desc="refining clip", unit="it", disable=None, leave=False):
         flat = X.transpose(1, 0, 2).reshape(-1, 3)
         err2, _, _ = normal_equations(cameras, flat, obs.u, M, base_w2)
-        _, H, g = normal_equations(cameras, flat, obs.u, M, base_w2 * _robust_weights(err2, conf.loss, conf.loss_scale_px))
+        robust_w2 = base_w2 * _robust_weights(err2, conf.loss, conf.loss_scale_px)
+        _, H, g = normal_equations(cameras, flat, obs.u, M, robust_w2)
         H = H.reshape(f, j, 6).transpose(1, 0, 2)
         grad = g.reshape(f, j, 3).transpose(1, 0, 2) + lam * _apply_bands(bands, X) + _PRIOR * (X - start)
         ab = _banded(H, bands, lam, (j, f))

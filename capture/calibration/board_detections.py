@@ -31,7 +31,8 @@ def load_detections(path: str | os.PathLike) -> list[BoardDetection]:
     """
     data = read_npz(path, ("ids", "xy", "counts", "image_wh", "reasons"))
     counts = data["counts"]
-    if (counts.ndim != 1 or np.any(counts < 0) or counts.sum() != len(data["ids"]) or len(data["xy"]) != len(data["ids"])
+    n_ids = len(data["ids"])
+    if (counts.ndim != 1 or np.any(counts < 0) or counts.sum() != n_ids or len(data["xy"]) != n_ids
             or data["image_wh"].shape != (len(counts), 2) or data["reasons"].shape != counts.shape):
         raise InputError("board detections are inconsistent (counts, ids, xy, image_wh, reasons)", path)
     bounds = np.concatenate([[0], np.cumsum(counts)])

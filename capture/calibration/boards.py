@@ -99,7 +99,8 @@ class Checkerboard:
 
     def __post_init__(self):
         if not (int(self.cols) == self.cols >= 2 and int(self.rows) == self.rows >= 2):
-            raise InputError(f"Checkerboard: cols and rows are inner corners, at least 2 each; got {self.cols}x{self.rows}")
+            raise InputError(f"Checkerboard: cols and rows are inner corners, at least 2 each; got "
+                             f"{self.cols}x{self.rows}")
         if not self.square_m > 0:
             raise InputError(f"Checkerboard: square_m must be positive, got {self.square_m}")
 
@@ -146,7 +147,8 @@ class Checkerboard:
             return BoardDetection.failed(wh, "image has no contrast (blank?)")
         found, xy = cv2.findChessboardCornersSB(gray, (self.cols, self.rows), flags=cv2.CALIB_CB_EXHAUSTIVE)
         if not found:
-            return BoardDetection.failed(wh, f"no {self.cols}x{self.rows} checkerboard found (partial view or wrong size?)")
+            return BoardDetection.failed(wh, f"no {self.cols}x{self.rows} checkerboard found (partial view or wrong "
+                                             f"size?)")
         xy = _refine(gray, np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.cols)
         xy = _canonical_order(xy, self.cols, self.rows)
         return BoardDetection(np.arange(self.n_corners), xy, wh)

@@ -214,7 +214,8 @@ def bundle_adjust(intrinsics: Intrinsics, cam_from_world: np.ndarray, world_from
 
 
 def _solve_schur(problem: _Problem, loss: str, scale: float, max_iterations: int):
-    """Run :func:`~capture.calibration.schur.levenberg_marquardt` on ``problem``; returns ``(x, iterations, message)``."""
+    """Run :func:`~capture.calibration.schur.levenberg_marquardt` on ``problem``; returns ``(x, iterations, "
+      "message)``."""
     n_free, n_view = len(problem.free), problem.n_view
     x0 = problem.x0
     pose = np.zeros((problem.n_cam, 6))

@@ -14,12 +14,14 @@ class CalibrateConfig(StageConfig):
     """The board, how views are read and filtered, and how the rig is adjusted."""
 
     board: Literal["charuco", "checkerboard"] = Field("charuco", description="board type: charuco or checkerboard")
-    squares_x: int = Field(7, ge=3, le=100, description="board squares across (a checkerboard has one fewer inner corner)")
+    squares_x: int = Field(7, ge=3, le=100, description="board squares across (a checkerboard has one fewer inner "
+                                                        "corner)")
     squares_y: int = Field(5, ge=3, le=100, description="board squares down")
     square_m: float = Field(0.1, gt=0.0, le=10.0, description="side of one square (m)")
     marker_m: float = Field(0.075, gt=0.0, le=10.0, description="side of a ChArUco marker (m); smaller than square_m")
     dictionary: str = Field("DICT_4X4_50", description="ArUco dictionary of the ChArUco markers")
-    fisheye: bool = Field(False, description="OpenCV fisheye lens model (k1..k4) instead of pinhole (k1, k2, p1, p2, k3)")
+    fisheye: bool = Field(False, description="OpenCV fisheye lens model (k1..k4) instead of pinhole (k1, k2, p1, "
+                                             "p2, k3)")
     every_n_frames: int = Field(10, ge=1, description="use every n-th frame of a calibration video")
     min_corners: int = Field(8, ge=4, description="views with fewer detected corners are not used")
     view_outlier_factor: float = Field(3.0, ge=1.0, description="a view whose RMS exceeds this times the median "

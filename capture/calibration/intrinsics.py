@@ -19,8 +19,8 @@ from base.errors import InputError
 from capture.calibration.boards import Board, BoardDetection
 from capture.calibration.config import CalibrateConfig
 from capture.calibration.images import check_same_size, iter_images
-from capture.cameras.projection import project_camera_points
 from capture.cameras.group import CameraGroup
+from capture.cameras.projection import project_camera_points
 
 log = logging.getLogger(__name__)
 

@@ -169,7 +169,8 @@ def _spanning_tree(seen: np.ndarray, names) -> list[tuple[int, int]]:
         best = max(((shared[p, c], p, c) for p in inside for c in range(len(names)) if c not in inside))
         if best[0] == 0:
             out = [names[c] for c in range(len(names)) if c not in inside]
-            raise InputError(f"camera {', '.join(out)} share no board views with {', '.join(names[c] for c in sorted(inside))}: "
+            connected = ", ".join(names[c] for c in sorted(inside))
+            raise InputError(f"camera {', '.join(out)} share no board views with {connected}: "
                              "record views that both groups see at once")
         inside.add(best[2])
         edges.append((best[1], best[2]))

@@ -4,7 +4,8 @@ The rig problem has few cameras (C <= ~20, each ``6`` pose and optionally ``4 + 
 and many board views (each 6 pose parameters) that never share a residual with each other, so the normal
 equations are an arrowhead: eliminating every board's 6 x 6 block leaves a dense system of only
 ``C (6 + n_lens)`` unknowns, solved exactly. Robust losses enter as iteratively reweighted least squares
-(weights ``rho'(|r|^2 / s^2)`` per corner, scipy's loss definitions, :mod:`base.losses`); Jacobian blocks are forward differences
+(weights ``rho'(|r|^2 / s^2)`` per corner, scipy's loss definitions, :mod:`base.losses`); Jacobian blocks are
+forward differences
 taken for all cameras (or all boards) at once, since each residual depends on one of each.
 """
 

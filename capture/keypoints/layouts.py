@@ -99,5 +99,5 @@ def layout_for_size(size: int, name: str | KeypointLayout | None = None) -> Keyp
         return layout
     if size not in _BY_SIZE:
         raise ValueError(f"no known layout has {size} keypoints (known: "
-                         f"{', '.join(f'{n} ({l.size})' for n, l in LAYOUTS.items())})")
+                         f"{', '.join(f'{n} ({known.size})' for n, known in LAYOUTS.items())})")
     return _BY_SIZE[size]

@@ -32,7 +32,8 @@ def _add_parsers(ops) -> None:
                         "such as LShoulder or L_Shoulder are recognised without it)")
     q.add_argument("--dedup-mm", type=float, default=0.0,
                    help="drop frames where every body part moved less than this (mm); default 0 keeps all")
-    q.add_argument("--parts", type=int, choices=(4, 8), help="body parts compared by --dedup-mm (default: [teach] dedup_parts)")
+    q.add_argument("--parts", type=int, choices=(4, 8), help="body parts compared by --dedup-mm (default: [teach] "
+                                                             "dedup_parts)")
     q.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
                    help="free-form metadata, e.g. --meta athlete=A.B. --meta date=2026-12-01 (repeatable)")
     q.add_argument("--raw-axes", action="store_true", help="TRC only: the file is z up already (not OpenSim y up)")

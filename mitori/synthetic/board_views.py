@@ -209,7 +209,8 @@ def rig_board_poses(rig: CameraGroup, board: Board, n_views: int, seed: int = 0,
     Each board centre is uniform in a vertical cylinder (``radius_m``, ``centre[2] ± height_m``); its printed
     face points toward a randomly chosen camera, turned up to ±35° about the vertical and ``tilt_deg`` about
     the horizontal, so a view is seen by that camera and often by its neighbours (within about 60°: views
-    turned halfway between two cameras measured several times less accurate, see ``tests/capture/test_rig.py``). With ``floor_view``, view 0
+    turned halfway between two cameras measured several times less accurate, see ``tests/capture/test_rig.py``).
+    With ``floor_view``, view 0
     is the board lying face up on the floor with its origin at the world origin, board x along world x
     (``world_from_board = [diag(1, -1, -1) | 0]``): calibrating with ``floor_view=0`` then recovers the world frame.
     """

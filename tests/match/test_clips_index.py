@@ -5,9 +5,9 @@ import pytest
 from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
 from match.clip import best_path, match_clip, transition_cost
+from match.config import DEFAULT, IndexConfig, ViterbiConfig
 from match.index import CoarseIndex, cache_path, load_or_build, save_index
 from match.matcher import match_clicks, readings
-from match.config import DEFAULT, IndexConfig, ViterbiConfig
 from match.result import Clicks
 from mitori.synthetic.broadcast import held_out_scene, make_query
 from teaching.library import Library
@@ -42,8 +42,9 @@ def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
         _, c = broadcast_view(motion[k], seed=6)
         # Rows are 2 teaching frames apart at 30 fps: 2 rows = 4 teaching frames = 8 clip frames at 60 fps.
         frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
-    single = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.model_copy(update={"smoothing": "none"}))]
-    joint = [r.library_index for r in match_clip(library, frames, 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}))]
+    alone, jointly = (DEFAULT.model_copy(update={"smoothing": s}) for s in ("none", "viterbi"))
+    single = [r.library_index for r in match_clip(library, frames, 60.0, alone)]
+    joint = [r.library_index for r in match_clip(library, frames, 60.0, jointly)]
     # 12 px noise: frame by frame the choice wanders (measured [10, 11, 14, 16, 19]); the path keeps the order
     # and every frame within one row.
     assert np.all(np.diff(joint) >= 0) and max(abs(j - k) for j, k in zip(joint, range(10, 20, 2))) <= 1
@@ -52,7 +53,7 @@ def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
     # default's speed tolerance, the path lags (measured [11, 12, 14, 15, 16]) unless the tolerance is raised.
     fast = [Clicks(c.joint_names, c.xy, IMAGE_WH, frame=4 * i) for i, c in enumerate(frames)]
     loose = DEFAULT.model_copy(update={"smoothing": "viterbi", "viterbi": ViterbiConfig(speed_tolerance=1.0)})
-    lagging = [r.library_index for r in match_clip(library, fast, 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}))]
+    lagging = [r.library_index for r in match_clip(library, fast, 60.0, jointly)]
     followed = [r.library_index for r in match_clip(library, fast, 60.0, loose)]
     assert lagging[-1] < 17 and max(abs(j - k) for j, k in zip(followed, range(10, 20, 2))) <= 1
     alone = match_clip(library, frames[:1], 60.0, DEFAULT.model_copy(update={"smoothing": "viterbi"}), clip="b")
@@ -86,7 +87,8 @@ def test_index_match_equals_the_full_match_when_the_truth_is_proposed():
     library = make_library(motion)
     _, clicks = broadcast_view(motion[30], seed=2)
     index = CoarseIndex.build(library, 64)
-    via = match_clicks(library, clicks, DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=8)}), index)
+    on = DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=8)})
+    via = match_clicks(library, clicks, on, index)
     full = match_clicks(library, clicks, DEFAULT)
     assert via.library_index == full.library_index == 30 and via.score == pytest.approx(full.score, abs=1e-9)
     assert "not proposed by the coarse index" in via.frame_reasons

@@ -8,8 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from base.errors import InputError
 from base.joints import COCO17, LIMB_JOINTS
-from match.matcher import ambiguity, match_clicks, smooth_scores
 from match.config import DEFAULT, PAPER
+from match.matcher import ambiguity, match_clicks, smooth_scores
 from match.result import Clicks, WeakPerspectiveCamera
 from teaching.library import Library
 

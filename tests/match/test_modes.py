@@ -9,9 +9,8 @@ from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motio
 
 from base.joints import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
 from base.poses import rotation_angle_deg
-from match.config import MatchConfig
+from match.config import DEFAULT, PAPER, MatchConfig
 from match.matcher import match_clicks
-from match.config import DEFAULT, PAPER
 from match.residuals import hesse_line
 from match.result import Clicks
 from match.viewpoint import closed_form_start, mirror_rotation, plane_normal
@@ -27,7 +26,8 @@ def test_noise_free_query_selects_k_in_every_mode(parts, residual):
     _, clicks = broadcast_view(motion[K], seed=2)
     for smoothing, tol in (("none", 0), ("3tap", 1), ("viterbi", 0)):
         for base in (PAPER, DEFAULT):
-            result = match_clicks(library, clicks, base.model_copy(update={"parts": parts, "residual": residual, "smoothing": smoothing}))
+            conf = base.model_copy(update={"parts": parts, "residual": residual, "smoothing": smoothing})
+            result = match_clicks(library, clicks, conf)
             assert result.ok and abs(result.library_index - K) <= tol, (smoothing, base is PAPER)
 
 
@@ -75,7 +75,9 @@ def test_perspective_fit_recovers_a_close_pinhole_camera():
     uv = f * x[:, :2] / x[:, 2:] + c
     rows = [COCO17.index(j) for j in LIMB_JOINTS]
     clicks = Clicks(LIMB_JOINTS, uv[rows], IMAGE_WH)
-    settings = DEFAULT.model_copy(update={"score": "e_n", "smoothing": "none", "swap": False, "fit.loss": "linear", "fit.camera": "perspective", "fit.focal_prior_px": 1000.0, "fit.sigma_log_focal": 2.0})
+    settings = DEFAULT.model_copy(update={"score": "e_n", "smoothing": "none", "swap": False, "fit.loss": "linear",
+                                          "fit.camera": "perspective", "fit.focal_prior_px": 1000.0,
+                                          "fit.sigma_log_focal": 2.0})
     result = match_clicks(make_library(motion), clicks, settings)
     weak = match_clicks(make_library(motion), clicks, settings.model_copy(update={"fit.camera": "weak"}))
     assert result.library_index == K

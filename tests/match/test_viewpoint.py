@@ -48,7 +48,8 @@ def test_jacobian_matches_central_differences(kind):
     log_s, t = np.log([200.0, 260.0, 300.0]), rng.normal(960, 30, size=(3, 2))
 
     def rows(q):
-        return targets.residuals(project_centred(Xc, Rotation.from_rotvec(q[:, :3]).as_matrix() @ R, log_s + q[:, 3], t + q[:, 4:]))
+        R_q = Rotation.from_rotvec(q[:, :3]).as_matrix() @ R
+        return targets.residuals(project_centred(Xc, R_q, log_s + q[:, 3], t + q[:, 4:]))
 
     _, J = targets.residuals(*project_centred(Xc, R, log_s, t, jacobian=True))
     h, J_fd = 1e-6, np.zeros_like(J)

@@ -54,7 +54,8 @@ def test_override_beats_file(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("[triangulate]\nmin_camera = 3\n", r"unknown key 'triangulate\.min_camera' \(did you mean 'triangulate\.min_cameras'\?\)"),
+    ("[triangulate]\nmin_camera = 3\n", r"unknown key 'triangulate\.min_camera' \(did you mean "
+                                         r"'triangulate\.min_cameras'\?\)"),
     ("[tirangulate]\nmin_cameras = 3\n", r"unknown key 'tirangulate' \(did you mean 'triangulate'\?\)"),
     ("[triangulate]\nmin_cameras = '3'\n", r"triangulate\.min_cameras: Input should be a valid integer.*got '3'"),
     ("[triangulate]\nmin_cameras = 1\n", r"triangulate\.min_cameras: Input should be greater than or equal to 2"),

@@ -11,7 +11,8 @@ from mitori.demo import write_inputs
 from mitori.pipeline import run_session
 
 OUTPUTS = ("motions/swing.npz", "motions/squat.npz", "teaching.h5", "match/broadcast_clicks.json")
-SESSION = ('[inputs]\ncalibration = "truth/calibration.toml"\nannotations = ["inputs/broadcast_clicks.json"]\n'
+SESSION = ('[run]\nfigures = false\n'
+           '[inputs]\ncalibration = "truth/calibration.toml"\nannotations = ["inputs/broadcast_clicks.json"]\n'
            '[[inputs.trials]]\nname = "swing"\nkeypoints = "inputs/swing_tracks.npz"\n'
            '[[inputs.trials]]\nname = "squat"\nkeypoints = "inputs/squat_tracks.npz"\n')
 
@@ -33,19 +34,25 @@ def _run(inputs, tmp_path, name, *overrides):
     return {k: (work / "out" / k).read_bytes().replace(str(work).encode(), b"") for k in OUTPUTS}
 
 
-def test_local_processes_match_in_process(inputs, tmp_path):
-    assert _run(inputs, tmp_path, "a", "run.workers=1") == _run(inputs, tmp_path, "b", "run.workers=2")
+@pytest.fixture(scope="module")
+def in_process(inputs, tmp_path_factory):
+    """The outputs of the session run in this process (what the other executors must reproduce)."""
+    return _run(inputs, tmp_path_factory.mktemp("in_process"), "a", "run.workers=1")
 
 
-def test_dask_cluster_matches_in_process(inputs, tmp_path):
+def test_local_processes_match_in_process(inputs, in_process, tmp_path):
+    assert _run(inputs, tmp_path, "b", "run.workers=2") == in_process
+
+
+def test_dask_cluster_matches_in_process(inputs, in_process, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         on_dask = _run(inputs, tmp_path, "d", f"run.scheduler={cluster.scheduler_address!r}")
-    assert on_dask == _run(inputs, tmp_path, "a", "run.workers=1")
+    assert on_dask == in_process
 
 
 def test_unreachable_scheduler_is_a_config_error(inputs, tmp_path):
     from base.errors import ConfigError
 
     with pytest.raises(ConfigError, match="cannot be reached"):
-        _run(inputs, tmp_path, "x", "run.scheduler='tcp://127.0.0.1:9'")
+        _run(inputs, tmp_path, "x", "run.scheduler='tcp://127.0.0.1:9'", "run.scheduler_timeout_s=0.5")

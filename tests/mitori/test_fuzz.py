@@ -66,10 +66,25 @@ def _config_case(rng: random.Random) -> str:
 
 @pytest.mark.parametrize("case", range(N_CONFIG))
 def test_malformed_configs(tmp_path, capsys, case):
+    """The marker is the demo's own ``summary.json`` in its ``--out`` folder: a run that got anywhere would
+    rewrite it (or write beside it)."""
     cfg = tmp_path / "bad.toml"
     cfg.write_text(_config_case(random.Random(case)), encoding="latin-1")
-    _check(capsys, ["demo", "--out", tmp_path / "o", "--config", cfg], tmp_path / "o.marker")
-    assert not (tmp_path / "o").exists()
+    out = tmp_path / "o"
+    out.mkdir()
+    _check(capsys, ["demo", "--out", out, "--config", cfg], out / "summary.json")
+    assert [p.name for p in out.iterdir()] == ["summary.json"]
+
+
+def test_the_config_marker_can_fail(tmp_path, capsys):
+    """A valid config does rewrite the marker, so the check above is not vacuous (the demo is stopped at its first
+    step, the scene's input files, by an unwritable path: that still proves it began writing into ``--out``)."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text("previous result\n")
+    (out / "inputs").write_text("a file where the demo wants a folder")
+    assert main(["demo", "--out", str(out)]) == 1
+    assert (out / "truth" / "calibration.toml").is_file()        # it started writing: the marker guards real output
 
 
 def _replace_first_number(value, new):

@@ -48,7 +48,8 @@ def test_help_loads_only_the_cli():
 
 
 def test_config_schema_loads_only_the_stages_config_modules():
-    project, heavy = _loaded("import mitori.config\nimport json, sys\nprint('MODULES ' + json.dumps(sorted(sys.modules)))")
+    project, heavy = _loaded("import mitori.config\nimport json, sys\nprint('MODULES ' + "
+                             "json.dumps(sorted(sys.modules)))")
     assert heavy <= {"numpy", "pydantic"}                      # numpy: base.losses (the loss names' module)
     stage_modules = {m for m in project if m.split(".")[0] in ("capture", "triangulate", "teaching", "match")}
     assert stage_modules == {"capture", "capture.calibration", "capture.calibration.config", "triangulate",

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
+from cli import mitori
 
 from base.joints import COCO17, LIMB_JOINTS
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
@@ -71,8 +70,9 @@ def _one_line(proc, code, needle):
 
 def test_errors_are_one_line_and_leave_no_output(inputs, tmp_path):
     root, notes = inputs
-    run = lambda *a: subprocess.run([sys.executable, "-m", "mitori", "match", *map(str, a)],  # noqa: E731
-                                    capture_output=True, text=True)
+    def run(*args):
+        return mitori("match", *args)
+
     out = tmp_path / "x.json"
     _one_line(run(root / "set.h5", notes, "-o", out, "--set", "match.parts=5"), 2, "match.parts")
     usage = run(root / "set.h5", notes, "-o", out, "--preset", "nonsense")     # argparse: usage, then the error

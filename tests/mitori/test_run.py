@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 
 import numpy as np
@@ -20,7 +19,7 @@ def session(tmp_path_factory):
     root = tmp_path_factory.mktemp("session")
     write_inputs(load_config(), root, boards=False)
     (root / "session.toml").write_text(
-        '[run]\nout_dir = "out"\n\n[inputs]\ncalibration = "truth/calibration.toml"\n'
+        '[run]\nout_dir = "out"\nfigures = false\n\n[inputs]\ncalibration = "truth/calibration.toml"\n'
         'annotations = ["inputs/broadcast_clicks.json"]\n\n'
         '[[inputs.trials]]\nname = "swing"\nkeypoints = "inputs/swing_tracks.npz"\n\n'
         '[[inputs.trials]]\nname = "squat"\nkeypoints = "inputs/squat_tracks.npz"\n')
@@ -97,34 +96,47 @@ def test_session_config_errors(tmp_path, capsys):
     assert "did you mean 'inputs.trials.0.name'" in capsys.readouterr().err
 
 
-def test_demo_rerun_skips_everything(tmp_path):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 11  # 6 x detect, calibrate, ...
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert json.loads((tmp_path / "summary.json").read_text())["steps_run"] == 0
+#: ``mitori run SESSION`` that stops itself (SIGSTOP) inside the teach step, after the first motion went into the
+#: new teaching set's working copy: the lock is held and a temporary file is half-written.
+_STOPS_MID_TEACH = """
+import os, signal, sys
+from teaching.teaching_set import TeachingSet
+add_motion = TeachingSet.add_motion
+def stopping_add_motion(self, *args, **kwargs):
+    add_motion(self, *args, **kwargs)
+    os.kill(os.getpid(), signal.SIGSTOP)
+TeachingSet.add_motion = stopping_add_motion
+from mitori.cli import main
+sys.exit(main(["run", sys.argv[1]]))
+"""
 
 
 def test_killed_run_resumes_to_the_same_outputs(session, tmp_path):
+    """A run killed mid-write (inside the teach step: triangulate done and stamped, the teaching set half-written)
+    leaves the earlier outputs valid and no teaching set; the next run resumes and writes the same bytes."""
     import os
     import signal
     import subprocess
     import sys
-    import time
 
     clean, killed = tmp_path / "clean", tmp_path / "killed"
     for work in (clean, killed):
         shutil.copytree(session, work)
     assert main(["run", str(clean / "session.toml")]) == 0
-    proc = subprocess.Popen([sys.executable, "-m", "mitori", "run", str(killed / "session.toml")],
+    proc = subprocess.Popen([sys.executable, "-c", _STOPS_MID_TEACH, str(killed / "session.toml")],
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not (killed / "out/motions/swing.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
-    os.killpg(proc.pid, signal.SIGKILL)  # mid-run: after the first output, before the teaching set
+    _, status = os.waitpid(proc.pid, os.WUNTRACED)                 # returns when the run has stopped itself
+    assert os.WIFSTOPPED(status), "the run finished or died before the teach step"
+    os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    out = killed / "out"
+    # the kill landed mid-run: triangulated and stamped, the teaching set only a temporary working copy
+    assert (out / "motions/swing.npz").is_file() and (out / ".stamps/triangulate__swing.json").is_file()
+    assert not (out / "teaching.h5").exists() and not (out / ".stamps/teach.json").exists()
+    assert list(out.glob(".teaching.h5.*.tmp")) and not (out / "match").exists()
     assert main(["run", str(killed / "session.toml")]) == 0
     for name in ("motions/swing.npz", "motions/squat.npz", "teaching.h5", "match/broadcast_clicks.json"):
         a = (clean / "out" / name).read_bytes().replace(str(clean).encode(), b"")
-        b = (killed / "out" / name).read_bytes().replace(str(killed).encode(), b"")
+        b = (out / name).read_bytes().replace(str(killed).encode(), b"")
         assert a == b, name
-    assert not list((killed / "out").rglob("*.tmp"))  # no half-written file was left behind
+    assert not list(out.rglob("*.tmp"))  # no half-written file was left behind

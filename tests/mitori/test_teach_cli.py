@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from cli import mitori
 
 from base.joints import COCO17
 from triangulate import Motion3D
@@ -16,7 +14,8 @@ OPS = ("create", "add", "info", "remove", "rename", "export", "merge", "validate
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "mitori", "teach", *map(str, args)], capture_output=True, text=True)
+    """``mitori teach ARGS...``, in-process."""
+    return mitori("teach", *args)
 
 
 def _error(proc, code, needle):

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli import mitori
 
 from capture.keypoints.tracks2d import save_tracks_npz
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
@@ -15,8 +14,8 @@ from triangulate.motion import Motion3D
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "mitori", "triangulate", *map(str, args)],
-                          capture_output=True, text=True)
+    """``mitori triangulate ARGS...``, in-process."""
+    return mitori("triangulate", *args)
 
 
 @pytest.fixture(scope="module")

@@ -51,7 +51,8 @@ def test_map_joints_reorders_and_drops(rng):
 def test_add_from_trc_with_openpose_names(tmp_path, rng):
     m = _moving(rng)
     src = write_motion(Motion3D(m.xyz, OPENPOSE_NAMES, 60.0, "take"), tmp_path / "take_01.trc")
-    row = ops.add(tmp_path / "t.h5", src, name="swing", dedup=TeachConfig(dedup_threshold_mm=10.0), metadata={"athlete": "A"})
+    row = ops.add(tmp_path / "t.h5", src, name="swing", dedup=TeachConfig(dedup_threshold_mm=10.0),
+                  metadata={"athlete": "A"})
     # the pause (frames 10-19 identical to frame 9) collapses onto frame 9
     assert row == {"motion": "swing", "kept": 20, "original": 30}
     with TeachingSet(tmp_path / "t.h5") as ts:
@@ -107,7 +108,8 @@ def test_dedup_in_place_is_idempotent(tmp_path, rng):
     assert ops.dedup(path, TeachConfig(dedup_threshold_mm=10.0)) == {"a": 20}
     with TeachingSet(path) as ts:
         np.testing.assert_array_equal(ts.read_motion("a").frame_index, first)
-    assert ops.dedup(path, TeachConfig(dedup_threshold_mm=30.0))["a"] < 20  # a larger threshold drops more, composing the frame map
+    # a larger threshold drops more, composing the frame map
+    assert ops.dedup(path, TeachConfig(dedup_threshold_mm=30.0))["a"] < 20
 
 
 def test_validate(tmp_path, rng):

@@ -54,7 +54,8 @@ def test_permuting_cameras_changes_nothing(rng):
     pts = rng.uniform([-1, -1, 0], [1, 1, 2], (30, 3))
     xy = rig.project(pts) + rng.normal(0, 1.0, (5, 30, 2))
     order = rng.permutation(5)
-    np.testing.assert_allclose(triangulate(rig.subset(order), xy[order], conf=DLT), triangulate(rig, xy, conf=DLT), atol=1e-10)
+    np.testing.assert_allclose(triangulate(rig.subset(order), xy[order], conf=DLT), triangulate(rig, xy, conf=DLT),
+                               atol=1e-10)
 
 
 def test_noise_gives_millimetre_error(rng):

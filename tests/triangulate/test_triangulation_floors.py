@@ -8,11 +8,12 @@ from rigs import make_rig
 from scipy.optimize import least_squares
 
 from mitori.synthetic import ring_rig
-from triangulate.config import TriangulateConfig
 from triangulate import triangulate, triangulate_points, triangulate_robust
+from triangulate.config import TriangulateConfig
 
 #: The plain weighted DLT (the [triangulate] defaults are robust, with a Gauss-Newton step).
 DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)
+GN2 = TriangulateConfig(robust=False, gauss_newton_iters=2)
 
 
 def _points(rng, n):
@@ -44,7 +45,7 @@ def test_one_pixel_noise_is_within_5_percent_of_optimal(rng):
     pts = _points(rng, 300)
     xy = rig.project(pts) + rng.normal(0, 1.0, (4, 300, 2))
     dlt = triangulate(rig, xy, conf=DLT)
-    gn = triangulate(rig, xy, conf=TriangulateConfig(robust=False, gauss_newton_iters=2))
+    gn = triangulate(rig, xy, conf=GN2)
     best = _optimal(rig, xy, dlt)
     e_best = np.linalg.norm(best - pts, axis=-1).mean()
     # The floor (within 5 % of optimal) holds for Gauss-Newton: measured +0.001 %. The algebraic DLT alone
@@ -62,7 +63,7 @@ def test_gross_outliers_robust_error_within_1_5x_clean(rng):
     out = rng.random((6, 3000)) < 0.05
     angle = rng.uniform(0, 2 * np.pi, out.sum())
     dirty[out] += rng.uniform(30, 200, out.sum())[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
-    e_clean = np.linalg.norm(triangulate(rig, clean, conf=TriangulateConfig(robust=False, gauss_newton_iters=2)) - pts, axis=-1).mean()
+    e_clean = np.linalg.norm(triangulate(rig, clean, conf=GN2) - pts, axis=-1).mean()
     result = triangulate_robust(rig, dirty)
     e_robust = np.nanmean(np.linalg.norm(result.xyz - pts, axis=-1))
     e_plain = np.linalg.norm(triangulate(rig, dirty, conf=DLT) - pts, axis=-1).mean()
@@ -92,7 +93,7 @@ def test_lens_distortion_does_not_degrade(rng):
     for k1 in (0.0, -0.2):
         rig = ring_rig(4, seed=7, k1=k1, jitter=False)
         xy = rig.project(pts) + noise
-        errors[k1] = np.linalg.norm(triangulate(rig, xy, conf=TriangulateConfig(robust=False, gauss_newton_iters=2)) - pts, axis=-1).mean()
+        errors[k1] = np.linalg.norm(triangulate(rig, xy, conf=GN2) - pts, axis=-1).mean()
     # measured: 3.22 mm (k1 = 0) vs 3.25 mm (k1 = -0.2), +1 %
     assert errors[-0.2] <= 1.05 * errors[0.0]
 
