@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from base.arrays import frozen_array
+from base.arrays import Axes, frozen_array
 from base.errors import InputError
 from base.joints import LIMB_JOINTS, mirror_name
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
@@ -170,10 +170,10 @@ class MatchResult:
     clip: str = ""
 
     def __post_init__(self):
-        n, p, j = len(self.frame_reasons), len(self.part_names), len(self.joint_names)
-        for name, shape in (("scores", (n,)), ("smoothed_scores", (n,)), ("part_residuals_px", (p,)),
-                            ("joints3d", (j, 3)), ("joints2d", (j, 2)), ("joints_cam", (j, 3))):
-            object.__setattr__(self, name, frozen_array(getattr(self, name), f"MatchResult.{name}", shape))
+        axes = Axes(N=len(self.frame_reasons), P=len(self.part_names), J=len(self.joint_names))
+        for name, shape in (("scores", ("N",)), ("smoothed_scores", ("N",)), ("part_residuals_px", ("P",)),
+                            ("joints3d", ("J", 3)), ("joints2d", ("J", 2)), ("joints_cam", ("J", 3))):
+            object.__setattr__(self, name, axes.frozen(getattr(self, name), f"MatchResult.{name}", shape))
 
     def __bool__(self) -> bool:
         return self.ok

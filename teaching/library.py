@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from base.arrays import frozen_array
+from base.arrays import Axes
 from base.errors import ShapeError
 
 
@@ -32,14 +32,14 @@ class Library:
 
     def __post_init__(self):
         joints, motions = tuple(self.joint_names), tuple(self.motion_names)
-        xyz = frozen_array(self.xyz, "Library.xyz", (None, len(joints), 3))
-        n = xyz.shape[0]
-        object.__setattr__(self, "xyz", xyz)
+        axes = Axes(J=len(joints), M=len(motions))
+        object.__setattr__(self, "xyz", axes.frozen(self.xyz, "Library.xyz", ("N", "J", 3)))
         object.__setattr__(self, "joint_names", joints)
         object.__setattr__(self, "motion_names", motions)
-        object.__setattr__(self, "motion_index", frozen_array(self.motion_index, "motion_index", (n,), int))
-        object.__setattr__(self, "frame_index", frozen_array(self.frame_index, "frame_index", (n,), int))
-        object.__setattr__(self, "fps", frozen_array(self.fps, "fps", (len(motions),)))
+        object.__setattr__(self, "motion_index", axes.frozen(self.motion_index, "Library.motion_index", ("N",), int))
+        object.__setattr__(self, "frame_index", axes.frozen(self.frame_index, "Library.frame_index", ("N",), int))
+        object.__setattr__(self, "fps", axes.frozen(self.fps, "Library.fps", ("M",)))
+        n = axes.sizes["N"]
         if n and (self.motion_index.min() < 0 or self.motion_index.max() >= len(motions)):
             raise ValueError("Library.motion_index must index motion_names")
         if np.any(np.diff(self.motion_index) < 0):

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from base.arrays import frozen_array
-from base.errors import InputError, ShapeError
+from base.arrays import Axes, frozen_array
+from base.errors import InputError
 from base.files import atomic_path
 from base.npz import names_of, read_npz, scalar_of
 
@@ -31,8 +31,7 @@ class Motion3D:
     def __post_init__(self):
         joints = tuple(map(str, self.joint_names))
         xyz = np.asarray(self.xyz, dtype=float)
-        if xyz.ndim != 3 or xyz.shape[1:] != (len(joints), 3):
-            raise ShapeError("Motion3D.xyz", f"(F, {len(joints)}, 3)", xyz.shape)
+        Axes(J=len(joints)).check(xyz.shape, "Motion3D.xyz", ("F", "J", 3))
         if len(set(joints)) != len(joints):
             raise ValueError(f"Motion3D.joint_names must be unique, got {list(joints)}")
         if not (np.isfinite(self.fps) and self.fps > 0):

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from base.arrays import frozen_array
+from base.arrays import Axes, frozen_array
 from base.errors import ShapeError
 from base.poses import centers as pose_centers
 from capture.cameras.anipose_toml import read_camera_tables, save_calibration
@@ -47,13 +47,13 @@ class CameraGroup:
             raise ValueError("CameraGroup: at least one camera is needed")
         if len(set(names)) != c:
             raise ValueError(f"CameraGroup: camera names must be unique, got {list(names)}")
-        n_dist = 4 if self.fisheye else 5
+        axes = Axes(C=c, D=4 if self.fisheye else 5)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "fisheye", bool(self.fisheye))
-        object.__setattr__(self, "K", frozen_array(self.K, "K", (c, 3, 3)))
-        object.__setattr__(self, "dist", frozen_array(self.dist, "dist", (c, n_dist)))
-        object.__setattr__(self, "cam_from_world", frozen_array(self.cam_from_world, "cam_from_world", (c, 3, 4)))
-        object.__setattr__(self, "image_wh", frozen_array(self.image_wh, "image_wh", (c, 2)))
+        object.__setattr__(self, "K", axes.frozen(self.K, "K", ("C", 3, 3)))
+        object.__setattr__(self, "dist", axes.frozen(self.dist, "dist", ("C", "D")))
+        object.__setattr__(self, "cam_from_world", axes.frozen(self.cam_from_world, "cam_from_world", ("C", 3, 4)))
+        object.__setattr__(self, "image_wh", axes.frozen(self.image_wh, "image_wh", ("C", 2)))
         for name in ("K", "dist", "cam_from_world", "image_wh"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"CameraGroup: {name} contains NaN or infinite values")

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from base.arrays import frozen_array
-from base.errors import InputError, ShapeError
+from base.arrays import Axes, frozen_array
+from base.errors import InputError
 from base.files import atomic_path
 from base.npz import names_of, read_npz, scalar_of
 
@@ -32,12 +32,10 @@ class Tracks2D:
 
     def __post_init__(self):
         joints, cams = tuple(map(str, self.joint_names)), tuple(map(str, self.camera_names))
-        xy = np.array(self.xy, dtype=float)
-        if xy.ndim != 4 or xy.shape[-1] != 2 or xy.shape[0] != len(cams) or xy.shape[2] != len(joints):
-            raise ShapeError("Tracks2D.xy", f"({len(cams)}, F, {len(joints)}, 2)", xy.shape)
-        score = np.array(self.score, dtype=float)
-        if score.shape != xy.shape[:3]:
-            raise ShapeError("Tracks2D.score", str(xy.shape[:3]), score.shape)
+        axes = Axes(C=len(cams), J=len(joints))
+        xy, score = np.array(self.xy, dtype=float), np.array(self.score, dtype=float)
+        axes.check(xy.shape, "Tracks2D.xy", ("C", "F", "J", 2))
+        axes.check(score.shape, "Tracks2D.score", ("C", "F", "J"))
         missing = np.isnan(xy).any(axis=-1) | ~np.isfinite(score)
         xy[missing] = np.nan
         score[missing] = 0.0

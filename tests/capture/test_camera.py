@@ -54,7 +54,7 @@ def test_nan_in_nan_out_and_behind_camera():
 
 
 def test_shape_and_value_validation():
-    with pytest.raises(ShapeError, match=r"K: expected shape \(1, 3, 3\), got \(1, 2, 3\)"):
+    with pytest.raises(ShapeError, match=r"K: expected shape \(C=1, 3, 3\), got \(1, 2, 3\)"):
         CameraGroup(("a",), np.zeros((1, 2, 3)), np.zeros((1, 5)), np.zeros((1, 3, 4)), [[10, 10]])
     with pytest.raises(ShapeError, match="dist"):
         CameraGroup(("a",), [np.eye(3)], np.zeros((1, 5)), [np.hstack([np.eye(3), np.zeros((3, 1))])],
