@@ -76,3 +76,14 @@ def test_the_public_import_paths_of_the_issue_work():
             assert name in dir(package) and name in package.__all__
     with pytest.raises(AttributeError, match="has no attribute 'nonsense'"):
         capture.nonsense  # noqa: B018
+
+
+@pytest.mark.parametrize("package", ["capture", "capture.cameras", "capture.calibration", "capture.keypoints",
+                                     "triangulate", "teaching", "match", "mitori.demo"])
+def test_every_lazy_export_resolves(package):
+    """Each name a package ``__init__`` re-exports lazily is really in the module it points at."""
+    import importlib
+
+    module = importlib.import_module(package)
+    for name in module.__all__:
+        assert getattr(module, name) is not None, f"{package}.{name}"
