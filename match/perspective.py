@@ -15,14 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from base.poses import skew
+
 _MIN_DEPTH_RATIO = 1e-3   # D below this counts as behind the camera: the projection is undefined
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` -> ``(..., 3, 3)`` cross-product matrices, ``skew(v) @ w = v x w``."""
-    z = np.zeros_like(v[..., 0])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
 def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool = False):

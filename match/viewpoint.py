@@ -15,12 +15,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from base.arrays import frozen_array
 from base.errors import ShapeError
 from base.losses import irls_weights, rho
-from base.poses import rotation_angle_deg
+from base.poses import rotation_angle_deg, rotation_exp
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
 from match.perspective import depth_ratio, make_project_perspective, project_weak
@@ -168,7 +167,7 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
         A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = Rotation.from_rotvec(h[:, :3]).as_matrix() @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
+        R_new, p_new, dq_new = rotation_exp(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
         c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < cost[idx]
         small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
