@@ -1,5 +1,5 @@
 """The CLI's commands, in the order ``mitori --help`` lists them."""
 
-from mitori.commands import calibrate, demo, init, match, run, teach, triangulate
+from mitori.commands import annotate, calibrate, demo, init, match, run, teach, triangulate, view
 
-COMMANDS = (demo, init, run, calibrate, triangulate, teach, match)
+COMMANDS = (demo, init, run, calibrate, triangulate, teach, match, annotate, view)
