@@ -119,7 +119,8 @@ function draw() {
   ctx.imageSmoothingEnabled = v.s < 2;   // zoomed in: show the pixels the user is clicking
   if (img && img.complete && img.naturalWidth) ctx.drawImage(img, v.ox, v.oy, w * v.s, h * v.s);
   const fitted = window.mitoriResults && window.mitoriResults.fittedPoints(M.frame);
-  if (fitted && $("show-fit").checked) drawSkeleton(fitted, { radius: 3, dashed: true, width: 1.5 });
+  const showFit = fitted && $("show-fit").checked;
+  if (showFit) drawSkeleton(fitted, { radius: 3, dashed: true, width: 1.5 });
   drawSkeleton(M.proposals.get(M.frame) || {}, { hollow: true, radius: 6, width: 1 });
   const points = pointsOf(M.frame);
   drawSkeleton(points);
@@ -131,6 +132,19 @@ function draw() {
     ctx.arc(...toScreen(p[0], p[1]), 9, 0, 2 * Math.PI);
     ctx.stroke();
   }
+  if (showFit) legend();
+}
+
+function legend() {
+  const r = canvas.getBoundingClientRect();
+  ctx.fillStyle = "rgba(0, 0, 0, 0.6)";
+  ctx.fillRect(8, r.height - 58, 250, 50);
+  ctx.font = "12px system-ui";
+  ctx.fillStyle = COLORS.left; ctx.fillText("left", 16, r.height - 40);
+  ctx.fillStyle = COLORS.right; ctx.fillText("right", 46, r.height - 40);
+  ctx.fillStyle = "#e8e8e8";
+  ctx.fillText("\u25cf\u2014 clicked", 86, r.height - 40);
+  ctx.fillText("\u2022 - - fitted teaching pose, reprojected", 16, r.height - 20);
 }
 
 // ---- annotation state ----------------------------------------------------------------------------------------
@@ -360,14 +374,18 @@ async function start() {
   $("slider").max = M.frameCount - 1;
   $("fps").value = M.fps;
   $("clip-name").textContent = M.info.clip ? `${M.info.clip.name} \u00b7 ${M.size[0]}\u00d7${M.size[1]}` : "(no clip)";
-  if (M.info.mode === "view") document.body.classList.add("view");
+  if (M.info.mode === "view") {
+    document.body.classList.add("view");
+    $("clip-id").disabled = $("fps").disabled = true;
+  }
   buildPanel();
   resize();
   fit();
   const starts = M.info.mode === "view" ? resultFrames : [...M.marks.keys()];
   goTo(starts.length ? Math.min(...starts) : 0);
-  status(M.info.mode === "view" ? "result view (read-only)" : M.info.resumed ?
-    `resumed ${M.info.annotations_path} (${M.marks.size} frames)` : `new file: ${M.info.annotations_path}`);
+  status(M.info.mode === "view" ? "result view (read-only)" : M.marks.size ?
+    `${M.info.resumed ? "resumed" : "reloaded"} ${M.info.annotations_path} (${M.marks.size} annotated frames)` :
+    `new file: ${M.info.annotations_path}`);
   M.ready = true;
   document.dispatchEvent(new Event("mitori-ready"));
 }

@@ -59,7 +59,7 @@
   R.show = (frame) => {
     const e = entryFor(frame), el = $("answer");
     if (!R.frames.length) { el.textContent = ""; return; }
-    $("curves").style.display = "block";
+    $("curves").style.display = "flex";
     if (!e) { el.textContent = `frame ${frame}: not in the match (annotate it and match again)`; drawCurve(null); drawPose(null); return; }
     if (!e.ok) { el.textContent = `frame ${frame}: no fit: ${e.reason}`; drawCurve(e); drawPose(null); return; }
     const r = e.runner_up;
@@ -70,13 +70,13 @@
     for (const line of lines) el.appendChild(document.createTextNode(line + "\n"));
     const flags = [e.swapped ? "left/right swapped" : "", e.mirrored ? "depth-flipped (mirrored)" : ""].filter(Boolean);
     const flag = document.createElement("span");
-    flag.className = "flag";
+    flag.className = flags.length ? "flag" : "";
     flag.id = "flags";
     flag.textContent = flags.length ? flags.join(" \u00b7 ") : "labels as clicked, not mirrored";
     el.appendChild(flag);
     if (R.shown !== e) { R.rot = e.camera ? e.camera.R.map((row) => row.slice()) : null; R.shown = e; }
-    drawCurve(e);
     drawPose(e);
+    drawCurve(e);
   };
 
   // ---- score curve per motion --------------------------------------------------------------------------------
@@ -97,6 +97,9 @@
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
     g.clearRect(0, 0, W, H);
     if (!e || !e.e) return;
+    g.fillStyle = "#9aa0a8"; g.font = "11px system-ui";
+    const caption = "score per teaching frame (lower is better); gaps: frames not scored";
+    g.fillText(caption, W - 8 - g.measureText(caption).width, H - 6);
     const values = e.e.filter((v) => v !== null).sort((a, b) => a - b);
     if (!values.length) return;
     const lo = 0, hi = values[Math.floor(0.95 * (values.length - 1))] * 1.1 || 1;
@@ -104,8 +107,7 @@
     const width = W - left - 8 - gap * (ps.length - 1);
     const y = (v) => 18 + (H - 38) * (1 - Math.min(1, (v - lo) / (hi - lo)));
     g.font = "11px system-ui"; g.fillStyle = "#9aa0a8";
-    g.fillText(`score (px)`, 4, 12);
-    g.fillText(`${hi.toFixed(1)}`, 4, 24); g.fillText("0", 4, H - 20);
+    g.fillText(`${hi.toFixed(1)}`, 4, 24); g.fillText("px", 4, 38); g.fillText("0", 4, H - 20);
     let x0 = left;
     ps.forEach((p, k) => {
       const pw = (width * p.idx.length) / total, xmin = Math.min(...p.x), xmax = Math.max(...p.x, xmin + 1);
@@ -127,7 +129,8 @@
         if (j < 0) return;
         g.strokeStyle = colour; g.setLineDash(label === "runner-up" ? [4, 3] : []);
         g.beginPath(); g.moveTo(x(p.x[j]), 18); g.lineTo(x(p.x[j]), H - 20); g.stroke(); g.setLineDash([]);
-        g.fillStyle = colour; g.fillText(`${label} ${p.x[j]}`, Math.min(x(p.x[j]) + 3, x0 + pw - 70), H - 6);
+        g.fillStyle = colour;
+        g.fillText(`${label} ${p.x[j]}`, Math.min(x(p.x[j]) + 3, x0 + pw - 80), label === "chosen" ? 30 : H - 6);
       };
       if (e.ok) mark(e.library_index, "#ff4d4d", "chosen");
       if (e.runner_up) mark(e.runner_up.library_index, "#bbbbbb", "runner-up");
