@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     library = load_library(args.teaching) if args.teaching else None
     app = WebApp("annotate", clip=clip, store=store, teaching=args.teaching, match_config=conf, library=library,
                  detect=args.detect)
+    clip.warm()
     state = "resuming" if store.resumed else "will create"
     print(f"mitori annotate: {clip.path} ({clip.frame_count} frames, {clip.size_wh[0]}x{clip.size_wh[1]}); "
           f"{state} {output}")
@@ -100,4 +101,6 @@ def serve(app, args: argparse.Namespace) -> int:
         print("mitori: stopped", file=sys.stderr)
     finally:
         server.server_close()
+        if app.clip is not None:
+            app.clip.close()
     return 0

@@ -30,5 +30,7 @@ def run(args: argparse.Namespace) -> int:
 
         raise InputError(f"the clip is {app.clip.size_wh[0]}x{app.clip.size_wh[1]} but the annotations were made on "
                          f"{size[0]:g}x{size[1]:g}", args.clip)
+    if app.clip is not None:
+        app.clip.warm()
     print(f"mitori view: {args.result} ({len(app.result['frames'])} frames)")
     return serve(app, args)

@@ -111,6 +111,7 @@ class Clip:
         self._lock = threading.Lock()
         self._jpegs: OrderedDict[int, bytes] = OrderedDict()
         self._cached_bytes = 0
+        self._stop, self._warmer = threading.Event(), None
 
     def check_index(self, index: int) -> int:
         """``index`` when it names a frame; InputError otherwise."""
@@ -140,6 +141,32 @@ class Clip:
             while self._cached_bytes > CACHE_BYTES and len(self._jpegs) > 1:
                 self._cached_bytes -= len(self._jpegs.popitem(last=False)[1])
         return data
+
+    def warm(self, limit_bytes: int = CACHE_BYTES // 2) -> threading.Thread:
+        """Encode frames 0, 1, 2, ... into the cache on a background thread (sequential decoding is cheap, seeking
+        is not), until the cache holds ``limit_bytes`` or the clip ends; a frame that cannot be read stops it."""
+        def run():
+            for i in range(self.frame_count):
+                if self._stop.is_set():
+                    return
+                if self._cached_bytes >= limit_bytes:
+                    log.info("frame cache full at frame %d of %s", i, self.path)
+                    return
+                try:
+                    self.jpeg(i)
+                except InputError as exc:
+                    log.warning("stopped caching frames of %s: %s", self.path, exc)
+                    return
+
+        self._warmer = threading.Thread(target=run, name="mitori-frames", daemon=True)
+        self._warmer.start()
+        return self._warmer
+
+    def close(self) -> None:
+        """Stop :meth:`warm` and wait for it (a thread inside the decoder at interpreter exit aborts it)."""
+        self._stop.set()
+        if self._warmer is not None:
+            self._warmer.join()
 
     def image_path(self, index: int) -> Path | None:
         """The image file of frame ``index`` (None for a video)."""

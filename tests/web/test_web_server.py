@@ -58,6 +58,20 @@ def request(server, method, path, body=None, token=True, headers=None):
     return reply.status, json.loads(data) if is_json else data
 
 
+def announce(server, length):
+    """Status of a PUT that announces a body of ``length`` bytes (None: no Content-Length) and sends none."""
+    conn = http.client.HTTPConnection(*server.server_address[:2], timeout=10)
+    conn.putrequest("PUT", "/api/annotations")
+    conn.putheader("X-Mitori-Token", server.app.token)
+    conn.putheader("Content-Type", "application/json")
+    if length is not None:
+        conn.putheader("Content-Length", str(length))
+    conn.endheaders()
+    status = conn.getresponse().status
+    conn.close()
+    return status
+
+
 def document(clip, frames=((0, "a"),)):
     """A valid annotation document: all 12 true joints of the given (image index, clip id) frames."""
     return {"image_size": [1920, 1080], "fps": 60.0, "frames": [
@@ -153,8 +167,8 @@ def test_malformed_annotations_are_refused_and_nothing_is_written(served, scene,
 
 def test_bodies_are_size_limited_typed_and_parsed(served, scene):
     server, out = served
-    big = b"{" + b" " * MAX_BODY_BYTES + b"}"
-    assert request(server, "PUT", "/api/annotations", big, headers={"Content-Type": "application/json"})[0] == 413
+    assert announce(server, MAX_BODY_BYTES + 1) == 413           # refused on its Content-Length, before reading
+    assert announce(server, None) == 411
     truncated = json.dumps(document(scene[1])).encode()[:-7]
     assert request(server, "PUT", "/api/annotations", truncated, headers={"Content-Type": "application/json"})[0] == 400
     assert request(server, "PUT", "/api/annotations", json.dumps(document(scene[1])).encode(),

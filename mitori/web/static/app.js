@@ -6,7 +6,7 @@
 const M = window.mitori = {
   token: document.body.dataset.token, info: null, frame: 0, joint: 0, marks: new Map(), fps: 30, clipId: "",
   view: { s: 1, ox: 0, oy: 0 }, size: [1, 1], frameCount: 1, undo: [], proposals: new Map(), result: null,
-  images: new Map(), saving: false, dirty: false, saves: 0, ready: false, navFrames: null,
+  images: new Map(), direction: 1, saving: false, dirty: false, saves: 0, ready: false, navFrames: null,
 };
 const $ = (id) => document.getElementById(id);
 const canvas = $("frame"), ctx = canvas.getContext("2d");
@@ -35,7 +35,7 @@ function frameImage(i) {
   if (!img) {
     img = new Image();
     img.decoding = "async";
-    img.onload = () => { if (i === M.frame) draw(); };
+    img.onload = () => { if (i === M.frame) { draw(); prefetch(i); } };
     img.src = `/api/frame/${i}.jpg?token=${M.token}`;
     M.images.set(i, img);
     if (M.images.size > 64) M.images.delete(M.images.keys().next().value);
@@ -45,15 +45,23 @@ function frameImage(i) {
 
 function goTo(i) {
   const last = M.frameCount - 1;
-  M.frame = Math.max(0, Math.min(last, i));
+  const target = Math.max(0, Math.min(last, i));
+  M.direction = target < M.frame ? -1 : 1;
+  M.frame = target;
   $("slider").value = M.frame;
-  frameImage(M.frame);
-  for (const k of [1, -1, 2]) if (M.frame + k >= 0 && M.frame + k <= last) frameImage(M.frame + k);
+  const img = frameImage(M.frame);
+  if (img && img.complete) prefetch(M.frame);
   const mark = M.marks.get(M.frame);
   if (mark) { M.clipId = mark.clip; $("clip-id").value = mark.clip; }
   M.joint = firstMissing(0);
   if (M.info.detect && !mark && !M.proposals.has(M.frame)) fetchProposals(M.frame);
   refresh();
+}
+
+// The next two frames in the direction of travel, once the frame itself is in (a video decodes onwards cheaply
+// on the server; a request behind the last one read makes it seek).
+function prefetch(i) {
+  for (const k of [M.direction, 2 * M.direction]) if (i + k >= 0 && i + k < M.frameCount) frameImage(i + k);
 }
 
 function stepAnnotated(direction) {
@@ -117,7 +125,10 @@ function draw() {
   ctx.fillRect(v.ox, v.oy, w * v.s, h * v.s);
   const img = frameImage(M.frame);
   ctx.imageSmoothingEnabled = v.s < 2;   // zoomed in: show the pixels the user is clicking
-  if (img && img.complete && img.naturalWidth) ctx.drawImage(img, v.ox, v.oy, w * v.s, h * v.s);
+  if (img && img.complete && img.naturalWidth) {
+    ctx.drawImage(img, v.ox, v.oy, w * v.s, h * v.s);
+    M.drawn = { frame: M.frame, t: performance.now() };   // read by benchmarks/web.py
+  }
   const fitted = window.mitoriResults && window.mitoriResults.fittedPoints(M.frame);
   const showFit = fitted && $("show-fit").checked;
   if (showFit) drawSkeleton(fitted, { radius: 3, dashed: true, width: 1.5 });
@@ -391,6 +402,7 @@ async function start() {
 }
 
 M.draw = draw;
+M.goTo = goTo;
 M.refresh = refresh;
 M.toScreen = toScreen;
 window.addEventListener("resize", () => { resize(); });
