@@ -226,7 +226,13 @@ def test_click_save_reload_match(page, tmp_path):
     pose = driver.find_element("id", "pose3d").rect
     drag(driver, (pose["x"] + 100, pose["y"] + 160), (pose["x"] + 180, pose["y"] + 140))
     assert driver.execute_script("return mitoriResults.rot") != before          # the 3D view turned
-    zoom_on(driver, clip, 2, 6)
+    # The answer panel opened below the frame: the canvas's pixels follow its new size (no stretched drawing).
+    assert driver.execute_script("const c = document.getElementById('frame'), d = devicePixelRatio;"
+                                 "return [c.width, c.height]") == driver.execute_script(
+        "const c = document.getElementById('frame'), d = devicePixelRatio;"
+        "return [Math.round(c.clientWidth * d), Math.round(c.clientHeight * d)]")
+    key(driver, "f")                                       # zoom onto the clicked player
+    assert driver.execute_script("return mitori.view.s") > 1.0      # the whole frame is 0.55
     shoot(driver, tmp_path, "annotate_matched")
 
 
@@ -248,7 +254,7 @@ def test_view_shows_a_command_line_result(browser, scene, tmp_path):
         assert browser.find_element("id", "match").get_attribute("disabled") == "true"
         key(browser, "\ue014")
         wait(browser, answer_is(1, "swing", 84))
-        zoom_on(browser, clip, 1, 5)
+        key(browser, "f")
         shoot(browser, tmp_path, "view_result")
     finally:
         server.shutdown()
