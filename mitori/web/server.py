@@ -114,7 +114,7 @@ class Handler(BaseHTTPRequestHandler):
         if method == "GET" and (m := _FRAME.fullmatch(path)):
             return HTTPStatus.OK, _call(app.frame_jpeg, int(m.group(1)), missing=HTTPStatus.NOT_FOUND), "image/jpeg"
         if method == "GET" and (m := _DETECT.fullmatch(path)):
-            return _json(_call(app.proposals, int(m.group(1))))
+            return _json(_call(app.proposals, int(m.group(1)), missing=HTTPStatus.NOT_FOUND))
         if method == "PUT" and path == "/api/annotations":
             return _json(_call(app.save, self._json_body()))
         if method == "POST" and path == "/api/match":

@@ -153,7 +153,12 @@ def zoom_on(driver, clip, k, steps):
 
 
 def annotate_three_frames(driver, clip, out):
-    """Click frame 0 zoomed and panned, frame 1 with a skip, a drag and an undo, frame 2 then swap it."""
+    """Click frame 0 zoomed and panned, frame 1 with a skip, a drag and an undo, frame 2 then swap it; the clip
+    id and fps set on the page."""
+    for field, text in (("clip-id", "batter_1"), ("fps", "59.94")):
+        box = driver.find_element("id", field)
+        driver.execute_script("arguments[0].select()", box)
+        box.send_keys(text + "\ue004")                     # over the selection, then tab: the change event
     hips = zoom_on(driver, clip, 0, 4)
     empty = client(driver, hips[0] + 150, hips[1] + 120)
     drag(driver, empty, (empty[0] - 120, empty[1] - 70))
@@ -188,6 +193,7 @@ def test_click_save_reload_match(page, tmp_path):
     assert wait(driver, "!mitori.saving && !mitori.dirty")
     doc = json.loads(out.read_text())
     points = {f["frame"]: f["points"] for f in doc["frames"]}
+    assert doc["fps"] == 59.94 and {f["clip"] for f in doc["frames"]} == {"batter_1"}
     assert set(points[0]) == set(CLICK_ORDER) and set(points[1]) == set(CLICK_ORDER) - {SKIPPED}
     errors = [np.subtract(points[0][j], clip.pixel(0, j)) for j in CLICK_ORDER]
     errors += [np.subtract(points[1][j], clip.pixel(1, j)) for j in CLICK_ORDER if j != SKIPPED]
@@ -256,6 +262,38 @@ def test_view_shows_a_command_line_result(browser, scene, tmp_path):
         wait(browser, answer_is(1, "swing", 84))
         key(browser, "f")
         shoot(browser, tmp_path, "view_result")
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_detector_proposals_are_accepted_or_dragged(browser, scene, tmp_path, monkeypatch):
+    """``--detect``: proposals drawn as rings; ``a`` accepts them, a dragged one is accepted where it is dropped.
+    The detector itself (issue 12) is replaced at the adapter boundary by one that returns the true pixels + 3 px."""
+    root, clip, _ = scene
+    truth = {j: clip.pixel(0, j) + 3.0 for j in CLICK_ORDER}
+    truth["left_knee"] = clip.pixel(0, "left_knee") + [15.0, -10.0]     # a bad proposal, corrected by a drag
+    monkeypatch.setattr("mitori.web.app.propose_joints",
+                        lambda c, i: {j: (*map(float, truth[j]), 0.9) for j in CLICK_ORDER} if i == 0 else {})
+    frames = open_clip(root / "frames")
+    out = tmp_path / "clicks.json"
+    server = start(WebApp("annotate", clip=frames, detect=True,
+                          store=AnnotationStore(out, frames.size_wh, frames.frame_count, 60.0)))
+    try:
+        browser.get(server.url)
+        wait(browser, "window.mitori && mitori.ready && mitori.proposals.has(0)")
+        assert not out.exists()                              # proposals are not clicks until accepted
+        start_at = client(browser, *truth["left_knee"])
+        drag(browser, start_at, client(browser, *clip.pixel(0, "left_knee")))
+        key(browser, "a")
+        doc = saved(out, 1)
+        assert wait(browser, "!mitori.saving && !mitori.dirty")
+        points = json.loads(out.read_text())["frames"][0]["points"]
+        assert set(points) == set(CLICK_ORDER)
+        np.testing.assert_allclose(points["left_knee"], clip.pixel(0, "left_knee"), atol=1e-3)
+        for j in set(CLICK_ORDER) - {"left_knee"}:
+            np.testing.assert_allclose(points[j], truth[j], atol=1e-9)
+        assert doc["fps"] == 60.0
     finally:
         server.shutdown()
         server.server_close()

@@ -256,3 +256,16 @@ def test_view_mode_is_read_only(scene, tmp_path):
         view.shutdown()
         view.server_close()
     assert not list(Path(tmp_path).iterdir())
+
+
+def test_detect_route_returns_the_adapters_proposals(scene, tmp_path, monkeypatch):
+    frames = open_clip(scene[0] / "frames")
+    monkeypatch.setattr("mitori.web.app.propose_joints", lambda c, i: {"left_knee": (10.0, 20.0, 0.8)})
+    server = start(WebApp("annotate", clip=frames, detect=True,
+                          store=AnnotationStore(tmp_path / "n.json", frames.size_wh, frames.frame_count, 60.0)))
+    try:
+        assert request(server, "GET", "/api/detect/0") == (200, {"left_knee": [10.0, 20.0, 0.8]})
+        assert request(server, "GET", "/api/detect/3")[0] == 404          # outside the clip
+    finally:
+        server.shutdown()
+        server.server_close()
