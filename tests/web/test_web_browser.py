@@ -261,6 +261,7 @@ def test_view_shows_a_command_line_result(browser, scene, tmp_path):
         key(browser, "\ue014")
         wait(browser, answer_is(1, "swing", 84))
         key(browser, "f")
+        wait(browser, "mitori.drawn && mitori.drawn.frame === 1")          # the frame's image is drawn
         shoot(browser, tmp_path, "view_result")
     finally:
         server.shutdown()
