@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from capture.skeleton import COCO17, LIMB_JOINTS
+from base.joints import COCO17, LIMB_JOINTS
 from match.annotations import AnnotatedFrame, Annotations, save_annotations
 from match.config import MatchConfig
 from match.result import Clicks

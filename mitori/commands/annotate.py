@@ -48,7 +48,7 @@ def default_output(clip: Path) -> Path:
 def _fps(args, clip) -> float:
     if args.fps is not None:
         if not args.fps > 0:
-            from capture.errors import ConfigError
+            from base.errors import ConfigError
 
             raise ConfigError(f"--fps must be positive, got {args.fps}")
         return args.fps

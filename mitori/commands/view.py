@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     app = view_app(args.result, open_clip(args.clip) if args.clip else None)
     size = (app.view_annotations or {}).get("image_size")
     if app.clip is not None and size and list(app.clip.size_wh) != [int(v) for v in size]:
-        from capture.errors import InputError
+        from base.errors import InputError
 
         raise InputError(f"the clip is {app.clip.size_wh[0]}x{app.clip.size_wh[1]} but the annotations were made on "
                          f"{size[0]:g}x{size[1]:g}", args.clip)

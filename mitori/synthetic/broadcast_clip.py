@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from capture.camera import CameraGroup
-from capture.skeleton import COCO17
-from mitori.synthetic.rig import broadcast_camera
+from base.joints import COCO17
+from capture.cameras.group import CameraGroup
+from mitori.synthetic.camera_rigs import broadcast_camera
 from triangulate.motion import Motion3D
 
 _SHIFT = 4                                   # cv2 drawing: coordinates in 1/16 pixel

@@ -12,8 +12,8 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from capture.errors import InputError
-from capture.skeleton import COCO_BONES, LIMB_JOINTS
+from base.errors import InputError
+from base.joints import COCO_BONES, LIMB_JOINTS
 from match.annotations import load_annotations
 from match.config import MatchConfig
 from mitori.web.frames import Clip, propose_joints
@@ -116,18 +116,16 @@ def view_app(result_path: Path, clip: Clip | None) -> WebApp:
     """A read-only app showing the results file ``result_path`` (from ``mitori match``).
 
     The annotation file and the teaching set it names are read when they still exist (for the clicks and the
-    score curve's motion names); without them the page shows the fitted joints and unlabelled curves.
+    score curve's motion names); without them the page shows the fitted joints and unlabelled curves. A version 1
+    file (before ``format_version``) is shown under version 2's names (``docs/match_results.md``).
 
     Raises:
-        FileNotFoundError, InputError: the results file is missing or not a results file.
+        FileNotFoundError, InputError: the file is missing, is not a results file, or is of a later format version.
     """
-    from capture.fileio import read_document
+    from base.files import read_document
 
     doc = read_document(result_path, "results file", "json", InputError)
-    frames = doc.get("frames") if isinstance(doc, dict) else None
-    if not (isinstance(frames, list) and frames and all(isinstance(f, dict) and "frame" in f for f in frames)):
-        raise InputError("not a results file of mitori match (expected 'frames': [{'frame': ...}, ...])",
-                         result_path)
+    frames = _result_frames(doc, result_path)
     base = result_path.parent
     notes = _optional(doc.get("annotations"), base, "annotation file", load_annotations)
     library = _optional(doc.get("teaching_set"), base, "teaching set", load_library)
@@ -137,11 +135,48 @@ def view_app(result_path: Path, clip: Clip | None) -> WebApp:
             {"frame": f.clicks.frame, "clip": f.clip,
              "points": {n: list(map(float, xy)) for n, xy in zip(f.clicks.joint_names, f.clicks.xy)}}
             for f in notes.frames]}
-    if library is not None and any(len(f.get("e") or []) != len(library) for f in frames):
+    if library is not None and any(len(f.get("scores") or []) != len(library) for f in frames):
         log.warning("the teaching set %s has changed since the match (other row count); curves unlabelled",
                     doc.get("teaching_set"))
         library = None
     return WebApp("view", clip=clip, result={"frames": frames}, view_annotations=annotations, library=library)
+
+
+#: Version 1 names of a results entry -> version 2's (``docs/match_results.md``).
+_V1_NAMES = {"frame": "query_frame", "e": "scores", "e_w": "smoothed_scores"}
+
+
+def _result_frames(doc, path: Path) -> list[dict]:
+    """The ``frames`` entries of a results document, under format version 2's names.
+
+    Raises:
+        InputError: not a results document of ``mitori match``, or a format version this page does not know.
+    """
+    from match.run import RESULTS_FORMAT, RESULTS_VERSION
+
+    if not isinstance(doc, dict):
+        raise InputError("not a results file of mitori match (expected a JSON object)", path)
+    version = doc.get("format_version", 1) if "format" in doc else 1
+    if "format" in doc and doc["format"] != RESULTS_FORMAT:
+        raise InputError(f"not a results file of mitori match (format {doc['format']!r})", path)
+    if type(version) is not int or not 1 <= version <= RESULTS_VERSION:
+        raise InputError(f"results format version {version!r} is newer than this mitori reads "
+                         f"(1..{RESULTS_VERSION}): update mitori", path)
+    frames = doc.get("frames")
+    key = "query_frame" if version >= 2 else "frame"
+    if not (isinstance(frames, list) and frames and all(isinstance(f, dict) and key in f for f in frames)):
+        raise InputError(f"not a results file of mitori match (expected 'frames': [{{'{key}': ...}}, ...])", path)
+    if version >= 2:
+        return frames
+    log.info("%s is a version 1 results file; read under version 2's names", path)
+    return [_upgraded_v1(f) for f in frames]
+
+
+def _upgraded_v1(entry: dict) -> dict:
+    out = {_V1_NAMES.get(k, k): v for k, v in entry.items()}
+    if isinstance(out.get("runner_up"), dict):
+        out["runner_up"] = {("teaching_frame" if k == "frame" else k): v for k, v in out["runner_up"].items()}
+    return out
 
 
 def _optional(name, base: Path, what: str, read):

@@ -20,8 +20,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from capture.errors import ConfigError, InputError
-from capture.image_io import is_video
+from base.errors import ConfigError, InputError
+from capture.calibration.images import is_video
 
 log = logging.getLogger(__name__)
 
@@ -212,7 +212,7 @@ def propose_joints(clip: Clip, index: int) -> dict[str, tuple[float, float, floa
     Raises:
         ConfigError: the detector is not installed (``install mitori[detect]``).
     """
-    from capture.skeleton import LIMB_JOINTS
+    from base.joints import LIMB_JOINTS
 
     require_detector()
     from capture import detect  # noqa: PLC0415 - optional extra

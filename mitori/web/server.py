@@ -29,7 +29,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import parse_qs, urlsplit
 
-from capture.errors import InputError
+from base.errors import InputError
 from mitori.web.app import WebApp
 from mitori.web.store import ConflictError
 
@@ -184,7 +184,9 @@ class AppServer(ThreadingHTTPServer):
 
 
 def start(app: WebApp, host: str = "127.0.0.1", port: int = 0) -> AppServer:
-    """Serve ``app`` on a background thread; ``server.url`` is the page, ``server.shutdown()`` stops it."""
+    """Serve ``app`` on a background thread; ``server.url`` is the page, ``server.shutdown()`` stops it (within
+    0.02 s: the loop's poll interval, 0.5 s by default, is what a shutdown waits for)."""
     server = AppServer(app, host, port)
-    threading.Thread(target=server.serve_forever, name="mitori-web", daemon=True).start()
+    threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.02}, name="mitori-web",
+                     daemon=True).start()
     return server

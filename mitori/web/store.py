@@ -13,7 +13,7 @@ import os
 import threading
 from pathlib import Path
 
-from capture.errors import InputError
+from base.errors import InputError
 from match.annotations import AnnotatedFrame, Annotations, load_annotations, parse_annotations, save_annotations
 
 log = logging.getLogger(__name__)

@@ -43,8 +43,15 @@ def test_help_loads_only_the_cli():
     project, heavy = _cli("--help")
     assert heavy == set()
     assert project == {"base", "base.errors", "base.files", "mitori", "mitori.cli", "mitori.commands",
-                       *(f"mitori.commands.{c}" for c in ("calibrate", "common", "demo", "init", "match", "run",
-                                                          "teach", "triangulate"))}
+                       *(f"mitori.commands.{c}" for c in ("annotate", "calibrate", "common", "demo", "init", "match",
+                                                          "run", "teach", "triangulate", "view"))}
+
+
+@pytest.mark.parametrize("command", ["annotate", "view"])
+def test_the_pages_help_loads_no_server_and_no_opencv(command):
+    project, heavy = _cli(command, "--help")
+    assert heavy == set()
+    assert not {m for m in project if m.startswith("mitori.web")}
 
 
 def test_config_schema_loads_only_the_stages_config_modules():

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from capture.skeleton import mirror_name
+from base.joints import mirror_name
 from match.config import MatchConfig
 from mitori.cli import main
 from mitori.web.app import CLICK_ORDER, WebApp, load_library, view_app
@@ -220,7 +220,7 @@ def test_click_save_reload_match(page, tmp_path):
     driver.find_element("id", "match").click()
     wait(driver, "mitori.matches === 1", timeout=30)
     results = driver.execute_script("return mitoriResults.frames")
-    assert [(r["frame"], r["motion"], r["teaching_frame"]) for r in results] == [
+    assert [(r["query_frame"], r["motion"], r["teaching_frame"]) for r in results] == [
         (0, "swing", 80), (1, "swing", 84), (2, "swing", 88)]
     assert [r["swapped"] for r in results] == [False, False, True]
     assert driver.execute_script("return mitori.frame") == 0
@@ -228,6 +228,8 @@ def test_click_save_reload_match(page, tmp_path):
     key(driver, "]")                                       # the next annotated frame, twice
     wait(driver, answer_is(2, "swing", 88))
     assert "left/right swapped" in driver.find_element("id", "flags").text
+    rival = results[2]["runner_up"]                        # the answer names the runner-up's teaching frame
+    assert f"runner-up: {rival['motion']} frame {rival['teaching_frame']} (" in driver.find_element("id", "answer").text
     before = driver.execute_script("return mitoriResults.rot")
     pose = driver.find_element("id", "pose3d").rect
     drag(driver, (pose["x"] + 100, pose["y"] + 160), (pose["x"] + 180, pose["y"] + 140))
@@ -257,6 +259,8 @@ def test_view_shows_a_command_line_result(browser, scene, tmp_path):
         wait(browser, answer_is(0, "swing", 80))
         assert browser.find_element("id", "pose3d").is_displayed()
         assert browser.execute_script("return mitoriResults.rows.motions") == ["swing", "squat"]
+        rows = len(browser.execute_script("return mitoriResults.rows.frame_index"))
+        assert browser.execute_script("return mitoriResults.shown.scores.length") == rows     # the curve's values
         assert browser.find_element("id", "match").get_attribute("disabled") == "true"
         key(browser, "\ue014")
         wait(browser, answer_is(1, "swing", 84))

@@ -13,8 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.errors import InputError
+from base.errors import InputError
 from mitori.cli import main
+from mitori.web.app import view_app
 from mitori.web.frames import open_clip
 
 
@@ -22,7 +23,8 @@ def test_detect_without_the_detector_says_what_to_install(scene, capsys, monkeyp
     import importlib.util
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "capture.detect" else real(name, *a))
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "capture.detect" else real(name, *a))
     assert main(["annotate", str(scene[0] / "frames"), "--detect", "--no-browser"]) == 2
     err = capsys.readouterr().err
     assert "install mitori[detect]" in err and "Traceback" not in err
@@ -65,6 +67,27 @@ def test_view_refuses_a_file_that_is_not_a_result(tmp_path, capsys):
     assert main(["view", str(bad), "--no-browser"]) == 1
     assert "not a results file" in capsys.readouterr().err
     assert main(["view", str(tmp_path / "none.json"), "--no-browser"]) == 1
+
+
+def test_view_reads_a_version_1_results_file_under_version_2_names(tmp_path):
+    v1 = {"frames": [{"clip": "a", "frame": 3, "ok": True, "motion": "m", "teaching_frame": 9, "e": [1.0, None],
+                      "e_w": [1.5, None], "runner_up": {"motion": "m", "frame": 7, "ratio": 2.0}}]}
+    (tmp_path / "r1.json").write_text(json.dumps(v1))
+    assert view_app(tmp_path / "r1.json", None).result["frames"] == [
+        {"clip": "a", "query_frame": 3, "ok": True, "motion": "m", "teaching_frame": 9, "scores": [1.0, None],
+         "smoothed_scores": [1.5, None], "runner_up": {"motion": "m", "teaching_frame": 7, "ratio": 2.0}}]
+
+
+@pytest.mark.parametrize("doc,message", [
+    ({"format": "mitori.match_results", "format_version": 3, "frames": [{"query_frame": 0}]}, "version 3 is newer"),
+    ({"format": "mitori.match_results", "format_version": 2, "frames": [{"frame": 0}]}, "'query_frame'"),
+    ({"format": "other", "frames": [{"query_frame": 0}]}, "format 'other'"),
+])
+def test_view_refuses_other_formats_and_versions(tmp_path, capsys, doc, message):
+    (tmp_path / "r.json").write_text(json.dumps(doc))
+    assert main(["view", str(tmp_path / "r.json"), "--no-browser"]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "r.json" in err and "Traceback" not in err
 
 
 def _launch(args, tmp_path):

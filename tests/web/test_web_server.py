@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.errors import InputError
-from capture.skeleton import LIMB_JOINTS
+from base.errors import InputError
+from base.joints import LIMB_JOINTS
 from match.annotations import load_annotations
 from match.config import MatchConfig
 from mitori.web.app import WebApp, load_library
@@ -21,20 +21,24 @@ from mitori.web.frames import open_clip
 from mitori.web.server import MAX_BODY_BYTES, start
 from mitori.web.store import AnnotationStore
 
-
 #: Noise-free clicks of a teaching frame select that frame exactly without smoothing; the default 3-tap mean
 #: moves frame 88 to 87 (the mean of a frame's neighbours is lowest one frame early where the swing accelerates).
 EXACT = MatchConfig(smoothing="none")
 
 
+@pytest.fixture(scope="module")
+def opened(scene):
+    """The scene's clip and teaching library, opened once for the module (both are read-only to the app)."""
+    return open_clip(scene[0] / "frames"), load_library(scene[2])
+
+
 @pytest.fixture
-def served(scene, tmp_path):
+def served(scene, opened, tmp_path):
     """A running annotate app on the scene's frames, writing ``tmp_path/notes.json``; yields (server, path)."""
-    root, _, teaching = scene
-    clip = open_clip(root / "frames")
+    clip, library = opened
     out = tmp_path / "notes.json"
     store = AnnotationStore(out, clip.size_wh, clip.frame_count, 60.0, clip.image_path)
-    server = start(WebApp("annotate", clip=clip, store=store, teaching=teaching, library=load_library(teaching),
+    server = start(WebApp("annotate", clip=clip, store=store, teaching=scene[2], library=library,
                           match_config=EXACT))
     yield server, out
     server.shutdown()
@@ -173,7 +177,8 @@ def test_bodies_are_size_limited_typed_and_parsed(served, scene):
     assert request(server, "PUT", "/api/annotations", truncated, headers={"Content-Type": "application/json"})[0] == 400
     assert request(server, "PUT", "/api/annotations", json.dumps(document(scene[1])).encode(),
                    headers={"Content-Type": "text/plain"})[0] == 415
-    assert request(server, "PUT", "/api/annotations", b"\xff\xfe", headers={"Content-Type": "application/json"})[0] == 400
+    json_type = {"Content-Type": "application/json"}
+    assert request(server, "PUT", "/api/annotations", b"\xff\xfe", headers=json_type)[0] == 400
     assert request(server, "DELETE", "/api/annotations")[0] == 501       # only GET, PUT and POST exist
     assert request(server, "GET", "/api/annotations")[0] == 405
     assert not out.exists()
@@ -228,7 +233,7 @@ def test_match_returns_the_frame_each_image_shows(served, scene):
     assert [(f["motion"], f["teaching_frame"]) for f in reply["frames"]] == [("swing", 80), ("swing", 84),
                                                                               ("swing", 88)]
     assert reply["rows"]["motions"] == ["swing", "squat"] and len(reply["rows"]["frame_index"]) == len(
-        reply["frames"][0]["e"])
+        reply["frames"][0]["scores"])
 
 
 def test_match_without_clicks_or_teaching_is_refused(served, scene, tmp_path):

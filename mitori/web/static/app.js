@@ -301,7 +301,7 @@ async function start() {
   for (const f of (notes && notes.frames) || []) M.marks.set(f.frame, { clip: f.clip || "", points: f.points });
   M.fps = notes ? notes.fps : (M.info.clip && M.info.clip.fps) || 30;
   M.size = M.info.clip ? M.info.clip.size_wh : notes ? notes.image_size : [1920, 1080];
-  const resultFrames = M.info.result ? M.info.result.frames.map((f) => f.frame) : [];
+  const resultFrames = M.info.result ? M.info.result.frames.map((f) => f.query_frame) : [];
   M.frameCount = M.info.clip ? M.info.clip.frame_count : Math.max(1, ...resultFrames.map((f) => f + 1), ...M.marks.keys());
   $("slider").max = M.frameCount - 1;
   $("fps").value = M.fps;

@@ -9,15 +9,15 @@
 
   function entryFor(frame) {
     const mark = M.marks.get(frame);
-    const same = R.frames.filter((f) => f.frame === frame);
+    const same = R.frames.filter((f) => f.query_frame === frame);
     return (mark && same.find((f) => (f.clip || "") === mark.clip)) || same[0] || null;
   }
 
   R.fittedPoints = (frame) => {
-    const e = entryFor(frame);
-    if (!e || !e.ok) return null;
+    const entry = entryFor(frame);
+    if (!entry || !entry.ok) return null;
     const points = {};
-    for (const n of M.info.joints) if (finite(e.joints2d[n])) points[n] = e.joints2d[n];
+    for (const n of M.info.joints) if (finite(entry.joints2d[n])) points[n] = entry.joints2d[n];
     return points;
   };
 
@@ -57,31 +57,31 @@
 
   // ---- the answer panel --------------------------------------------------------------------------------------
   R.show = (frame) => {
-    const e = entryFor(frame), el = $("answer");
+    const entry = entryFor(frame), el = $("answer");
     if (!R.frames.length) { el.textContent = ""; return; }
     $("curves").style.display = "flex";
-    if (!e) { el.textContent = `frame ${frame}: not in the match (annotate it and match again)`; drawCurve(null); drawPose(null); return; }
-    if (!e.ok) { el.textContent = `frame ${frame}: no fit: ${e.reason}`; drawCurve(e); drawPose(null); return; }
-    const r = e.runner_up;
-    const lines = [`frame ${frame}${e.clip ? ` (clip ${e.clip})` : ""} \u2192 ${e.motion} frame ${e.teaching_frame}`,
-      `score ${e.score.toFixed(2)} px`,
-      r ? `runner-up: ${r.motion} frame ${r.frame} (score \u00d7${r.ratio === null ? "\u221e" : r.ratio.toFixed(2)})` : "runner-up: none"];
+    if (!entry) { el.textContent = `frame ${frame}: not in the match (annotate it and match again)`; drawCurve(null); drawPose(null); return; }
+    if (!entry.ok) { el.textContent = `frame ${frame}: no fit: ${entry.reason}`; drawCurve(entry); drawPose(null); return; }
+    const r = entry.runner_up;
+    const lines = [`frame ${frame}${entry.clip ? ` (clip ${entry.clip})` : ""} \u2192 ${entry.motion} frame ${entry.teaching_frame}`,
+      `score ${entry.score.toFixed(2)} px`,
+      r ? `runner-up: ${r.motion} frame ${r.teaching_frame} (score \u00d7${r.ratio === null ? "\u221e" : r.ratio.toFixed(2)})` : "runner-up: none"];
     el.innerHTML = "";
     for (const line of lines) el.appendChild(document.createTextNode(line + "\n"));
-    const flags = [e.swapped ? "left/right swapped" : "", e.mirrored ? "depth-flipped (mirrored)" : ""].filter(Boolean);
+    const flags = [entry.swapped ? "left/right swapped" : "", entry.mirrored ? "depth-flipped (mirrored)" : ""].filter(Boolean);
     const flag = document.createElement("span");
     flag.className = flags.length ? "flag" : "";
     flag.id = "flags";
     flag.textContent = flags.length ? flags.join(" \u00b7 ") : "labels as clicked, not mirrored";
     el.appendChild(flag);
-    if (R.shown !== e) { R.rot = e.camera ? e.camera.R.map((row) => row.slice()) : null; R.shown = e; }
-    drawPose(e);
-    drawCurve(e);
+    if (R.shown !== entry) { R.rot = entry.camera ? entry.camera.R.map((row) => row.slice()) : null; R.shown = entry; }
+    drawPose(entry);
+    drawCurve(entry);
   };
 
   // ---- score curve per motion --------------------------------------------------------------------------------
-  function panels(e) {
-    const n = e.e.length, rows = R.rows && R.rows.motion_index.length === n ? R.rows : null;
+  function panels(entry) {
+    const n = entry.scores.length, rows = R.rows && R.rows.motion_index.length === n ? R.rows : null;
     if (!rows) return [{ name: "library rows", idx: [...Array(n).keys()], x: [...Array(n).keys()] }];
     return rows.motions.map((name, m) => {
       const idx = [];
@@ -90,20 +90,20 @@
     }).filter((p) => p.idx.length);
   }
 
-  function drawCurve(e) {
+  function drawCurve(entry) {
     const c = $("curve"), dpr = window.devicePixelRatio || 1, W = c.clientWidth, H = c.clientHeight;
     c.width = W * dpr; c.height = H * dpr;
     const g = c.getContext("2d");
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
     g.clearRect(0, 0, W, H);
-    if (!e || !e.e) return;
+    if (!entry || !entry.scores) return;
     g.fillStyle = "#9aa0a8"; g.font = "11px system-ui";
     const caption = "score per teaching frame (lower is better); gaps: frames not scored";
     g.fillText(caption, W - 8 - g.measureText(caption).width, H - 6);
-    const values = e.e.filter((v) => v !== null).sort((a, b) => a - b);
+    const values = entry.scores.filter((v) => v !== null).sort((a, b) => a - b);
     if (!values.length) return;
     const lo = 0, hi = values[Math.floor(0.95 * (values.length - 1))] * 1.1 || 1;
-    const ps = panels(e), total = ps.reduce((s, p) => s + p.idx.length, 0), left = 44, gap = 12;
+    const ps = panels(entry), total = ps.reduce((s, p) => s + p.idx.length, 0), left = 44, gap = 12;
     const width = W - left - 8 - gap * (ps.length - 1);
     const y = (v) => 18 + (H - 38) * (1 - Math.min(1, (v - lo) / (hi - lo)));
     g.font = "11px system-ui"; g.fillStyle = "#9aa0a8";
@@ -118,7 +118,7 @@
       g.strokeStyle = PALETTE[k % PALETTE.length]; g.lineWidth = 1.2; g.beginPath();
       let pen = false;
       p.idx.forEach((i, j) => {
-        const v = e.e[i];
+        const v = entry.scores[i];
         if (v === null) { pen = false; return; }        // not scored: a gap, never a zero
         if (pen) g.lineTo(x(p.x[j]), y(v)); else g.moveTo(x(p.x[j]), y(v));
         pen = true;
@@ -132,8 +132,8 @@
         g.fillStyle = colour;
         g.fillText(`${label} ${p.x[j]}`, Math.min(x(p.x[j]) + 3, x0 + pw - 80), label === "chosen" ? 30 : H - 6);
       };
-      if (e.ok) mark(e.library_index, "#ff4d4d", "chosen");
-      if (e.runner_up) mark(e.runner_up.library_index, "#bbbbbb", "runner-up");
+      if (entry.ok) mark(entry.library_index, "#ff4d4d", "chosen");
+      if (entry.runner_up) mark(entry.runner_up.library_index, "#bbbbbb", "runner-up");
       x0 += pw + gap;
     });
   }
@@ -143,12 +143,12 @@
   const rotX = (a) => [[1, 0, 0], [0, Math.cos(a), -Math.sin(a)], [0, Math.sin(a), Math.cos(a)]];
   const rotZ = (a) => [[Math.cos(a), -Math.sin(a), 0], [Math.sin(a), Math.cos(a), 0], [0, 0, 1]];
 
-  function drawPose(e) {
+  function drawPose(entry) {
     const c = $("pose3d");
-    c.style.display = e && e.ok ? "block" : "none";
-    if (!e || !e.ok || !R.rot) return;
+    c.style.display = entry && entry.ok ? "block" : "none";
+    if (!entry || !entry.ok || !R.rot) return;
     const g = c.getContext("2d"), W = c.width, H = c.height;
-    const pts = Object.entries(e.joints3d).filter(([, p]) => finite(p));
+    const pts = Object.entries(entry.joints3d).filter(([, p]) => finite(p));
     const centre = [0, 1, 2].map((k) => pts.reduce((s, [, p]) => s + p[k], 0) / pts.length);
     const span = Math.max(...pts.map(([, p]) => Math.hypot(p[0] - centre[0], p[1] - centre[1], p[2] - centre[2])), 0.1);
     const k = (0.42 * Math.min(W, H)) / span;
@@ -177,7 +177,7 @@
       g.strokeStyle = colour; g.beginPath(); g.moveTo(...project(joints[a])); g.lineTo(...project(joints[b])); g.stroke();
     }
     g.fillStyle = "#9aa0a8"; g.font = "11px system-ui";
-    g.fillText(`${e.motion} frame ${e.teaching_frame} \u00b7 drag to rotate`, 6, 14);
+    g.fillText(`${entry.motion} frame ${entry.teaching_frame} \u00b7 drag to rotate`, 6, 14);
   }
 
   let drag = null;
