@@ -66,7 +66,17 @@ HALPE_26 = KeypointLayout("HALPE_26", COCO17 + (
     "head_top", "neck", "pelvis", "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe",
     "left_heel", "right_heel"))
 
-LAYOUTS: dict[str, KeypointLayout] = {layout.name: layout for layout in (BODY_25, BODY_25B, COCO_18, COCO_17, HALPE_26)}
+# MediaPipe BlazePose's 33 landmarks ("left" is the person's left). Its foot index, the tip of the foot, is
+# named big toe, as Pose2Sim does; the knuckles and face points beyond COCO keep descriptive names.
+BLAZEPOSE_33 = KeypointLayout("BLAZEPOSE_33", (
+    "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye", "right_eye_outer",
+    "left_ear", "right_ear", "left_mouth", "right_mouth", "left_shoulder", "right_shoulder", "left_elbow",
+    "right_elbow", "left_wrist", "right_wrist", "left_pinky_knuckle", "right_pinky_knuckle", "left_index_knuckle",
+    "right_index_knuckle", "left_thumb_knuckle", "right_thumb_knuckle", "left_hip", "right_hip", "left_knee",
+    "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel", "left_big_toe", "right_big_toe"))
+
+LAYOUTS: dict[str, KeypointLayout] = {layout.name: layout for layout in (BODY_25, BODY_25B, COCO_18, COCO_17, HALPE_26,
+                                                                          BLAZEPOSE_33)}
 
 # When a file does not say, the keypoint count decides; 25 means OpenPose's default model, BODY_25.
 _BY_SIZE = {25: BODY_25, 18: COCO_18, 17: COCO_17, 26: HALPE_26}

@@ -1,0 +1,89 @@
+"""A folder of image files as footage: one image per frame, in natural order (``img_2`` before ``img_10``)."""
+
+from __future__ import annotations
+
+import os
+import re
+from collections import OrderedDict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from base.errors import InputError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+CACHE_FRAMES = 8
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key that orders runs of digits by value: ``img_2`` < ``img_10`` (case-insensitive otherwise)."""
+    return tuple((0, int(part), part) if part.isdigit() else (1, 0, part.lower())
+                 for part in re.split(r"(\d+)", name) if part)
+
+
+def decode_image(path: Path) -> np.ndarray:
+    """An image file as ``(H, W, 3)`` uint8 BGR; FileNotFoundError / InputError naming the file."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: image file not found")
+    data = np.fromfile(path, dtype=np.uint8)
+    if data.size == 0:
+        raise InputError("image file is empty", path)
+    image = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    if image is None:
+        raise InputError("not a readable image (corrupt, truncated or not an image file)", path)
+    return image
+
+
+class ImageFolder:
+    """The image files of one folder, read on demand.
+
+    Attributes:
+        path: the folder.
+        files: the image files in natural order; frame ``i`` is ``files[i]``.
+        frame_count: ``len(files)``.
+        size_wh: ``(width, height)`` of the first image; every other image must match it.
+    """
+
+    fps = float("nan")      # a folder of images records no frame rate
+    codec = "images"
+
+    def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise FileNotFoundError(f"{self.path}: image folder not found")
+        self.files = sorted((p for p in self.path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
+                            key=lambda p: natural_key(p.name))
+        if not self.files:
+            raise InputError(f"no image files ({', '.join(IMAGE_SUFFIXES)}) in this folder", self.path)
+        self.frame_count = len(self.files)
+        first = decode_image(self.files[0])
+        self.size_wh = (first.shape[1], first.shape[0])
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._cache_frames = cache_frames
+
+    def read(self, index: int) -> np.ndarray:
+        """Frame ``index`` as ``(H, W, 3)`` uint8 BGR.
+
+        Raises:
+            IndexError: ``index`` outside ``[0, frame_count)``.
+            InputError: the image is unreadable or its size differs from the first image's.
+        """
+        index = int(index)
+        if not 0 <= index < self.frame_count:
+            raise IndexError(f"{self.path}: frame {index} outside 0..{self.frame_count - 1}")
+        if index in self._cache:
+            self._cache.move_to_end(index)
+            return self._cache[index]
+        image = decode_image(self.files[index])
+        if (image.shape[1], image.shape[0]) != self.size_wh:
+            raise InputError(f"image is {image.shape[1]}x{image.shape[0]} but {self.files[0].name} is "
+                             f"{self.size_wh[0]}x{self.size_wh[1]}; all frames must have one size", self.files[index])
+        image.setflags(write=False)
+        self._cache[index] = image
+        while len(self._cache) > self._cache_frames:
+            self._cache.popitem(last=False)
+        return image
+
+    def close(self) -> None:
+        self._cache.clear()

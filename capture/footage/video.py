@@ -1,0 +1,177 @@
+"""Video files through OpenCV's decoder: an exact frame count, per-frame container timestamps, random access.
+
+Opening a video scans it once (``grab`` every frame, no colour conversion): the container's frame count
+(``CAP_PROP_FRAME_COUNT``) is a header value that a truncated or damaged file still claims, and the per-frame
+presentation times (``CAP_PROP_POS_MSEC``) are only known by reading. The scan costs 4-7 ms per 1080p frame
+(H.264 and VP9 here), a fraction of what any detector then spends on the frame.
+
+Random access (:meth:`VideoFile.read`) keeps the decoder where the last read left it: the next frame is one
+``read``, a frame a little ahead is reached by grabbing forward, and only a jump backwards or far ahead seeks
+(300-400 ms on the demo's videos, which have few keyframes). A seek is checked against the scanned timestamp of
+the frame it should land on; where a container seeks inexactly the file is re-read from the start instead.
+A small LRU cache serves frames asked for again (an annotation tool going back and forth).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections import OrderedDict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from base.errors import InputError
+
+log = logging.getLogger(__name__)
+
+GRAB_AHEAD = 48        # frames: grabbing forward this far is cheaper than a seek (4-7 ms vs 300-400 ms)
+CACHE_FRAMES = 8       # decoded frames kept for repeated random access (a 1088x1920 frame is 6 MB)
+LOST_FRAMES_TOLERATED = 2  # a container claiming up to this many frames more than decode is only warned about
+
+
+@contextlib.contextmanager
+def quiet_stderr():
+    """Send file descriptor 2 to /dev/null meanwhile: FFmpeg writes its complaints there, not through Python."""
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _open_capture(path: Path) -> cv2.VideoCapture:
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    if not capture.isOpened():
+        capture.release()
+        raise InputError("not a readable video (corrupt, truncated, empty or not a video file)", path)
+    return capture
+
+
+class VideoFile:
+    """One video file, scanned on opening.
+
+    Attributes:
+        path: the file.
+        frame_count: frames that decode (exact, from the scan).
+        header_frame_count: what the container claims (``CAP_PROP_FRAME_COUNT``).
+        fps: the container's frame rate (``CAP_PROP_FPS``); NaN if it gives none.
+        timestamps_ms: ``(frame_count,)`` presentation time of each frame from the container, ms.
+        size_wh: ``(width, height)`` of the decoded frames, pixels.
+        codec: the stream's FourCC (``h264``, ``VP90``), for messages.
+    """
+
+    def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: video file not found")
+        if self.path.stat().st_size == 0:
+            raise InputError("video file is empty", self.path)
+        with quiet_stderr():
+            capture = _open_capture(self.path)
+            try:
+                self._probe(capture)
+            finally:
+                capture.release()
+        self._check_count()
+        # a seek is checked by the timestamp it lands on, which identifies a frame only if all differ
+        self._seekable = bool(np.all(np.diff(self.timestamps_ms) > 0))
+        self._capture: cv2.VideoCapture | None = None
+        self._next = 0                      # the frame the open capture decodes next
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._cache_frames = cache_frames
+
+    def _probe(self, capture: cv2.VideoCapture) -> None:
+        self.header_frame_count = max(int(round(capture.get(cv2.CAP_PROP_FRAME_COUNT))), 0)
+        fps = capture.get(cv2.CAP_PROP_FPS)
+        self.fps = float(fps) if np.isfinite(fps) and fps > 0 else float("nan")
+        self.codec = int(capture.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("latin-1").strip("\0 ")
+        stamps = []
+        while capture.grab():
+            stamps.append(capture.get(cv2.CAP_PROP_POS_MSEC))
+        self.timestamps_ms = np.asarray(stamps, dtype=float)
+        self.frame_count = len(stamps)
+        if self.frame_count:
+            self.size_wh = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+
+    def _check_count(self) -> None:
+        n, claimed = self.frame_count, self.header_frame_count
+        if n == 0:
+            raise InputError("no frame of this video can be decoded (corrupt, truncated or empty)", self.path)
+        if claimed - n > LOST_FRAMES_TOLERATED:
+            raise InputError(f"truncated or damaged: the container says {claimed} frames but only the first {n} "
+                             "decode", self.path)
+        if claimed != n:
+            log.warning("%s: the container says %d frames, %d decode; using %d", self.path, claimed, n, n)
+
+    # -- random access -------------------------------------------------------------------------------------
+
+    def read(self, index: int) -> np.ndarray:
+        """Frame ``index`` (0-based, in file order) as ``(H, W, 3)`` uint8 BGR.
+
+        Raises:
+            IndexError: ``index`` outside ``[0, frame_count)``.
+            InputError: the frame no longer decodes (the file changed since it was opened).
+        """
+        index = int(index)
+        if not 0 <= index < self.frame_count:
+            raise IndexError(f"{self.path}: frame {index} outside 0..{self.frame_count - 1}")
+        if index in self._cache:
+            self._cache.move_to_end(index)
+            return self._cache[index]
+        frame = self._decode(index)
+        frame.setflags(write=False)       # shared with the cache: callers copy before drawing on it
+        self._cache[index] = frame
+        while len(self._cache) > self._cache_frames:
+            self._cache.popitem(last=False)
+        return frame
+
+    def _decode(self, index: int) -> np.ndarray:
+        if self._capture is not None and self._next <= index <= self._next + GRAB_AHEAD:
+            return self._read_forward(index)
+        self._reopen()
+        if index > GRAB_AHEAD and self._seekable:
+            frame = self._seek_read(index)
+            if frame is not None:
+                return frame
+            log.debug("%s: seeking to frame %d is inexact; reading from the start", self.path, index)
+            self._reopen()
+        return self._read_forward(index)
+
+    def _read_forward(self, index: int) -> np.ndarray:
+        while self._next < index:
+            if not self._capture.grab():
+                raise InputError(f"frame {self._next} no longer decodes (was the file changed?)", self.path)
+            self._next += 1
+        ok, frame = self._capture.read()
+        if not ok:
+            raise InputError(f"frame {index} no longer decodes (was the file changed?)", self.path)
+        self._next += 1
+        return frame
+
+    def _seek_read(self, index: int) -> np.ndarray | None:
+        """Seek to ``index`` and read it; None unless the frame read carries that frame's scanned timestamp."""
+        with quiet_stderr():
+            self._capture.set(cv2.CAP_PROP_POS_FRAMES, index)
+            ok, frame = self._capture.read()
+        if not ok or abs(self._capture.get(cv2.CAP_PROP_POS_MSEC) - self.timestamps_ms[index]) > 1e-6:
+            return None
+        self._next = index + 1
+        return frame
+
+    def _reopen(self) -> None:
+        self.close()
+        with quiet_stderr():
+            self._capture = _open_capture(self.path)
+        self._next = 0
+
+    def close(self) -> None:
+        """Release the decoder (reads reopen it)."""
+        if self._capture is not None:
+            self._capture.release()
+            self._capture = None
