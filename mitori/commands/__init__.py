@@ -1,5 +1,5 @@
 """The CLI's commands, in the order ``mitori --help`` lists them."""
 
-from mitori.commands import calibrate, demo, init, match, run, teach, triangulate
+from mitori.commands import calibrate, demo, detect, init, match, run, teach, triangulate
 
-COMMANDS = (demo, init, run, calibrate, triangulate, teach, match)
+COMMANDS = (demo, init, run, calibrate, detect, triangulate, teach, match)
