@@ -147,16 +147,21 @@ def _frame_rate(source, fps: float | None) -> tuple[float, str]:
         return float(fps), "argument"
     if np.isfinite(source.fps):
         if _has_times(source, at_least=2):
-            interval = np.median(np.diff(source.timestamps_ms)) / 1000.0
+            interval = _mean_interval_s(source.timestamps_ms)
             if abs(interval * source.fps - 1.0) > FPS_MISMATCH:
                 log.warning("%s: the container says %.4g fps but its frames are %.4g s apart (%.4g fps); keeping "
                             "its timestamps", source.path, source.fps, interval, 1.0 / interval)
         return float(source.fps), "container"
     if _has_times(source, at_least=2):
-        return 1000.0 / float(np.median(np.diff(source.timestamps_ms))), "container"
+        return 1.0 / _mean_interval_s(source.timestamps_ms), "container"
     what = "a folder of images records no frame rate" if isinstance(source, ImageFolder) else "no frame rate in the container"
     log.warning("%s: %s; assuming %g fps (give the real rate with fps=/--fps)", source.path, what, DEFAULT_FPS)
     return DEFAULT_FPS, "default"
+
+
+def _mean_interval_s(stamps_ms: np.ndarray) -> float:
+    """Seconds between frames over the whole clip: immune to a container's time base rounding (WebM: 1 ms)."""
+    return float(stamps_ms[-1] - stamps_ms[0]) / (len(stamps_ms) - 1) / 1000.0
 
 
 def _has_times(source, at_least: int = 1) -> bool:
