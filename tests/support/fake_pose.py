@@ -1,0 +1,55 @@
+"""Pose backends for tests: scripted results per frame, and a tiny deterministic one for the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from capture.detect.backend import People
+
+JOINTS = ("nose", "left_shoulder", "right_shoulder", "left_hip", "right_hip")
+
+
+def person(centre, size: float = 100.0, score: float = 0.9) -> People:
+    """One person: five joints around ``centre`` (pixels) spanning ``size``."""
+    offsets = np.array([[0, -0.5], [0.2, -0.3], [-0.2, -0.3], [0.15, 0.2], [-0.15, 0.2]]) * size
+    xy = np.asarray(centre, float) + offsets
+    return People(xy[None], np.full((1, len(JOINTS)), score), np.array([score]),
+                  np.array([[centre[0], centre[1], size * 1.25, 0.0]]))
+
+
+class ScriptedBackend:
+    """Returns ``script[k]`` (a list of People) at the k-th call; records the ``tracked`` it was given."""
+
+    name = "scripted"
+    joint_names = JOINTS
+
+    def __init__(self, script):
+        self.script = list(script)
+        self.calls = 0
+        self.tracked = []
+
+    def detect(self, image, tracked, wanted):
+        self.tracked.append(tracked)
+        found = self.script[self.calls]
+        self.calls += 1
+        return People.stack(found, len(JOINTS))
+
+
+class BrightSpot:
+    """Finds one 'person' centred on the brightest pixel of the image (deterministic, for CLI tests)."""
+
+    name = "bright_spot"
+    joint_names = JOINTS
+
+    def detect(self, image, tracked, wanted):
+        grey = image.sum(-1)
+        y, x = np.unravel_index(np.argmax(grey), grey.shape)
+        return person((float(x), float(y)), size=20.0)
+
+
+def bright_spot(conf):
+    return BrightSpot()
+
+
+def not_a_backend(conf):
+    return object()
