@@ -94,7 +94,7 @@ def write_contact_sheet(path: str | os.PathLike, thumbs: Thumbnails, frame_numbe
     if not tiles:
         return
     width = max(t.shape[1] for t in tiles)
-    columns = 6 if width < THUMB_HEIGHT else 4
+    columns = min(6 if width < THUMB_HEIGHT else 4, len(tiles))
     blank = np.zeros((THUMB_HEIGHT, width, 3), np.uint8)
     tiles = [cv2.copyMakeBorder(t, 0, 0, 0, width - t.shape[1], cv2.BORDER_CONSTANT) for t in tiles]
     tiles += [blank] * (-len(tiles) % columns)
