@@ -70,8 +70,8 @@ class Untracked:
     def __init__(self, inner):
         self.inner, self.name, self.joint_names = inner, inner.name + "_static", inner.joint_names
 
-    def detect(self, image, tracked, wanted):
-        return self.inner.detect(image, None, wanted)
+    def detect(self, image, tracked, wanted, time_s):
+        return self.inner.detect(image, None, wanted, time_s)
 
 
 def _static(video: Path, out: Path) -> dict:

@@ -29,19 +29,24 @@ class People:
         roi: ``(P, 4)`` where the backend would look for each person in the next frame: centre x, centre y,
             side (pixels) and rotation (radians, clockwise in the image) of a square; NaN rows when the
             backend does not track.
+        state: ``(P, S)`` the backend's own per-person numbers carried to the next frame with ``tracked``
+            (BlazePose: its smoothing filter); ``(P, 0)`` when it keeps none.
     """
 
     xy: np.ndarray
     score: np.ndarray
     person_score: np.ndarray
     roi: np.ndarray
+    state: np.ndarray | None = None
 
     def __post_init__(self):
+        if self.state is None:
+            object.__setattr__(self, "state", np.zeros((len(self.person_score), 0)))
         p, j = self.score.shape if self.score.ndim == 2 else (-1, -1)
         if self.score.ndim != 2:
             raise ShapeError("score", "(P, J)", self.score.shape)
         for name, arr, shape in (("xy", self.xy, (p, j, 2)), ("person_score", self.person_score, (p,)),
-                                 ("roi", self.roi, (p, 4))):
+                                 ("roi", self.roi, (p, 4)), ("state", self.state, (p, self.state.shape[-1]))):
             if arr.shape != shape:
                 raise ShapeError(name, str(shape), arr.shape)
 
@@ -58,11 +63,15 @@ class People:
         """Concatenate the people of several results."""
         if not rows:
             return cls.none(joints)
-        return cls(*(np.concatenate([getattr(r, k) for r in rows]) for k in ("xy", "score", "person_score", "roi")))
+        if len({r.state.shape[-1] for r in rows}) > 1:
+            rows = [People(r.xy, r.score, r.person_score, r.roi) for r in rows]     # mixed states: drop them
+        return cls(*(np.concatenate([getattr(r, k) for r in rows]) for k in ("xy", "score", "person_score", "roi",
+                                                                             "state")))
 
     def take(self, index) -> People:
         """The people at ``index`` (an index array or a boolean mask over P)."""
-        return People(self.xy[index], self.score[index], self.person_score[index], self.roi[index])
+        return People(self.xy[index], self.score[index], self.person_score[index], self.roi[index],
+                      self.state[index])
 
     def size_px(self) -> np.ndarray:
         """``(P,)`` a person's size in pixels: the diagonal of the box around the found joints (NaN if none)."""
@@ -87,14 +96,15 @@ class PoseBackend(Protocol):
     name: str
     joint_names: tuple[str, ...]
 
-    def detect(self, image: np.ndarray, tracked: People | None, wanted: int) -> People:
+    def detect(self, image: np.ndarray, tracked: People | None, wanted: int, time_s: float) -> People:
         """Find people in one frame.
 
         Args:
             image: ``(H, W, 3)`` uint8 BGR (read-only; copy before changing it).
-            tracked: the people kept in the previous frame (their ``roi`` as this backend returned it), or None
-                at the start and after every person was lost. A tracking backend looks there first.
+            tracked: the people kept in the previous frame (their ``roi`` and ``state`` as this backend returned
+                them), or None at the start and after every person was lost. A tracking backend looks there first.
             wanted: how many people the caller keeps. A backend may return more or fewer; the caller chooses.
+            time_s: the frame's time, seconds (increasing; for backends that filter over time).
 
         Returns:
             The people found, in any order.

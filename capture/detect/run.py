@@ -92,7 +92,7 @@ def detect_footage(path: str | os.PathLike, out_npz: str | os.PathLike, conf: De
             if progress is not None:
                 progress(1)
 
-        tracks = track_people(footage, backend, conf.people, on_frame)
+        tracks = track_people(footage, backend, conf.people, on_frame, footage.timestamps_s)
         xy, score, swapped = _fix_sides(tracks, backend.joint_names, conf.fix_sides)
         _write(out_npz, footage, backend, xy, score, tracks.person_score, swapped)
     sheet = None

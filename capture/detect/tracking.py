@@ -10,7 +10,7 @@ lab camera is the subject, not a bystander further away.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,7 +89,8 @@ def _assign(last: list[People | None], found: People) -> list[int | None]:
 
 
 def track_people(frames: Iterable[tuple[int, np.ndarray]], backend: PoseBackend, people: int = 1,
-                 on_frame: Callable[[int, np.ndarray], None] | None = None) -> PeopleTracks:
+                 on_frame: Callable[[int, np.ndarray], None] | None = None,
+                 times_s: Sequence[float] | None = None) -> PeopleTracks:
     """Run ``backend`` over ``frames`` and keep ``people`` persons, each in its own slot over time.
 
     Args:
@@ -97,6 +98,7 @@ def track_people(frames: Iterable[tuple[int, np.ndarray]], backend: PoseBackend,
         backend: a :class:`~capture.detect.backend.PoseBackend`.
         people: slots to keep (P >= 1).
         on_frame: called after each frame with (frame number, image): progress, thumbnails.
+        times_s: each frame's time, seconds, for the backend (default: frame number / 30).
 
     Returns:
         :class:`PeopleTracks` with one row per frame given.
@@ -105,8 +107,9 @@ def track_people(frames: Iterable[tuple[int, np.ndarray]], backend: PoseBackend,
     last: list[People | None] = [None] * people      # each slot's latest pose, however long ago
     previous: People | None = None                   # the people kept in the previous frame, for tracking
     rows_xy, rows_score, rows_person = [], [], []
-    for number, image in frames:
-        found = merge_duplicates(backend.detect(image, previous, people))
+    for k, (number, image) in enumerate(frames):
+        time_s = float(times_s[k]) if times_s is not None else number / 30.0
+        found = merge_duplicates(backend.detect(image, previous, people, time_s))
         chosen = _assign(last, found)
         xy = np.full((people, j, 2), np.nan)
         score = np.zeros((people, j))

@@ -27,8 +27,10 @@ class ScriptedBackend:
         self.script = list(script)
         self.calls = 0
         self.tracked = []
+        self.times = []
 
-    def detect(self, image, tracked, wanted):
+    def detect(self, image, tracked, wanted, time_s):
+        self.times.append(time_s)
         self.tracked.append(tracked)
         found = self.script[self.calls]
         self.calls += 1
@@ -41,7 +43,7 @@ class BrightSpot:
     name = "bright_spot"
     joint_names = JOINTS
 
-    def detect(self, image, tracked, wanted):
+    def detect(self, image, tracked, wanted, time_s):
         grey = image.sum(-1)
         y, x = np.unravel_index(np.argmax(grey), grey.shape)
         return person((float(x), float(y)), size=20.0)

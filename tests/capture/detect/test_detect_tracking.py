@@ -44,7 +44,8 @@ def test_slots_keep_their_person_whatever_the_order():
 
 def test_the_previous_frames_people_are_handed_back():
     backend = ScriptedBackend([[person((100, 100))], [person((102, 100))], [], [person((104, 100))]])
-    track_people(frames(4), backend, people=1)
+    track_people(frames(4), backend, people=1, times_s=[0.5, 0.75, 1.0, 1.25])
+    assert backend.times == [0.5, 0.75, 1.0, 1.25]
     assert backend.tracked[0] is None
     assert backend.tracked[1].roi[0, 0] == 100 and backend.tracked[2].roi[0, 0] == 102
     assert backend.tracked[3] is None                                 # lost in frame 2
