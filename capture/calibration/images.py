@@ -31,8 +31,8 @@ def is_video(path) -> bool:
     return isinstance(path, (str, os.PathLike)) and Path(path).suffix.lower() in VIDEO_SUFFIXES
 
 
-def read_image(path: str | os.PathLike) -> np.ndarray:
-    """Read an image file as ``(H, W)`` uint8 grey.
+def read_image(path: str | os.PathLike, colour: bool = False) -> np.ndarray:
+    """Read an image file as ``(H, W)`` uint8 grey, or ``(H, W, 3)`` BGR with ``colour``.
 
     Raises:
         FileNotFoundError: no such file.
@@ -44,7 +44,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     data = np.fromfile(path, dtype=np.uint8)
     if data.size == 0:
         raise InputError("image file is empty", path)
-    image = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    image = cv2.imdecode(data, cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise InputError("not a readable image (corrupt, truncated or not an image file)", path)
     return image

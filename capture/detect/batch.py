@@ -22,7 +22,7 @@ from capture.detect.config import DetectConfig
 from capture.detect.run import detect_footage
 from base.errors import ConfigError, InputError
 from capture.footage.images import IMAGE_SUFFIXES
-from capture.footage.video import quiet_stderr
+from base.files import quiet_fd2 as quiet_stderr
 
 log = logging.getLogger(__name__)
 

@@ -2,8 +2,8 @@
 
 Detectors confuse a person's left and right for stretches of frames (BlazePose on the demo's cam02 swaps arms and
 legs, not the face, in a third of the frames). A swap shows as a jump: the joints labelled left land where the right
-ones were a frame before. Per group of left/right pairs (the face, the body's limbs: they swap independently), a two-state
-Viterbi over the frames chooses for every frame "as detected" or "swapped", minimising
+ones were a frame before. Per group of left/right pairs (the face; the body's limbs: they swap independently), a
+two-state Viterbi over the frames chooses for every frame "as detected" or "swapped", minimising
 
     sum over frames of  SWAP_COST x swapped  +  sum over consecutive frames of  motion cost,
 
@@ -45,7 +45,7 @@ def side_groups(joint_names) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         left, right = out.setdefault(group, ([], []))
         left.append(i)
         right.append(names.index(mirror_name(name)))
-    return {g: (np.array(l), np.array(r)) for g, (l, r) in out.items()}
+    return {g: (np.array(left), np.array(right)) for g, (left, right) in out.items()}
 
 
 def _motion_costs(pts: np.ndarray, frames_apart: np.ndarray, scale: float) -> np.ndarray:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from base.errors import ConfigError, InputError
-from capture.footage.video import quiet_stderr
+from base.files import quiet_fd2 as quiet_stderr
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +60,7 @@ class TfliteModel:
         return {name: self._interpreter.get_tensor(index).copy() for name, index in self._outputs.items()}
 
     def output_named_by_shape(self, size: int) -> str:
-        """The name of the output with ``size`` values (models name outputs ``Identity_3``; shapes say what they are)."""
+        """The name of the output with ``size`` values (outputs are named ``Identity_3``; shapes say what they are)."""
         names = [n for n, s in self.output_shapes.items() if int(np.prod(s)) == size]
         if len(names) != 1:
             raise InputError(f"expected one output of {size} values, found {self.output_shapes}", self.path)

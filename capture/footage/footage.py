@@ -154,7 +154,8 @@ def _frame_rate(source, fps: float | None) -> tuple[float, str]:
         return float(source.fps), "container"
     if _has_times(source, at_least=2):
         return 1.0 / _mean_interval_s(source.timestamps_ms), "container"
-    what = "a folder of images records no frame rate" if isinstance(source, ImageFolder) else "no frame rate in the container"
+    what = ("a folder of images records no frame rate" if isinstance(source, ImageFolder)
+            else "no frame rate in the container")
     log.warning("%s: %s; assuming %g fps (give the real rate with fps=/--fps)", source.path, what, DEFAULT_FPS)
     return DEFAULT_FPS, "default"
 
@@ -166,7 +167,9 @@ def _mean_interval_s(stamps_ms: np.ndarray) -> float:
 
 def _has_times(source, at_least: int = 1) -> bool:
     stamps = getattr(source, "timestamps_ms", None)
-    return stamps is not None and len(stamps) >= at_least and bool(np.all(np.isfinite(stamps)) and np.all(np.diff(stamps) > 0))
+    if stamps is None or len(stamps) < at_least:
+        return False
+    return bool(np.all(np.isfinite(stamps)) and np.all(np.diff(stamps) > 0))
 
 
 def _timestamps(source, indices: np.ndarray, rate: float, origin: str) -> np.ndarray:

@@ -4,35 +4,21 @@ from __future__ import annotations
 
 import os
 import re
-from collections import OrderedDict
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from base.errors import InputError
+from capture.footage.cache import CACHE_FRAMES, FrameCache
+from capture.calibration.images import read_image
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
-CACHE_FRAMES = 8
 
 
 def natural_key(name: str) -> tuple:
     """Sort key that orders runs of digits by value: ``img_2`` < ``img_10`` (case-insensitive otherwise)."""
     return tuple((0, int(part), part) if part.isdigit() else (1, 0, part.lower())
                  for part in re.split(r"(\d+)", name) if part)
-
-
-def decode_image(path: Path) -> np.ndarray:
-    """An image file as ``(H, W, 3)`` uint8 BGR; FileNotFoundError / InputError naming the file."""
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: image file not found")
-    data = np.fromfile(path, dtype=np.uint8)
-    if data.size == 0:
-        raise InputError("image file is empty", path)
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR)
-    if image is None:
-        raise InputError("not a readable image (corrupt, truncated or not an image file)", path)
-    return image
 
 
 class ImageFolder:
@@ -57,10 +43,9 @@ class ImageFolder:
         if not self.files:
             raise InputError(f"no image files ({', '.join(IMAGE_SUFFIXES)}) in this folder", self.path)
         self.frame_count = len(self.files)
-        first = decode_image(self.files[0])
+        first = read_image(self.files[0], colour=True)
         self.size_wh = (first.shape[1], first.shape[0])
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cache_frames = cache_frames
+        self._cache = FrameCache(cache_frames)
 
     def read(self, index: int) -> np.ndarray:
         """Frame ``index`` as ``(H, W, 3)`` uint8 BGR.
@@ -72,17 +57,13 @@ class ImageFolder:
         index = int(index)
         if not 0 <= index < self.frame_count:
             raise IndexError(f"{self.path}: frame {index} outside 0..{self.frame_count - 1}")
-        if index in self._cache:
-            self._cache.move_to_end(index)
-            return self._cache[index]
-        image = decode_image(self.files[index])
+        return self._cache.get(index, self._decode)
+
+    def _decode(self, index: int) -> np.ndarray:
+        image = read_image(self.files[index], colour=True)
         if (image.shape[1], image.shape[0]) != self.size_wh:
             raise InputError(f"image is {image.shape[1]}x{image.shape[0]} but {self.files[0].name} is "
                              f"{self.size_wh[0]}x{self.size_wh[1]}; all frames must have one size", self.files[index])
-        image.setflags(write=False)
-        self._cache[index] = image
-        while len(self._cache) > self._cache_frames:
-            self._cache.popitem(last=False)
         return image
 
     def close(self) -> None:

@@ -14,35 +14,21 @@ A small LRU cache serves frames asked for again (an annotation tool going back a
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-from collections import OrderedDict
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from base.errors import InputError
+from capture.footage.cache import CACHE_FRAMES, FrameCache
+from base.files import quiet_fd2 as quiet_stderr
 
 log = logging.getLogger(__name__)
 
 GRAB_AHEAD = 48        # frames: grabbing forward this far is cheaper than a seek (4-7 ms vs 300-400 ms)
-CACHE_FRAMES = 8       # decoded frames kept for repeated random access (a 1088x1920 frame is 6 MB)
 LOST_FRAMES_TOLERATED = 2  # a container claiming up to this many frames more than decode is only warned about
-
-
-@contextlib.contextmanager
-def quiet_stderr():
-    """Send file descriptor 2 to /dev/null meanwhile: FFmpeg writes its complaints there, not through Python."""
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
 
 
 def _open_capture(path: Path) -> cv2.VideoCapture:
@@ -83,8 +69,7 @@ class VideoFile:
         self._seekable = bool(np.all(np.diff(self.timestamps_ms) > 0))
         self._capture: cv2.VideoCapture | None = None
         self._next = 0                      # the frame the open capture decodes next
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cache_frames = cache_frames
+        self._cache = FrameCache(cache_frames)
 
     def _probe(self, capture: cv2.VideoCapture) -> None:
         self.header_frame_count = max(int(round(capture.get(cv2.CAP_PROP_FRAME_COUNT))), 0)
@@ -121,15 +106,7 @@ class VideoFile:
         index = int(index)
         if not 0 <= index < self.frame_count:
             raise IndexError(f"{self.path}: frame {index} outside 0..{self.frame_count - 1}")
-        if index in self._cache:
-            self._cache.move_to_end(index)
-            return self._cache[index]
-        frame = self._decode(index)
-        frame.setflags(write=False)       # shared with the cache: callers copy before drawing on it
-        self._cache[index] = frame
-        while len(self._cache) > self._cache_frames:
-            self._cache.popitem(last=False)
-        return frame
+        return self._cache.get(index, self._decode)
 
     def _decode(self, index: int) -> np.ndarray:
         if self._capture is not None and self._next <= index <= self._next + GRAB_AHEAD:

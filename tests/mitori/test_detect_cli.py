@@ -60,7 +60,8 @@ def test_an_image_folder_end_to_end(demo_folder, tmp_path, capsys):
 def test_parallel_processes_give_the_same_bits(tmp_path):
     pytest.importorskip("ai_edge_litert")
     inputs = []
-    for name, files in (("left", ["cam01_0040.jpg", "cam02_0050.jpg"]), ("right", ["cam03_0040.jpg", "cam04_0040.jpg"])):
+    halves = (("left", ["cam01_0040.jpg", "cam02_0050.jpg"]), ("right", ["cam03_0040.jpg", "cam04_0040.jpg"]))
+    for name, files in halves:
         (tmp_path / name).mkdir()
         for f in files:
             shutil.copy(FRAMES / f, tmp_path / name / f)

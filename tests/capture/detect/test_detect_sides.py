@@ -19,9 +19,10 @@ def figure(rng, half_width: float = 60.0, arms: float = 1.0, noise: float = 1.0)
     t = np.arange(F)[:, None]
     x0 = 500 + 40 * np.sin(t / 20)
     y0 = 500 + 10 * np.cos(t / 15)
+    hip = 0.6 * half_width
     offsets = {"nose": (0, -200), "eye": (12, -210), "ear": (25, -205), "shoulder": (half_width, -150),
-               "elbow": (half_width + 15 * arms, -80), "wrist": (half_width + 20 * arms, -20), "hip": (0.6 * half_width, 0),
-               "knee": (0.6 * half_width, 120), "ankle": (0.6 * half_width, 230), "big_toe": (0.6 * half_width + 15, 245)}
+               "elbow": (half_width + 15 * arms, -80), "wrist": (half_width + 20 * arms, -20), "hip": (hip, 0),
+               "knee": (hip, 120), "ankle": (hip, 230), "big_toe": (hip + 15, 245)}
     xy = np.zeros((F, len(NAMES), 2))
     for j, name in enumerate(NAMES):
         side, _, part = name.partition("_") if name != "nose" else ("", "", "nose")

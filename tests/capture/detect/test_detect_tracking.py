@@ -60,7 +60,8 @@ def test_a_lost_person_leaves_a_gap():
 
 def test_someone_else_goes_to_the_free_slot():
     """Slot 0's person is lost while a stranger appears far away: the stranger takes the never-used slot 1."""
-    script = [[person((100, 100))], [person((100, 100))], [person((600, 600))], [person((100, 100)), person((600, 600))]]
+    near, far = person((100, 100)), person((600, 600))
+    script = [[near], [near], [far], [near, far]]
     tracks = track_people(frames(4), ScriptedBackend(script), people=2)
     x = centre_of(tracks.xy)[..., 0]
     np.testing.assert_allclose(x[:, 0], [100, 100, np.nan, 100])
@@ -68,7 +69,8 @@ def test_someone_else_goes_to_the_free_slot():
 
 
 def test_a_person_found_twice_is_kept_once():
-    twice = People.stack([person((100, 100), score=0.8), person((102, 101), score=0.9), person((400, 100))], len(JOINTS))
+    found = [person((100, 100), score=0.8), person((102, 101), score=0.9), person((400, 100))]
+    twice = People.stack(found, len(JOINTS))
     merged = merge_duplicates(twice)
     assert len(merged) == 2
     assert merged.person_score.tolist() == [0.9, 0.9]
