@@ -31,6 +31,7 @@ from capture.footage import Footage, open_footage
 log = logging.getLogger(__name__)
 
 MIN_SCORE = 0.3      # joint confidence counted as found in the summary's mean confidence
+LOW_RATE = 0.9       # a person found in fewer than this share of frames is warned about
 
 
 def make_backend(conf: DetectConfig) -> PoseBackend:
@@ -95,11 +96,19 @@ def detect_footage(path: str | os.PathLike, out_npz: str | os.PathLike, conf: De
         tracks = track_people(footage, backend, conf.people, on_frame, footage.timestamps_s)
         xy, score, swapped = _fix_sides(tracks, backend.joint_names, conf.fix_sides)
         _write(out_npz, footage, backend, xy, score, tracks.person_score, swapped)
+    _warn_if_missed(footage, tracks)
     sheet = None
     if contact_sheet is not None or conf.contact_sheet:
         sheet = Path(contact_sheet) if contact_sheet is not None else out_npz.with_suffix(".png")
         write_contact_sheet(sheet, thumbs, footage.frame_indices, xy, score, backend.joint_names)
     return _summary(footage, xy, score, swapped, time.perf_counter() - started, out_npz, sheet)
+
+
+def _warn_if_missed(footage: Footage, tracks: PeopleTracks) -> None:
+    found = int((tracks.person_score[:, 0] > 0).sum()) if tracks.person_score.size else 0
+    if found < footage.frame_count * LOW_RATE:
+        log.warning("%s: a person was found in only %d of %d frames; check the contact sheet", footage.path, found,
+                    footage.frame_count)
 
 
 def _fix_sides(tracks: PeopleTracks, names, enabled: bool):

@@ -85,6 +85,16 @@ def test_your_own_backend_and_a_frame_range(tmp_path):
         assert npz["xy"].shape == (3, 5, 2) and str(npz["detector"]) == "bright_spot"
 
 
+def test_nobody_found_is_warned(tmp_path, capsys, caplog):
+    pytest.importorskip("ai_edge_litert")
+    video = spot_video(tmp_path / "dark.avi", frames=3)
+    assert main(["detect", str(video), "-o", str(tmp_path), "--no-contact-sheet"]) == 0
+    assert "a person in 0/3 frames (0.0%)" in capsys.readouterr().out
+    assert "a person was found in only 0 of 3 frames" in caplog.text
+    with np.load(tmp_path / "dark.npz") as npz:
+        assert np.isnan(npz["xy"]).all() and (npz["score"] == 0).all()
+
+
 def test_several_people_keep_an_axis(tmp_path):
     video = spot_video(tmp_path / "spot.avi", frames=3)
     assert main(["detect", str(video), "-o", str(tmp_path), "--backend", "fake_pose:bright_spot",
