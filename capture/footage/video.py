@@ -1,9 +1,12 @@
 """Video files through OpenCV's decoder: an exact frame count, per-frame container timestamps, random access.
 
-Opening a video scans it once (``grab`` every frame, no colour conversion): the container's frame count
-(``CAP_PROP_FRAME_COUNT``) is a header value that a truncated or damaged file still claims, and the per-frame
-presentation times (``CAP_PROP_POS_MSEC``) are only known by reading. The scan costs 4-7 ms per 1080p frame
-(H.264 and VP9 here), a fraction of what any detector then spends on the frame.
+The container's frame count (``CAP_PROP_FRAME_COUNT``) is a header value that a truncated or damaged file still
+claims, and per-frame presentation times are only known by reading. So opening a video lists its packets
+without decoding them (OpenCV's raw mode, ``CAP_PROP_FORMAT = -1``: microseconds per frame), takes their sorted
+presentation times as the frames' timestamps, and checks that the last frame decodes where it should. If raw
+mode is unavailable, packets are missing, or the last frame does not decode, every frame is decoded instead
+(``grab``, 4-7 ms per 1080p frame), which gives the exact count of frames that decode. On the demo's videos
+(H.264 with B-frames, VP9) and the codecs OpenCV writes, both ways give identical counts and timestamps.
 
 Random access (:meth:`VideoFile.read`) keeps the decoder where the last read left it: the next frame is one
 ``read``, a frame a little ahead is reached by grabbing forward, and only a jump backwards or far ahead seeks
@@ -40,16 +43,17 @@ def _open_capture(path: Path) -> cv2.VideoCapture:
 
 
 class VideoFile:
-    """One video file, scanned on opening.
+    """One video file, its frames counted on opening.
 
     Attributes:
         path: the file.
-        frame_count: frames that decode (exact, from the scan).
+        frame_count: frames that decode (exact, see the module docstring).
         header_frame_count: what the container claims (``CAP_PROP_FRAME_COUNT``).
         fps: the container's frame rate (``CAP_PROP_FPS``); NaN if it gives none.
         timestamps_ms: ``(frame_count,)`` presentation time of each frame from the container, ms.
         size_wh: ``(width, height)`` of the decoded frames, pixels.
         codec: the stream's FourCC (``h264``, ``VP90``), for messages.
+        scan: how the frames were counted: ``"packets"`` (fast) or ``"decoded"`` (every frame).
     """
 
     def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
@@ -61,9 +65,16 @@ class VideoFile:
         with quiet_stderr():
             capture = _open_capture(self.path)
             try:
-                self._probe(capture)
+                self._read_header(capture)
             finally:
                 capture.release()
+            stamps = self._packet_times()
+            self.scan = "packets"
+            if stamps is None or self.header_frame_count - len(stamps) > LOST_FRAMES_TOLERATED or \
+                    not self._last_frame_decodes(stamps):
+                stamps, self.scan = self._decoded_times(), "decoded"
+        self.timestamps_ms = stamps
+        self.frame_count = len(stamps)
         self._check_count()
         # a seek is checked by the timestamp it lands on, which identifies a frame only if all differ
         self._seekable = bool(np.all(np.diff(self.timestamps_ms) > 0))
@@ -71,18 +82,57 @@ class VideoFile:
         self._next = 0                      # the frame the open capture decodes next
         self._cache = FrameCache(cache_frames)
 
-    def _probe(self, capture: cv2.VideoCapture) -> None:
+    def _read_header(self, capture: cv2.VideoCapture) -> None:
         self.header_frame_count = max(int(round(capture.get(cv2.CAP_PROP_FRAME_COUNT))), 0)
         fps = capture.get(cv2.CAP_PROP_FPS)
         self.fps = float(fps) if np.isfinite(fps) and fps > 0 else float("nan")
         self.codec = int(capture.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("latin-1").strip("\0 ")
-        stamps = []
-        while capture.grab():
-            stamps.append(capture.get(cv2.CAP_PROP_POS_MSEC))
-        self.timestamps_ms = np.asarray(stamps, dtype=float)
-        self.frame_count = len(stamps)
-        if self.frame_count:
-            self.size_wh = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        self.size_wh = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+
+    def _packet_times(self) -> np.ndarray | None:
+        """Presentation times of the video packets, sorted (decode order differs with B-frames); None when the
+        backend has no raw mode."""
+        capture = _open_capture(self.path)
+        try:
+            if not capture.set(cv2.CAP_PROP_FORMAT, -1):
+                return None
+            stamps = []
+            while capture.grab():
+                stamps.append(capture.get(cv2.CAP_PROP_POS_MSEC))
+            return np.sort(np.asarray(stamps, dtype=float))
+        finally:
+            capture.release()
+
+    def _last_frame_decodes(self, stamps: np.ndarray) -> bool:
+        """Whether frame ``len(stamps) - 1`` decodes, with the size the header gives, at the last timestamp."""
+        if not len(stamps):
+            return False
+        capture = _open_capture(self.path)
+        try:
+            if len(stamps) - 1 > GRAB_AHEAD:
+                capture.set(cv2.CAP_PROP_POS_FRAMES, len(stamps) - 1)
+            else:
+                for _ in range(len(stamps) - 1):
+                    capture.grab()
+            ok, frame = capture.read()
+            return bool(ok and (frame.shape[1], frame.shape[0]) == self.size_wh
+                        and abs(capture.get(cv2.CAP_PROP_POS_MSEC) - stamps[-1]) <= 1e-6)
+        finally:
+            capture.release()
+
+    def _decoded_times(self) -> np.ndarray:
+        """Presentation times of every frame that decodes (``grab`` through the file)."""
+        capture = _open_capture(self.path)
+        try:
+            stamps = []
+            while capture.grab():
+                stamps.append(capture.get(cv2.CAP_PROP_POS_MSEC))
+            if stamps:
+                self.size_wh = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
+                                int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+            return np.asarray(stamps, dtype=float)
+        finally:
+            capture.release()
 
     def _check_count(self) -> None:
         n, claimed = self.frame_count, self.header_frame_count

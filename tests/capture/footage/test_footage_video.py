@@ -112,6 +112,23 @@ def test_other_codecs(tmp_path, fourcc, suffix):
     assert [frame_value(img) for _, img in footage] == [0, 7, 14, 21, 28]
 
 
+@pytest.mark.parametrize("fast", [True, False])
+def test_packet_listing_and_decoding_agree(clip, monkeypatch, fast):
+    """Frames are counted from the packets (checked by decoding the last frame), or, without OpenCV's raw mode,
+    by decoding every frame: the same counts and timestamps either way."""
+    if not fast:
+        monkeypatch.setattr(video_module.VideoFile, "_packet_times", lambda self: None)
+    source = video_module.VideoFile(clip)
+    assert source.scan == ("packets" if fast else "decoded")
+    assert source.frame_count == 120 and source.size_wh == (W, H)
+    np.testing.assert_allclose(source.timestamps_ms, np.arange(120) * 40.0, atol=1e-9)
+
+
+def test_a_last_frame_that_does_not_decode_means_decoding_all(clip, monkeypatch):
+    monkeypatch.setattr(video_module.VideoFile, "_last_frame_decodes", lambda self, stamps: False)
+    assert video_module.VideoFile(clip).scan == "decoded"
+
+
 def test_truncated_file_is_an_error_naming_it(tmp_path):
     whole = write_video(tmp_path / "whole.avi", 30).read_bytes()
     cut = tmp_path / "cut.avi"
@@ -122,13 +139,13 @@ def test_truncated_file_is_an_error_naming_it(tmp_path):
 
 def test_a_frame_or_two_fewer_than_claimed_is_a_warning(tmp_path, monkeypatch, caplog):
     path = write_video(tmp_path / "short.avi", 30)
-    original = video_module.VideoFile._probe
+    original = video_module.VideoFile._read_header
 
     def claims_more(self, capture):
         original(self, capture)
         self.header_frame_count += 2
 
-    monkeypatch.setattr(video_module.VideoFile, "_probe", claims_more)
+    monkeypatch.setattr(video_module.VideoFile, "_read_header", claims_more)
     with caplog.at_level(logging.WARNING):
         footage = open_footage(path)
     assert footage.frame_count == 30
