@@ -16,8 +16,8 @@ Tables:
    default), tracking in 1 process, and the detector on every frame (MediaPipe's static-image mode) in 2.
 3. leave-one-camera-out error: the 12 limb joints triangulated from 3 cameras (observations with score >= 0.3),
    projected into the 4th, median pixel distance to that camera's own detections (score >= 0.3); mean over
-   the 4 choices. For these detections and for the shipped OpenPose JSON; plain unweighted DLT (the baseline)
-   and confidence-weighted DLT. Floors: detection >= 98 % of frames per camera, >= 15 frames/s, and the
+   the 4 choices. For these detections, for them without the left/right correction, and for the shipped
+   OpenPose JSON; plain unweighted DLT (the baseline) and confidence-weighted DLT. Floors: detection >= 98 % of frames per camera, >= 15 frames/s, and the
    BlazePose error no worse than OpenPose's.
 """
 
@@ -146,13 +146,19 @@ def main() -> None:
                        joints=LIMB_JOINTS, cameras=cameras)
     openpose = read_tracks({n: old / "pose" / f"cam{k + 1}_json" for k, n in enumerate(cameras.names)}, fps=60.0,
                            layout="BODY_25B", joints=LIMB_JOINTS, cameras=cameras)
+    sets = [("BlazePose (mitori)", ours), ("OpenPose JSON", openpose)]
+    if not args.skip_baselines:
+        raw = out / "baselines" / "sides_as_detected"
+        detect_all(videos, raw, DetectConfig(fix_sides=False, contact_sheet=False), jobs=args.jobs, progress=False)
+        files = {n: raw / f"{c}.npz" for n, c in zip(cameras.names, CAMERAS)}
+        sets.insert(1, ("BlazePose, L/R as found", read_tracks(files, fps=60.0, joints=LIMB_JOINTS, cameras=cameras)))
     print(f"\nleave-one-camera-out error (px, median per held-out camera; 12 limb joints, score >= {MIN_SCORE})")
-    print(f"{'detections':<22} {'triangulation':<16} " + " ".join(f"{n:>7}" for n in cameras.names) + f" {'mean':>7}")
-    for label, tracks in (("BlazePose (mitori)", ours), ("OpenPose JSON", openpose)):
+    print(f"{'detections':<24} {'triangulation':<14} " + " ".join(f"{n:>7}" for n in cameras.names) + f" {'mean':>7}")
+    for label, tracks in sets:
         for weighted in (False, True):
             errs = leave_one_out(cameras, tracks.xy, tracks.score, weighted)
             method = "weighted DLT" if weighted else "plain DLT"
-            print(f"{label:<22} {method:<16} " + " ".join(f"{e:>7.2f}" for e in errs) + f" {np.mean(errs):>7.2f}")
+            print(f"{label:<24} {method:<14} " + " ".join(f"{e:>7.2f}" for e in errs) + f" {np.mean(errs):>7.2f}")
     print(f"\ndetections cached in {out}")
 
 
