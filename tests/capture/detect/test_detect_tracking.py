@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 
 from capture.detect.backend import People
 from capture.detect.tracking import merge_duplicates, track_people
@@ -79,3 +80,12 @@ def test_a_person_found_twice_is_kept_once():
 def test_no_frames():
     tracks = track_people([], ScriptedBackend([]), people=2)
     assert tracks.xy.shape == (0, 2, len(JOINTS), 2)
+
+
+@pytest.mark.parametrize("bad", ["xy", "person_score", "roi", "state"])
+def test_people_of_the_wrong_shape_are_refused(bad):
+    arrays = dict(xy=np.zeros((2, 5, 2)), score=np.zeros((2, 5)), person_score=np.zeros(2), roi=np.zeros((2, 4)),
+                  state=np.zeros((2, 3)))
+    arrays[bad] = arrays[bad][:1]
+    with pytest.raises(ValueError, match=f"{bad}: expected shape"):
+        People(**arrays)
