@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--jobs: expected at least 1, got {jobs}")
     for s in detect_all(args.inputs, args.output, conf, jobs):
         sheet = f", contact sheet {s['contact_sheet']}" if s["contact_sheet"] else ""
+        fixed = s["sides_swapped"]
         print(f"{s['source']} -> {s['output']}: a person in {s['detected']}/{s['frames']} frames "
               f"({100 * s['detection_rate']:.1f}%), mean joint score {s['mean_score']:.2f}, left/right fixed in "
-              f"{s['sides_swapped']} frames, {s['fps']:g} fps ({s['fps_source']}){sheet}")
+              f"{fixed} frame{'' if fixed == 1 else 's'}, {s['fps']:g} fps ({s['fps_source']}){sheet}")
     return 0
