@@ -15,6 +15,7 @@ from base.files import atomic_path
 from base.joints import COCO_BONES
 
 THUMB_HEIGHT = 400          # pixels of each tile
+TITLE_HEIGHT = 32           # pixels of the title band
 MIN_SCORE = 0.3             # joints under this confidence are drawn as rings, not dots
 LEFT, RIGHT, CENTRE = (60, 200, 60), (40, 40, 230), (230, 230, 230)     # BGR
 EXTRA_BONES = (("left_ankle", "left_heel"), ("left_heel", "left_big_toe"), ("left_ankle", "left_big_toe"),
@@ -78,7 +79,7 @@ def _tile(thumb, scale, number, xy, score, names) -> np.ndarray:
 
 
 def write_contact_sheet(path: str | os.PathLike, thumbs: Thumbnails, frame_numbers: np.ndarray, xy: np.ndarray,
-                        score: np.ndarray, joint_names) -> None:
+                        score: np.ndarray, joint_names, title: str = "") -> None:
     """Draw the collected thumbnails with their frames' people and write a PNG (atomically).
 
     Args:
@@ -88,6 +89,7 @@ def write_contact_sheet(path: str | os.PathLike, thumbs: Thumbnails, frame_numbe
         xy: ``(F, P, J, 2)`` pixels of the original frames; NaN where missing.
         score: ``(F, P, J)`` confidences.
         joint_names: ``(J,)`` canonical names (the colours follow their ``left_``/``right_`` prefixes).
+        title: a line written above the tiles (the source, what was found).
     """
     tiles = [_tile(img, scale, int(frame_numbers[p]), xy[p], score[p], joint_names)
              for p, (img, scale) in sorted(thumbs.images.items())]
@@ -99,6 +101,10 @@ def write_contact_sheet(path: str | os.PathLike, thumbs: Thumbnails, frame_numbe
     tiles = [cv2.copyMakeBorder(t, 0, 0, 0, width - t.shape[1], cv2.BORDER_CONSTANT) for t in tiles]
     tiles += [blank] * (-len(tiles) % columns)
     sheet = np.vstack([np.hstack(tiles[r:r + columns]) for r in range(0, len(tiles), columns)])
+    if title:
+        band = np.full((TITLE_HEIGHT, sheet.shape[1], 3), 32, np.uint8)
+        cv2.putText(band, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+        sheet = np.vstack([band, sheet])
     ok, data = cv2.imencode(".png", sheet)
     with atomic_path(path) as tmp:
         tmp.write_bytes(data.tobytes())

@@ -97,11 +97,14 @@ def detect_footage(path: str | os.PathLike, out_npz: str | os.PathLike, conf: De
         xy, score, swapped = _fix_sides(tracks, backend.joint_names, conf.fix_sides)
         _write(out_npz, footage, backend, xy, score, tracks.person_score, swapped)
     _warn_if_missed(footage, tracks)
-    sheet = None
+    summary = _summary(footage, xy, score, swapped, time.perf_counter() - started, out_npz, None)
     if contact_sheet is not None or conf.contact_sheet:
         sheet = Path(contact_sheet) if contact_sheet is not None else out_npz.with_suffix(".png")
-        write_contact_sheet(sheet, thumbs, footage.frame_indices, xy, score, backend.joint_names)
-    return _summary(footage, xy, score, swapped, time.perf_counter() - started, out_npz, sheet)
+        title = (f"{footage.path.name}: {backend.name}, a person in {summary['detected']}/{summary['frames']} frames, "
+                 f"left/right fixed in {summary['sides_swapped']}; left green, right red")
+        write_contact_sheet(sheet, thumbs, footage.frame_indices, xy, score, backend.joint_names, title)
+        summary["contact_sheet"] = str(sheet)
+    return summary
 
 
 def _warn_if_missed(footage: Footage, tracks: PeopleTracks) -> None:

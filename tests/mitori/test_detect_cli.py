@@ -50,7 +50,7 @@ def test_an_image_folder_end_to_end(demo_folder, tmp_path, capsys):
         assert npz["image_wh"].tolist() == [540, 960] and str(npz["detector"]) == "blazepose_full"
         assert str(npz["source"]) == "demo"
     sheet = cv2.imread(str(tmp_path / "a" / "demo.png"))
-    assert sheet.shape == (400, 4 * 225, 3)                       # 4 tiles of 225 x 400, one row
+    assert sheet.shape == (32 + 400, 4 * 225, 3)                  # a title band, 4 tiles of 225 x 400 in a row
     # the same input gives the same bits (into another folder, later)
     assert main(["detect", str(demo_folder), "-o", str(tmp_path / "b"), "--fps", "60", "--no-contact-sheet"]) == 0
     assert (tmp_path / "a" / "demo.npz").read_bytes() == (tmp_path / "b" / "demo.npz").read_bytes()
