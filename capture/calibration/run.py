@@ -10,30 +10,24 @@ from __future__ import annotations
 import glob
 import logging
 import os
-import re
 from pathlib import Path
 
 from base.errors import InputError
 from capture.calibration.boards import Board, board_from_spec
 from capture.calibration.config import CalibrateConfig
-from capture.calibration.images import VIDEO_SUFFIXES
 from capture.calibration.intrinsics import calibrate_intrinsics
 from capture.calibration.report import write_intrinsics_report, write_rig_report
 from capture.calibration.rig import calibrate_rig
 from capture.cameras.group import load_calibration
+from capture.footage.image_files import IMAGE_SUFFIXES, natural_key
+from capture.footage.video import VIDEO_SUFFIXES, is_video
 
 log = logging.getLogger(__name__)
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
 
 
 def board_from_config(conf: CalibrateConfig) -> Board:
     """The board that ``[calibrate]`` describes."""
     return board_from_spec(conf.board, conf.squares_x, conf.squares_y, conf.square_m, conf.marker_m, conf.dictionary)
-
-
-def _natural_key(path: Path):
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
 
 
 def expand_sources(sources: list[str | os.PathLike]) -> list[Path]:
@@ -48,14 +42,14 @@ def expand_sources(sources: list[str | os.PathLike]) -> list[Path]:
         path = Path(source)
         if path.is_dir():
             images = sorted((p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES + VIDEO_SUFFIXES),
-                            key=_natural_key)
+                            key=lambda p: natural_key(p.name))
             if not images:
                 raise InputError("directory holds no images or videos", path)
             out.extend(images)
         elif path.exists():
             out.append(path)
         elif any(ch in str(source) for ch in "*?["):
-            matches = sorted((Path(p) for p in glob.glob(str(source))), key=_natural_key)
+            matches = sorted((Path(p) for p in glob.glob(str(source))), key=lambda p: natural_key(p.name))
             if not matches:
                 raise FileNotFoundError(f"{source}: no files match this pattern")
             out.extend(matches)
@@ -106,7 +100,7 @@ def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, repo
 def _views(sources: list) -> list[Path] | Path:
     """One camera's views: its image paths, or its single video."""
     paths = expand_sources(sources)
-    return paths[0] if len(paths) == 1 and paths[0].suffix.lower() in VIDEO_SUFFIXES else paths
+    return paths[0] if len(paths) == 1 and is_video(paths[0]) else paths
 
 
 def _write_rig(result, conf: CalibrateConfig, output: Path, report_dir: Path | None) -> Path:

@@ -15,14 +15,13 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import Manager
 from pathlib import Path
 
-import cv2
 from tqdm import tqdm
 
+from base.errors import ConfigError
 from capture.detect.config import DetectConfig
 from capture.detect.run import detect_footage
-from base.errors import ConfigError, InputError
-from capture.footage.images import IMAGE_SUFFIXES
-from base.files import quiet_fd2 as quiet_stderr
+from capture.footage.image_files import ImageFolder
+from capture.footage.video import claimed_frame_count
 
 log = logging.getLogger(__name__)
 
@@ -47,29 +46,19 @@ def output_paths(inputs: Sequence[str | os.PathLike], out_dir: str | os.PathLike
 
 
 def probe(path: str | os.PathLike, conf: DetectConfig) -> int:
-    """Check that ``path`` opens as footage, quickly (a video's first frame only); returns an estimate of the
-    frames that will be detected (the container's count, within ``conf``'s range and step).
+    """Check that ``path`` opens as footage, quickly (a video's first frame, a folder's first image); returns an
+    estimate of the frames that will be detected (the container's count, within ``conf``'s range and step).
 
     Raises:
         FileNotFoundError, InputError: missing, empty, not a video, or a folder without images.
     """
     path = Path(path)
     if path.is_dir():
-        count = sum(1 for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not count:
-            raise InputError(f"no image files ({', '.join(IMAGE_SUFFIXES)}) in this folder", path)
-    elif not path.is_file():
+        count = ImageFolder(path).frame_count
+    elif not path.exists():
         raise FileNotFoundError(f"{path}: video file or image folder not found")
-    elif path.stat().st_size == 0:
-        raise InputError("video file is empty", path)
     else:
-        with quiet_stderr():
-            capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-            ok = capture.isOpened() and capture.grab()
-            count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if ok else 0
-            capture.release()
-        if not ok:
-            raise InputError("not a readable video (corrupt, truncated, empty or not a video file)", path)
+        count = claimed_frame_count(path)
     stop = count if conf.stop is None else min(conf.stop, count)
     return len(range(conf.start, stop, conf.step))
 

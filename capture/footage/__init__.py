@@ -1,13 +1,21 @@
-"""Footage in: video files and image folders as frames with numbers and timestamps, and frame-size checks.
+"""Footage in: video files and image folders as frames with numbers and timestamps; the one reader of image and
+video files (calibration reads its board views through it too); frame-size checks against a calibration.
 
-:func:`open_footage` opens either kind; :func:`match_calibration_size` says how footage whose frames differ in
-size from a calibration's image is used (or refuses it).
+:func:`open_footage` opens either kind; :func:`read_image` reads one image file; :func:`match_calibration_size`
+says how footage whose frames differ in size from a calibration's image is used (or refuses it). Names load on
+first use (OpenCV is imported only then).
 """
 
-from capture.footage.footage import DEFAULT_FPS, Footage, open_footage
-from capture.footage.images import IMAGE_SUFFIXES, natural_key
-from capture.footage.size import SizePolicy, match_calibration_size
-from capture.footage.video import VideoFile
+from base.lazy import lazy_exports
 
-__all__ = ["DEFAULT_FPS", "IMAGE_SUFFIXES", "Footage", "SizePolicy", "VideoFile", "match_calibration_size",
-           "natural_key", "open_footage"]
+_EXPORTS = {
+    "DEFAULT_FPS": "capture.footage.footage", "Footage": "capture.footage.footage",
+    "open_footage": "capture.footage.footage", "IMAGE_SUFFIXES": "capture.footage.image_files",
+    "ImageFolder": "capture.footage.image_files", "natural_key": "capture.footage.image_files",
+    "read_image": "capture.footage.image_files", "SizePolicy": "capture.footage.size",
+    "match_calibration_size": "capture.footage.size", "VIDEO_SUFFIXES": "capture.footage.video",
+    "VideoFile": "capture.footage.video", "claimed_frame_count": "capture.footage.video",
+    "is_video": "capture.footage.video",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

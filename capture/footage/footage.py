@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from base.errors import InputError
-from capture.footage.images import ImageFolder
+from capture.footage.image_files import ImageFolder
 from capture.footage.video import VideoFile
 
 log = logging.getLogger(__name__)

@@ -25,21 +25,56 @@ import cv2
 import numpy as np
 
 from base.errors import InputError
+from base.files import quiet_fd2
 from capture.footage.cache import CACHE_FRAMES, FrameCache
-from base.files import quiet_fd2 as quiet_stderr
 
 log = logging.getLogger(__name__)
 
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg", ".wmv", ".mts")
 GRAB_AHEAD = 48        # frames: grabbing forward this far is cheaper than a seek (4-7 ms vs 300-400 ms)
 LOST_FRAMES_TOLERATED = 2  # a container claiming up to this many frames more than decode is only warned about
+NOT_A_VIDEO = "not a readable video (corrupt, truncated, empty or not a video file)"
+
+
+def is_video(path) -> bool:
+    """True for a path whose suffix names a video container (:data:`VIDEO_SUFFIXES`)."""
+    return isinstance(path, (str, os.PathLike)) and Path(path).suffix.lower() in VIDEO_SUFFIXES
+
+
+def _check_file(path: Path) -> None:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: video file not found")
+    if path.stat().st_size == 0:
+        raise InputError("video file is empty", path)
 
 
 def _open_capture(path: Path) -> cv2.VideoCapture:
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     if not capture.isOpened():
         capture.release()
-        raise InputError("not a readable video (corrupt, truncated, empty or not a video file)", path)
+        raise InputError(NOT_A_VIDEO, path)
     return capture
+
+
+def claimed_frame_count(path: str | os.PathLike) -> int:
+    """Check quickly that a video opens and its first frame decodes; the frame count its container claims.
+
+    For checking many inputs before any work starts; the exact count is :class:`VideoFile`'s (a scan of the file).
+
+    Raises:
+        FileNotFoundError: no such file.
+        InputError: the file is empty or not a readable video.
+    """
+    path = Path(path)
+    _check_file(path)
+    with quiet_fd2():
+        capture = _open_capture(path)
+        try:
+            if not capture.grab():
+                raise InputError(NOT_A_VIDEO, path)
+            return max(int(round(capture.get(cv2.CAP_PROP_FRAME_COUNT))), 0)
+        finally:
+            capture.release()
 
 
 class VideoFile:
@@ -58,11 +93,8 @@ class VideoFile:
 
     def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
         self.path = Path(path)
-        if not self.path.is_file():
-            raise FileNotFoundError(f"{self.path}: video file not found")
-        if self.path.stat().st_size == 0:
-            raise InputError("video file is empty", self.path)
-        with quiet_stderr():
+        _check_file(self.path)
+        with quiet_fd2():
             capture = _open_capture(self.path)
             try:
                 self._read_header(capture)
@@ -183,7 +215,7 @@ class VideoFile:
 
     def _seek_read(self, index: int) -> np.ndarray | None:
         """Seek to ``index`` and read it; None unless the frame read carries that frame's scanned timestamp."""
-        with quiet_stderr():
+        with quiet_fd2():
             self._capture.set(cv2.CAP_PROP_POS_FRAMES, index)
             ok, frame = self._capture.read()
         if not ok or abs(self._capture.get(cv2.CAP_PROP_POS_MSEC) - self.timestamps_ms[index]) > 1e-6:
@@ -193,7 +225,7 @@ class VideoFile:
 
     def _reopen(self) -> None:
         self.close()
-        with quiet_stderr():
+        with quiet_fd2():
             self._capture = _open_capture(self.path)
         self._next = 0
 
@@ -202,3 +234,9 @@ class VideoFile:
         if self._capture is not None:
             self._capture.release()
             self._capture = None
+
+    def __enter__(self) -> VideoFile:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -122,3 +122,17 @@ def test_bad_image_files(tmp_path):
         detect_views([ok, tmp_path / "small.png"], CHARUCO)
     with pytest.raises(FileNotFoundError, match="missing.png"):
         detect_views([tmp_path / "missing.png"], CHARUCO)
+
+
+def test_a_truncated_video_is_refused_naming_it(tmp_path):
+    """Videos are read by capture.footage, which counts the frames that decode: a cut file is an error, not a
+    calibration from whatever part survived."""
+    path = tmp_path / "whole.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, WH, False)
+    for k in range(30):
+        writer.write(np.full(WH[::-1], 8 * k, np.uint8))
+    writer.release()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(InputError, match=r"cut.avi: truncated or damaged: the container says 30 frames"):
+        detect_views(cut, CHARUCO)

@@ -1,4 +1,10 @@
-"""A folder of image files as footage: one image per frame, in natural order (``img_2`` before ``img_10``)."""
+"""Image files: reading one (the one image reader of mitori), and a folder of them as footage, one image per
+frame in natural order (``img_2`` before ``img_10``).
+
+Images are decoded from bytes read in Python (``cv2.imdecode``), so a missing file is a ``FileNotFoundError``
+and an empty, truncated or non-image file an :class:`~base.errors.InputError` naming it, with nothing printed
+by OpenCV.
+"""
 
 from __future__ import annotations
 
@@ -6,13 +12,32 @@ import os
 import re
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from base.errors import InputError
 from capture.footage.cache import CACHE_FRAMES, FrameCache
-from capture.calibration.images import read_image
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+
+
+def read_image(path: str | os.PathLike, colour: bool = False) -> np.ndarray:
+    """Read an image file as ``(H, W)`` uint8 grey, or ``(H, W, 3)`` uint8 BGR with ``colour``.
+
+    Raises:
+        FileNotFoundError: no such file.
+        InputError: the file is empty, corrupt or not an image.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: image file not found")
+    data = np.fromfile(path, dtype=np.uint8)
+    if data.size == 0:
+        raise InputError("image file is empty", path)
+    image = cv2.imdecode(data, cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise InputError("not a readable image (corrupt, truncated or not an image file)", path)
+    return image
 
 
 def natural_key(name: str) -> tuple:
