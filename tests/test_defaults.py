@@ -12,12 +12,13 @@ import pytest
 
 from base.errors import ConfigError
 from capture.calibration.config import CalibrateConfig
+from capture.detect.config import DetectConfig
 from match.config import DEFAULT, FitConfig, IndexConfig, MatchConfig, ViterbiConfig
 from teaching.config import TeachConfig
 from triangulate.config import TriangulateConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-SCHEMAS = {"capture": (CalibrateConfig,), "triangulate": (TriangulateConfig,), "teaching": (TeachConfig,),
+SCHEMAS = {"capture": (CalibrateConfig, DetectConfig), "triangulate": (TriangulateConfig,), "teaching": (TeachConfig,),
            "match": (MatchConfig, FitConfig, IndexConfig, ViterbiConfig)}
 #: Parameters that share a schema field's name on purpose, and why.
 ALLOWED = {
@@ -25,6 +26,11 @@ ALLOWED = {
                                                           "table describes one such board",
     "capture.cameras.group.CameraGroup.fisheye": "a camera's own lens model (pinhole unless said); [calibrate] "
                                                  "fisheye says which model a calibration fits",
+    "capture.footage.footage.open_footage.start": "a reader's frame range: the whole source unless told; detect "
+                                                  "passes its start and step explicitly",
+    "capture.footage.footage.open_footage.step": "a reader's stride: every frame unless told (as start)",
+    "capture.keypoints.readers.read_tracks.fps": "the rate assumed for keypoint files that record none; detect's "
+                                                 "fps overrides a video's own rate, a different setting",
 }
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from capture.detect import blazepose_geometry as geo
 from capture.detect.backend import People
+from capture.detect.config import DetectConfig
 from capture.detect.smoothing import one_euro
 from capture.detect.tflite import TfliteModel
 from capture.keypoints.layouts import BLAZEPOSE_33
@@ -49,11 +50,10 @@ class BlazePose:
     """The BlazePose full backend (see :class:`~capture.detect.backend.PoseBackend`).
 
     Args:
-        min_detection_score: detector score (0..1) a person needs to be (re)started (MediaPipe's
-            min_detection_confidence).
-        min_tracking_score: pose presence (0..1) under which a tracked person counts as lost (MediaPipe's
-            min_tracking_confidence).
-        threads: CPU threads per model.
+        conf: the detect settings (None: their defaults); used: ``min_detection_score``, the detector score (0..1)
+            a person needs to be (re)started (MediaPipe's min_detection_confidence); ``min_tracking_score``, the
+            pose presence (0..1) under which a tracked person counts as lost (MediaPipe's
+            min_tracking_confidence); ``threads``, CPU threads per model.
         models: folder holding the two ``.tflite`` files (default: the ones shipped with mitori).
 
     Raises:
@@ -64,13 +64,13 @@ class BlazePose:
     joint_names = BLAZEPOSE_33.output_joints() + tuple(
         j for j in BLAZEPOSE_33.joints if j not in BLAZEPOSE_33.output_joints())
 
-    def __init__(self, min_detection_score: float = 0.5, min_tracking_score: float = 0.5, threads: int = 1,
-                 models: Path | None = None):
+    def __init__(self, conf: DetectConfig | None = None, models: Path | None = None):
+        conf = DetectConfig() if conf is None else conf
         models = Path(models) if models is not None else MODELS
-        self.detector = TfliteModel(models / DETECTOR_FILE, threads)
-        self.landmarker = TfliteModel(models / LANDMARK_FILE, threads)
-        self.min_detection_score = min_detection_score
-        self.min_tracking_score = min_tracking_score
+        self.detector = TfliteModel(models / DETECTOR_FILE, conf.threads)
+        self.landmarker = TfliteModel(models / LANDMARK_FILE, conf.threads)
+        self.min_detection_score = conf.min_detection_score
+        self.min_tracking_score = conf.min_tracking_score
         self._anchors = geo.ssd_anchors()
         self._order = BLAZEPOSE_33.indices(self.joint_names)
         lm = self.landmarker

@@ -1,4 +1,8 @@
-"""The ``[detect]`` config table: footage -> 2D joint tracks per camera."""
+"""The detect settings (``mitori detect``'s flags): footage -> 2D joint tracks per camera.
+
+The one home of their defaults: the CLI's flags default to "not given" and library functions take the config
+object (:class:`~capture.detect.blazepose.BlazePose`, :func:`~capture.detect.run.detect_footage`).
+"""
 
 from __future__ import annotations
 

@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from base.errors import ConfigError
+from base.files import atomic_path
 from capture.detect.backend import PoseBackend
 from capture.detect.config import DetectConfig
 from capture.detect.contact_sheet import Thumbnails, sample_frames, write_contact_sheet
 from capture.detect.sides import fix_sides
 from capture.detect.tracking import PeopleTracks, track_people
-from base.errors import ConfigError
-from base.files import atomic_path
 from capture.footage import Footage, open_footage
 
 log = logging.getLogger(__name__)
@@ -44,7 +44,7 @@ def make_backend(conf: DetectConfig) -> PoseBackend:
     if conf.backend == "blazepose":
         from capture.detect.blazepose import BlazePose
 
-        return BlazePose(conf.min_detection_score, conf.min_tracking_score, conf.threads)
+        return BlazePose(conf)
     module, sep, attr = conf.backend.partition(":")
     if not sep:
         raise ConfigError(f"detect.backend = {conf.backend!r}: expected 'blazepose' or 'module:factory'")

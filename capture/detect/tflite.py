@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from base.errors import ConfigError, InputError
-from base.files import quiet_fd2 as quiet_stderr
+from base.files import quiet_fd2
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +31,7 @@ class TfliteModel:
         FileNotFoundError, InputError: the model file is missing or not a model.
     """
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1):
+    def __init__(self, path: str | os.PathLike, threads: int):
         try:
             from ai_edge_litert.interpreter import Interpreter
         except ImportError:
@@ -40,7 +40,7 @@ class TfliteModel:
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: model file not found")
-        with quiet_stderr():      # LiteRT announces its XNNPACK delegate on file descriptor 2
+        with quiet_fd2():      # LiteRT announces its XNNPACK delegate on file descriptor 2
             try:
                 self._interpreter = Interpreter(model_path=str(self.path), num_threads=int(threads))
                 self._interpreter.allocate_tensors()

@@ -88,7 +88,7 @@ def _assign(last: list[People | None], found: People) -> list[int | None]:
     return chosen
 
 
-def track_people(frames: Iterable[tuple[int, np.ndarray]], backend: PoseBackend, people: int = 1,
+def track_people(frames: Iterable[tuple[int, np.ndarray]], backend: PoseBackend, people: int,
                  on_frame: Callable[[int, np.ndarray], None] | None = None,
                  times_s: Sequence[float] | None = None) -> PeopleTracks:
     """Run ``backend`` over ``frames`` and keep ``people`` persons, each in its own slot over time.

@@ -22,17 +22,20 @@ def add_parser(sub) -> None:
                     "contact sheet of sampled frames with the skeleton (left green, right red).")
     p.add_argument("inputs", nargs="+", type=Path, metavar="VIDEO_OR_FOLDER", help="video files or image folders")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="folder for the keypoint files")
-    p.add_argument("--start", type=int, default=0, help="first frame (0-based frame number; default 0)")
+    # Flags left out take the DetectConfig defaults (capture/detect/config.py, the one home of each default).
+    p.add_argument("--start", type=int, default=None, help="first frame, a 0-based frame number (default: the first)")
     p.add_argument("--stop", type=int, default=None, help="stop before this frame (default: the end)")
-    p.add_argument("--step", type=int, default=1, help="detect every STEP-th frame (default 1)")
+    p.add_argument("--step", type=int, default=None, help="detect every STEP-th frame (default: every frame)")
     p.add_argument("--fps", type=float, default=None,
                    help="frame rate overriding the video's (default: the container's; 30 for image folders, warned)")
-    p.add_argument("--people", type=int, default=1, help="people kept per frame, each with a stable index (default 1)")
-    p.add_argument("--contact-sheet", action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument("--people", type=int, default=None,
+                   help="people kept per frame, each with a stable index (default: one)")
+    p.add_argument("--contact-sheet", action=argparse.BooleanOptionalAction, default=None,
                    help="write DIR/<stem>.png for checking the detections by eye (default: yes)")
-    p.add_argument("--backend", default="blazepose",
-                   help="blazepose, or module:factory for your own detector (see docs/detection.md)")
-    p.add_argument("--threads", type=int, default=1, help="CPU threads per model in each process (default 1)")
+    p.add_argument("--backend", default=None,
+                   help="blazepose (the default), or module:factory for your own detector (see docs/detection.md)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads per model in each process (default: one; inputs run in parallel processes)")
     p.add_argument("-j", "--jobs", type=int, default=None,
                    help="inputs detected in parallel processes (default: the CPU count)")
     p.set_defaults(run=run)
@@ -44,7 +47,7 @@ def settings(args: argparse.Namespace):
 
     from capture.detect.config import DetectConfig
 
-    values = {key: getattr(args, key) for key in _FLAGS}
+    values = {key: getattr(args, key) for key in _FLAGS if getattr(args, key) is not None}
     try:
         conf = DetectConfig(**values)
     except ValidationError as exc:

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.keypoints import read_detections
 from base.joints import COCO17
+from capture.keypoints import read_detections
 from mitori.cli import main
 
 FRAMES = Path(__file__).resolve().parents[1] / "data" / "pose2sim_demo_frames"
@@ -161,6 +161,17 @@ def test_duplicate_stems(tmp_path, capsys):
 def test_bad_flags_exit_2(tmp_path, capsys, flags, message):
     video = spot_video(tmp_path / "spot.avi", frames=2)
     _fails([video, "-o", tmp_path / "out", *flags], 2, message, capsys)
+
+
+def test_flags_left_out_are_the_schema_defaults():
+    from capture.detect.config import DetectConfig
+    from mitori.cli import build_parser
+    from mitori.commands.detect import settings
+
+    assert settings(build_parser().parse_args(["detect", "cam01.mp4", "-o", "out"])) == DetectConfig()
+    given = settings(build_parser().parse_args(["detect", "cam01.mp4", "-o", "out", "--people", "2", "--step", "3",
+                                                "--no-contact-sheet", "--threads", "2"]))
+    assert given == DetectConfig(people=2, step=3, contact_sheet=False, threads=2)
 
 
 def test_help(capsys):
