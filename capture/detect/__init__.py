@@ -2,15 +2,18 @@
 time, left/right consistency, keypoint files and contact sheets.
 
 :func:`detect_footage` does one video or image folder; :func:`detect_all` several, in parallel processes.
-BlazePose needs the LiteRT runtime (``pip install 'mitori[detect]'``), imported only when it is made.
+BlazePose needs the LiteRT runtime (``pip install 'mitori[detect]'``), imported only when it is made. Names
+load on first use, so ``import capture.detect`` imports neither OpenCV nor LiteRT.
 """
 
-from capture.detect.backend import People, PoseBackend
-from capture.detect.batch import detect_all
-from capture.detect.config import DetectConfig
-from capture.detect.run import detect_footage, make_backend
-from capture.detect.sides import find_swaps, fix_sides
-from capture.detect.tracking import PeopleTracks, track_people
+from base.lazy import lazy_exports
 
-__all__ = ["DetectConfig", "People", "PeopleTracks", "PoseBackend", "detect_all", "detect_footage", "find_swaps",
-           "fix_sides", "make_backend", "track_people"]
+_EXPORTS = {
+    "People": "capture.detect.backend", "PoseBackend": "capture.detect.backend",
+    "detect_all": "capture.detect.batch", "DetectConfig": "capture.detect.config",
+    "detect_footage": "capture.detect.run", "make_backend": "capture.detect.run",
+    "find_swaps": "capture.detect.sides", "fix_sides": "capture.detect.sides",
+    "PeopleTracks": "capture.detect.tracking", "track_people": "capture.detect.tracking",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

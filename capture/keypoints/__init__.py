@@ -6,8 +6,8 @@ first use.
 
 from base.lazy import lazy_exports
 
-_LAYOUTS = ("BODY_25", "BODY_25B", "COCO_17", "COCO_18", "HALPE_26", "LAYOUTS", "KeypointLayout", "get_layout",
-            "layout_for_size")
+_LAYOUTS = ("BLAZEPOSE_33", "BODY_25", "BODY_25B", "COCO_17", "COCO_18", "HALPE_26", "LAYOUTS", "KeypointLayout",
+            "get_layout", "layout_for_size")
 _EXPORTS = {
     **{name: "capture.keypoints.layouts" for name in _LAYOUTS},
     "CANONICAL_ORDER": "base.joints", "canonical_name": "base.joints",

@@ -14,7 +14,8 @@ from base.joints import COCO17
 
 PROJECT = ("base", "capture", "triangulate", "teaching", "match", "mitori")
 #: Libraries a start-up must not pay for unless its command needs them.
-HEAVY = ("numpy", "scipy", "h5py", "cv2", "matplotlib", "pydantic", "tqdm", "ezc3d", "pycolmap", "distributed")
+HEAVY = ("numpy", "scipy", "h5py", "cv2", "matplotlib", "pydantic", "tqdm", "ezc3d", "pycolmap", "distributed",
+         "ai_edge_litert")
 
 _PROBE = """
 import json, sys
@@ -43,8 +44,14 @@ def test_help_loads_only_the_cli():
     project, heavy = _cli("--help")
     assert heavy == set()
     assert project == {"base", "base.errors", "base.files", "mitori", "mitori.cli", "mitori.commands",
-                       *(f"mitori.commands.{c}" for c in ("calibrate", "common", "demo", "init", "match", "run",
-                                                          "teach", "triangulate"))}
+                       *(f"mitori.commands.{c}" for c in ("calibrate", "common", "demo", "detect", "init", "match",
+                                                          "run", "teach", "triangulate"))}
+
+
+def test_detect_help_loads_neither_the_detector_nor_opencv():
+    project, heavy = _cli("detect", "--help")
+    assert heavy == set()
+    assert not {m for m in project if m.split(".")[0] == "capture"}
 
 
 def test_config_schema_loads_only_the_stages_config_modules():
