@@ -17,8 +17,9 @@ Tables:
 3. leave-one-camera-out error: the 12 limb joints triangulated from 3 cameras (observations with score >= 0.3),
    projected into the 4th, median pixel distance to that camera's own detections (score >= 0.3); mean over
    the 4 choices. For these detections, for them without the left/right correction, and for the shipped
-   OpenPose JSON; plain unweighted DLT (the baseline) and confidence-weighted DLT. Floors: detection >= 98 % of frames per camera, >= 15 frames/s, and the
-   BlazePose error no worse than OpenPose's.
+   OpenPose JSON; plain unweighted DLT (the baseline) and confidence-weighted DLT (both without the robust gate
+   or Gauss-Newton steps). Floors: detection >= 98 % of frames per camera, >= 15 frames/s, and the BlazePose
+   error no worse than OpenPose's.
 """
 
 from __future__ import annotations
@@ -34,17 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
+from base.joints import LIMB_JOINTS
 from capture.cameras.group import CameraGroup
 from capture.detect.batch import detect_all
 from capture.detect.config import DetectConfig
 from capture.detect.run import detect_footage
 from capture.footage import match_calibration_size
 from capture.keypoints import read_tracks
-from base.joints import LIMB_JOINTS
-from triangulate import triangulate
+from triangulate.config import TriangulateConfig
+from triangulate.points import triangulate
 
 CAMERAS = ("cam01", "cam02", "cam03", "cam04")
 MIN_SCORE = 0.3
+PLAIN_DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)     # the linear DLT, no gate, no refinement
 
 
 def cache_dir() -> Path:
@@ -107,7 +110,7 @@ def leave_one_out(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, weigh
     for held in range(len(cameras)):
         rest = [c for c in range(len(cameras)) if c != held]
         xyz = triangulate(cameras.subset([cameras.names[c] for c in rest]), xy[rest],
-                          score[rest] * good[rest] if weighted else None)
+                          score[rest] * good[rest] if weighted else None, PLAIN_DLT)
         seen = cameras.subset([cameras.names[held]]).project(xyz)[0]
         d = np.linalg.norm(seen - xy[held], axis=-1)
         out.append(float(np.nanmedian(d)))

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.keypoints.layouts import BLAZEPOSE_33
 from base.joints import LIMB_JOINTS
+from capture.keypoints.layouts import BLAZEPOSE_33
 
 pytest.importorskip("ai_edge_litert")
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from capture.detect.sides import find_swaps, fix_sides, side_groups
 from base.joints import COCO17, mirror_name
+from capture.detect.sides import find_swaps, fix_sides, side_groups
 
 NAMES = COCO17 + ("left_big_toe", "right_big_toe")
 F = 100

@@ -6,10 +6,10 @@ import warnings
 
 import numpy as np
 import pytest
+from fake_pose import JOINTS, ScriptedBackend, person
 
 from capture.detect.backend import People
 from capture.detect.tracking import merge_duplicates, track_people
-from fake_pose import JOINTS, ScriptedBackend, person
 
 IMAGE = np.zeros((10, 10, 3), np.uint8)
 
