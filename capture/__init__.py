@@ -1,8 +1,10 @@
 """Stage 1 — capture: cameras, their calibration, and 2D joint tracks.
 
 ``capture.cameras``: the camera model (:class:`CameraGroup`), lens distortion, projection and calibration files
-(Anipose TOML, OpenCV YAML). ``capture.calibration``: boards, intrinsics, rig calibration with bundle adjustment,
-reports. ``capture.keypoints``: readers of detector outputs and layouts into :class:`Tracks2D`. Every name below
+(Anipose TOML, OpenCV YAML). ``capture.footage``: image and video files, read once for every use.
+``capture.calibration``: boards, intrinsics, rig calibration with bundle adjustment, reports.
+``capture.keypoints``: readers of detector outputs and layouts into :class:`Tracks2D`. ``capture.detect``: a pose
+detector (BlazePose) on footage -> keypoint files. Every name below
 is loaded on first use, so ``import capture`` imports neither OpenCV nor scipy.
 """
 
