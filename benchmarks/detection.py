@@ -43,6 +43,7 @@ from capture.detect.run import detect_footage
 from capture.footage import match_calibration_size
 from capture.keypoints import read_tracks
 from triangulate.config import TriangulateConfig
+from triangulate.people import choose_people
 from triangulate.points import triangulate
 
 CAMERAS = ("cam01", "cam02", "cam03", "cam04")
@@ -145,16 +146,18 @@ def main() -> None:
         policy = match_calibration_size(s["image_wh"], cameras.image_wh[cameras.names.index(name)], name)
         if policy.warning:
             print(f"note: {policy.warning}")
-    ours = read_tracks({n: out / f"{c}.npz" for n, c in zip(cameras.names, CAMERAS)}, fps=60.0,
-                       joints=LIMB_JOINTS, cameras=cameras)
-    openpose = read_tracks({n: old / "pose" / f"cam{k + 1}_json" for k, n in enumerate(cameras.names)}, fps=60.0,
-                           layout="BODY_25B", joints=LIMB_JOINTS, cameras=cameras)
+    # people across views chosen by geometry, as mitori triangulate reads them (the OpenPose JSON has frames
+    # with several people; BlazePose keeps one)
+    common = dict(fps=60.0, joints=LIMB_JOINTS, cameras=cameras, choose_people=choose_people)
+    ours = read_tracks({n: out / f"{c}.npz" for n, c in zip(cameras.names, CAMERAS)}, **common)
+    openpose = read_tracks({n: old / "pose" / f"cam{k + 1}_json" for k, n in enumerate(cameras.names)},
+                           layout="BODY_25B", **common)
     sets = [("BlazePose (mitori)", ours), ("OpenPose JSON", openpose)]
     if not args.skip_baselines:
         raw = out / "baselines" / "sides_as_detected"
         detect_all(videos, raw, DetectConfig(fix_sides=False, contact_sheet=False), jobs=args.jobs, progress=False)
         files = {n: raw / f"{c}.npz" for n, c in zip(cameras.names, CAMERAS)}
-        sets.insert(1, ("BlazePose, L/R as found", read_tracks(files, fps=60.0, joints=LIMB_JOINTS, cameras=cameras)))
+        sets.insert(1, ("BlazePose, L/R as found", read_tracks(files, **common)))
     print(f"\nleave-one-camera-out error (px, median per held-out camera; 12 limb joints, score >= {MIN_SCORE})")
     print(f"{'detections':<24} {'triangulation':<14} " + " ".join(f"{n:>7}" for n in cameras.names) + f" {'mean':>7}")
     for label, tracks in sets:
