@@ -17,6 +17,7 @@ from base.poses import centers as pose_centers
 from capture.cameras.anipose_toml import read_camera_tables, save_calibration
 from capture.cameras.distortion import undistort_fisheye, undistort_pinhole
 from capture.cameras.projection import normalised, to_pixels
+from capture.cameras.qualisys import is_qualisys_path, read_qualisys
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,8 +137,9 @@ class CameraGroup:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "CameraGroup":
-        """Read an Anipose/Pose2Sim calibration TOML; see :mod:`capture.cameras.anipose_toml`."""
-        return cls(**read_camera_tables(path))
+        """Read an Anipose/Pose2Sim calibration TOML (:mod:`capture.cameras.anipose_toml`), or a Qualisys
+        ``.qca`` / ``.qca.txt`` (:mod:`capture.cameras.qualisys`, raw distortion coefficients)."""
+        return cls(**(read_qualisys(path) if is_qualisys_path(path) else read_camera_tables(path)))
 
     def save(self, path: str | os.PathLike, metadata: dict | None = None) -> None:
         """Write an Anipose/Pose2Sim calibration TOML atomically; see :mod:`capture.cameras.anipose_toml`."""
@@ -145,10 +147,19 @@ class CameraGroup:
 
 
 def load_calibration(path: str | os.PathLike) -> CameraGroup:
-    """Read an Anipose/Pose2Sim calibration TOML into a :class:`CameraGroup`, cameras in file order.
+    """Read an Anipose/Pose2Sim calibration TOML into a :class:`CameraGroup`, cameras in file order; a name
+    ending ``.qca`` or ``.qca.txt`` is read by :func:`load_qualisys` (raw distortion coefficients).
 
     Raises:
         FileNotFoundError: no such file.
         ConfigError: unparsable TOML, a missing key, a wrong shape or a non-numeric value (names table and key).
     """
     return CameraGroup.load(path)
+
+
+def load_qualisys(path: str | os.PathLike, distortion: str = "raw") -> CameraGroup:
+    """Read a Qualisys ``.qca`` calibration into a :class:`CameraGroup` (see :mod:`capture.cameras.qualisys`).
+
+    ``distortion="pose2sim"`` divides k1, k2, p1, p2 by 64 as Pose2Sim's converter does.
+    """
+    return CameraGroup(**read_qualisys(path, distortion))

@@ -16,7 +16,8 @@ def add_parser(sub) -> None:
                     "NAME=PATH): an OpenPose JSON folder, a COCO-style .json, a DeepLabCut .csv/.h5, a plain "
                     ".csv/.npz; or one tracks .npz holding every camera (xy (C, F, J, 2), score, joint_names, "
                     "camera_names, fps). Writes the motion and a quality report (OUT with suffix .json).")
-    p.add_argument("--calibration", type=Path, required=True, help="Anipose/Pose2Sim calibration TOML")
+    p.add_argument("--calibration", type=Path, required=True,
+                   help="Anipose/Pose2Sim calibration TOML, or a Qualisys .qca / .qca.txt")
     p.add_argument("--keypoints", nargs="+", required=True, metavar="[NAME=]PATH",
                    help="keypoint sources, one per camera (or one tracks .npz with every camera)")
     p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
