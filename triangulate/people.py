@@ -82,6 +82,7 @@ def choose_people(xy: np.ndarray, score: np.ndarray, cameras: CameraGroup | None
     confidence = score.sum(-1)                                          # (C, F, P)
     frames, cams = np.arange(f), np.arange(c)[:, None]
     best, best_key = np.argmax(confidence, axis=2), np.full(f, -np.inf)
+    present = np.isfinite(xy).all(-1).any(-1)                           # (C, F, P)
     for anchor in range(c):
         for person in range(p):
             chosen = _hypothesis(cameras, xy, anchor, person)
@@ -89,7 +90,9 @@ def choose_people(xy: np.ndarray, score: np.ndarray, cameras: CameraGroup | None
             total = confidence[cams, frames[None], chosen].sum(0)
             # consistent hypotheses rank above all others by confidence; the rest by (negative) error
             key = np.where(err <= CONSISTENT_PX, 1e6 + total, np.where(np.isfinite(err), -err, -np.inf))
-            better = key > best_key
+            # a hypothesis anchored on an absent person would drop the anchor camera and could win as
+            # "consistent" only because one camera fewer disagrees
+            better = (key > best_key) & present[anchor, :, person]
             best = np.where(better[None], chosen, best)
             best_key = np.where(better, key, best_key)
     return best

@@ -53,3 +53,20 @@ def test_read_tracks_openpose_several_people(tmp_path, rng):
     tracks = read_tracks([tmp_path / f"cam{k}" for k in range(3)], layout=COCO_17, cameras=rig, fps=60.0)
     assert tracks.camera_names == rig.names[:3]
     np.testing.assert_allclose(tracks.xy, a, atol=1e-9)
+
+
+def test_a_miscalibrated_camera_keeps_its_only_person(rng):
+    """The Pose2Sim demo's case: camera 0 sees a bystander, camera 3 (off by 86 px, like a drifted
+    calibration) sees only the athlete. Choosing camera 3's absent (NaN-padded) slot made the other three
+    cameras "consistent" and dropped camera 3's detections in all 30 frames; an absent person never anchors a
+    choice now."""
+    rig, athlete, a, b = _scene(rng)
+    c, f, j, _ = a.shape
+    a = a.copy()
+    a[3] += np.array([80.0, -32.0])                                  # median 4-camera error 23 px > 15
+    xy = np.full((c, f, 2, j, 2), np.nan)
+    xy[:, :, 0] = a
+    xy[0, :, 1] = b[0]
+    score = np.where(np.isfinite(xy).all(-1), 0.8, 0.0)
+    chosen = choose_people(xy, score, rig)
+    assert (chosen == 0).all()
