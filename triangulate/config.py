@@ -63,3 +63,8 @@ class TriangulateConfig(StageConfig):
     def bone_sigma_m(self) -> float:
         """``bone_sigma_mm`` in metres."""
         return self.bone_sigma_mm / 1000.0
+
+
+#: The plain linear DLT (no robust gate, no Gauss-Newton step): the baseline of the benchmarks and the
+#: leave-one-camera-out yardstick, and the inner triangulation of camera sync.
+PLAIN_DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)
