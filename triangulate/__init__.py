@@ -12,6 +12,8 @@ _EXPORTS = {
     "butterworth": "triangulate.filters", "fill_gaps": "triangulate.filters", "savitzky_golay": "triangulate.filters",
     "Motion3D": "triangulate.motion", "refine_clip": "triangulate.refine",
     "triangulate_tracks": "triangulate.reconstruct", "TriangulateConfig": "triangulate.config",
+    "SyncConfig": "triangulate.config", "sync_tracks": "triangulate.sync", "load_offsets": "triangulate.offsets",
+    "save_offsets": "triangulate.offsets", "apply_offsets": "triangulate.offsets",
     "read_motion": "triangulate.formats", "write_motion": "triangulate.formats",
 }
 __all__ = sorted(_EXPORTS)

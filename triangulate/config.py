@@ -1,6 +1,8 @@
-"""The ``[triangulate]`` config table: every default of the triangulate stage lives here.
+"""The ``[triangulate]`` config table, and camera sync's (:class:`SyncConfig`): every default of the triangulate
+stage lives here.
 
-The library reads its settings from this object (``triangulate(..., conf)``, ``refine_clip(..., conf)``).
+The library reads its settings from these objects (``triangulate(..., conf)``, ``refine_clip(..., conf)``,
+``sync_tracks(..., conf)``).
 ``huber_px`` of earlier versions is read as ``loss_scale_px`` (with ``loss = "huber"``, the default).
 """
 
@@ -64,6 +66,24 @@ class TriangulateConfig(StageConfig):
         """``bone_sigma_mm`` in metres."""
         return self.bone_sigma_mm / 1000.0
 
+
+
+class SyncConfig(StageConfig):
+    """How per-camera time offsets are found from the subject's motion (``mitori sync``, :mod:`triangulate.sync`)."""
+
+    reference: str = Field("", description="camera whose clock the others are aligned to (empty: the first camera)")
+    max_offset_frames: float = Field(20.0, gt=0.0, description="largest offset searched either way (reference "
+                                     "frames)")
+    min_score: float = Field(0.3, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
+    smoothing_frames: float = Field(1.0, ge=0.5, le=5.0, description="std of the Gaussian kernel the tracks are "
+                                    "read through (frames of the slowest camera)")
+    max_uncertainty_frames: float = Field(0.25, gt=0.0, description="an offset less certain than this (one "
+                                          "standard deviation, frames) is reported as ambiguous")
+    min_motion_px: float = Field(0.2, ge=0.0, description="a camera whose joints move less than this (median "
+                                 "px per frame) is reported as ambiguous")
+    sweeps: int = Field(3, ge=1, le=10, description="rounds of refining each camera's offset with the others fixed")
+    max_frames: int = Field(1500, ge=10, description="reference frames the refinement is evaluated on (evenly "
+                            "spaced when there are more)")
 
 #: The plain linear DLT (no robust gate, no Gauss-Newton step): the baseline of the benchmarks and the
 #: leave-one-camera-out yardstick, and the inner triangulation of camera sync.

@@ -15,6 +15,7 @@ from capture.cameras.group import CameraGroup
 from capture.keypoints import read_tracks
 from triangulate.config import TriangulateConfig
 from triangulate.motion import save_motion_npz
+from triangulate.offsets import apply_offsets, load_offsets
 from triangulate.people import choose_people
 from triangulate.reconstruct import triangulate_tracks
 
@@ -24,7 +25,7 @@ KeypointSources = str | os.PathLike | Sequence[str | os.PathLike] | Mapping[str,
 
 
 def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, output: Path, name: str = "motion",
-         *, layout: str | None = None, fps: float = 30.0) -> Path:
+         *, layout: str | None = None, fps: float = 30.0, offsets: Path | None = None) -> Path:
     """Triangulate keypoints with the cameras of ``calibration``; write ``output`` and ``output`` + ``.json``.
 
     Args:
@@ -40,12 +41,18 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
         name: the motion's name.
         layout: keypoint layout of OpenPose / COCO-style sources (default: by keypoint count).
         fps: frame rate of detector outputs, which do not record it (tracks ``.npz`` files do).
+        offsets: an ``offsets.json`` (:mod:`triangulate.offsets`): the cameras are resampled onto the
+            reference camera's timeline first, at the frame rates recorded in it.
 
     Raises:
         FileNotFoundError, ConfigError, InputError: unreadable or inconsistent inputs (names the file).
     """
     cameras = CameraGroup.load(calibration)
+    timing = load_offsets(offsets) if offsets is not None else None
     tr = read_tracks(tracks, fps=fps, layout=layout, cameras=cameras, choose_people=choose_people)
+    if timing is not None:
+        tr = apply_offsets(tr, timing, source=offsets)
+        log.info("resampled the cameras onto the timeline of %s (%s)", timing.reference, offsets)
     motion, quality = triangulate_tracks(cameras, tr, name=name, conf=conf)
     output = Path(output)
     report = dict(quality["summary"], camera_names=list(tr.camera_names), config=conf.model_dump(mode="json"))

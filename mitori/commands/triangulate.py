@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
                                                   "COCO_18, COCO_17, HALPE_26 (default: by keypoint count)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of detector outputs (default: 30)")
+    p.add_argument("--offsets", type=Path, default=None,
+                   help="offsets.json from mitori sync: every camera is resampled onto the reference camera's "
+                        "timeline (its frame rates are the ones recorded there) before triangulating")
     p.add_argument("--robust", action=argparse.BooleanOptionalAction, default=None,
                    help="drop inconsistent cameras per point (default: triangulate.robust)")
     p.add_argument("--smooth", action=argparse.BooleanOptionalAction, default=None,
@@ -68,5 +71,5 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ConfigError(f"--layout: {exc}") from None
     main(conf, args.calibration, keypoint_sources(args.keypoints), args.output, args.name or args.output.stem,
-         layout=layout, fps=args.fps)
+         layout=layout, fps=args.fps, offsets=args.offsets)
     return 0
