@@ -9,7 +9,7 @@ A ``.qca`` holds one ``<camera>`` per camera under ``<calibration><cameras>``::
                  radialDistortion1..3=".." tangentalDistortion1..2=".."/>
     </camera>
 
-Conventions (those of Pose2Sim's converter, which this reader reproduces to 1e-15 on the demo file):
+Conventions (those of Pose2Sim's converter, which this reader reproduces to 1.4e-15 on the demo file):
 
 - pixel quantities are sub-pixels, 64 per pixel: ``fx = focalLengthU / 64``; the principal point is
   ``centerPointU / 64 - fov_video.left`` (and V / top), since the video image is a window of the sensor;
@@ -20,12 +20,14 @@ Conventions (those of Pose2Sim's converter, which this reader reproduces to 1e-1
   ``cam_from_world = diag(1, -1, -1) [M | -M C]``, in metres.
 
 Distortion: the file's ``k1, k2, p1, p2`` (and ``k3``) are used as they are (``distortion="raw"``, the
-default). Pose2Sim's converter divides ``k1, k2, p1, p2`` by 64 like the pixel quantities; on the demo's
-checkerboard images that reading is the less consistent one (see ``docs/qualisys.md``): OpenCV fitting
-``k1, k2`` with the Qualisys focal length and principal point held fixed finds k1 = -0.022..-0.085,
-k2 = 0.03..0.33, the magnitude of the raw values (k1 ~ -0.047, k2 ~ 0.137), not of the divided ones
-(-0.0007, 0.002); the raw reading reprojects the board corners better in 3 of 4 cameras. Pass
-``distortion="pose2sim"`` to reproduce Pose2Sim's TOML.
+default). Pose2Sim's converter divides ``k1, k2, p1, p2`` by 64 like the pixel quantities; the demo's
+checkerboard images support the raw values (``docs/qualisys.md``, ``benchmarks/real_pose2sim.py``): OpenCV
+fitting ``k1, k2`` with the Qualisys focal length and principal point held fixed finds k1 = -0.022..-0.085,
+k2 = 0.03..0.33 in the 4 cameras, the magnitude of the raw values (k1 ~ -0.047, k2 ~ 0.137), not of the
+divided ones (-0.0007, 0.002, i.e. no distortion); with the board poses free the raw reading reprojects the
+corners better in 3 of 4 cameras (by 0.03-0.06 px: the boards stay near the centre, where the readings differ
+by 0.2-0.55 px; at the image corners they differ by 5-9 px). Pass ``distortion="pose2sim"`` to reproduce
+Pose2Sim's TOML.
 
 Errors are ``ConfigError`` (exit code 2) naming the file, the camera and the attribute. This module reads the
 fields of a camera group; :func:`capture.cameras.group.load_qualisys` (and ``CameraGroup.load`` /

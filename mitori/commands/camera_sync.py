@@ -23,11 +23,11 @@ def add_parser(sub) -> None:
                     "applies it. A camera's offset is positive when it started recording after the reference.")
     p.add_argument("--calibration", type=Path, required=True,
                    help="Anipose/Pose2Sim calibration TOML, or a Qualisys .qca / .qca.txt")
-    p.add_argument("--keypoints", nargs="+", required=True, metavar="[NAME=]PATH",
+    p.add_argument("--keypoints", nargs="+", action="extend", required=True, metavar="[NAME=]PATH",
                    help="keypoint sources, one per camera, as for mitori triangulate")
     p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
                                                   "COCO_18, COCO_17, HALPE_26 (default: by keypoint count)")
-    p.add_argument("--fps", nargs="+", default=None, metavar="FPS|NAME=FPS",
+    p.add_argument("--fps", nargs="+", action="extend", default=None, metavar="FPS|NAME=FPS",
                    help="frame rate of every camera, or per camera (NAME=FPS ...; cameras at different rates are "
                         "aligned by time) (default: a tracks .npz's own; 30 for detector outputs, with a warning)")
     p.add_argument("--reference", default=None, help="camera whose clock the others follow (default: the first)")

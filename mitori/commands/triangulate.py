@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
                     "camera_names, fps). Writes the motion and a quality report (OUT with suffix .json).")
     p.add_argument("--calibration", type=Path, required=True,
                    help="Anipose/Pose2Sim calibration TOML, or a Qualisys .qca / .qca.txt")
-    p.add_argument("--keypoints", nargs="+", required=True, metavar="[NAME=]PATH",
+    p.add_argument("--keypoints", nargs="+", action="extend", required=True, metavar="[NAME=]PATH",
                    help="keypoint sources, one per camera (or one tracks .npz with every camera)")
     p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
                                                   "COCO_18, COCO_17, HALPE_26 (default: by keypoint count)")

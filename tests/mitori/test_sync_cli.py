@@ -86,3 +86,12 @@ def test_help():
     proc = _cli("sync", "--help")
     assert proc.returncode == 0 and "offsets.json" in proc.stdout and "--fps" in proc.stdout
     assert "--offsets" in _cli("triangulate", "--help").stdout
+
+
+def test_repeated_keypoints_flags_add_up(session, tmp_path):
+    """README writes ``--keypoints A --keypoints B``; argparse used to keep only the last one, silently."""
+    out, _, _, sources = session
+    proc = _cli("triangulate", "--calibration", out / "calib.toml", *[a for s in sources for a in ("--keypoints", s)],
+                "--fps", "60", "-o", tmp_path / "m.npz")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "m.json").read_text())["camera_names"] == ["cam_0", "cam_1", "cam_2", "cam_3"]
