@@ -81,7 +81,8 @@ def _corners(camera: str):
     found = []
     for path in data.checkerboard_images(camera):
         gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        ok, xy = cv2.findChessboardCorners(gray, (4, 7), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        ok, xy = cv2.findChessboardCorners(gray, (4, 7), flags=flags)
         if ok:
             criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
             found.append(cv2.cornerSubPix(gray, xy.reshape(-1, 1, 2), (5, 5), (-1, -1), criteria).reshape(-1, 2))
@@ -133,8 +134,8 @@ def distortion_table(tracks: Tracks2D) -> list[str]:
         reach = np.linalg.norm(on_board - raw.K[c, :2, 2], axis=1).max() / np.hypot(w / 2, h / 2)
         image_corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], dtype=float)
         k1, k2 = _fit_k1k2(raw.K[c], views, board, (int(w), int(h)))
-        lines.append(f"{name:<8} {len(views):>5} {reach:>5.2f} {_board_rms(raw.K[c], raw.dist[c], views, board):>10.3f} "
-                     f"{_board_rms(raw.K[c], divided.dist[c], views, board):>10.3f} {k1:>8.4f} {k2:>8.4f} "
+        rms_raw, rms_div = (_board_rms(raw.K[c], cams.dist[c], views, board) for cams in (raw, divided))
+        lines.append(f"{name:<8} {len(views):>5} {reach:>5.2f} {rms_raw:>10.3f} {rms_div:>10.3f} {k1:>8.4f} {k2:>8.4f} "
                      f"{raw.dist[c, 0]:>8.4f} {raw.dist[c, 1]:>8.4f} "
                      f"{np.median(_shift(raw, divided, c, on_board)):>14.2f} "
                      f"{_shift(raw, divided, c, image_corners).max():>12.1f}")
@@ -176,7 +177,8 @@ def keypoint_table(label: str, dets, tracks: Tracks2D, consistent: Tracks2D) -> 
     for c, name in enumerate(tracks.camera_names):
         s = tracks.score[c][:, limb]
         found = (s >= 0.3).any(1)
-        differs = ~((tracks.xy[c] == consistent.xy[c]) | np.isnan(tracks.xy[c]) & np.isnan(consistent.xy[c])).all((1, 2))
+        same = (tracks.xy[c] == consistent.xy[c]) | np.isnan(tracks.xy[c]) & np.isnan(consistent.xy[c])
+        differs = ~same.all((1, 2))
         lines.append(f"{name:<8} {tracks.n_frames:>6} {dets[c].xy.shape[1]:>10} {100 * found.mean():>8.1f} "
                      f"{s[s > 0].mean():>10.3f} {100 * (s >= 0.3).mean():>12.1f} {100 * differs.mean():>14.1f}")
     lines.append("  (other person %: frames where the person consistent across cameras, which mitori's reader "

@@ -8,7 +8,7 @@ import json
 import logging
 from pathlib import Path
 
-from mitori.commands.triangulate import keypoint_sources
+from mitori.commands.common import add_input_args, checked_inputs
 
 log = logging.getLogger(__name__)
 
@@ -21,12 +21,7 @@ def add_parser(sub) -> None:
                     "multi-view reprojection error. Writes offsets.json (offset in frames and seconds, a "
                     "confidence, a warning where the offset is ambiguous); `mitori triangulate --offsets` "
                     "applies it. A camera's offset is positive when it started recording after the reference.")
-    p.add_argument("--calibration", type=Path, required=True,
-                   help="Anipose/Pose2Sim calibration TOML, or a Qualisys .qca / .qca.txt")
-    p.add_argument("--keypoints", nargs="+", action="extend", required=True, metavar="[NAME=]PATH",
-                   help="keypoint sources, one per camera, as for mitori triangulate")
-    p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
-                                                  "COCO_18, COCO_17, HALPE_26 (default: by keypoint count)")
+    add_input_args(p, "keypoint sources, one per camera, as for mitori triangulate")
     p.add_argument("--fps", nargs="+", action="extend", default=None, metavar="FPS|NAME=FPS",
                    help="frame rate of every camera, or per camera (NAME=FPS ...; cameras at different rates are "
                         "aligned by time) (default: a tracks .npz's own; 30 for detector outputs, with a warning)")
@@ -58,13 +53,10 @@ def frame_rates(values: list[str] | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from base.errors import ConfigError
     from triangulate.config import SyncConfig
     from triangulate.sync_run import main
 
-    if not args.calibration.is_file():
-        raise ConfigError("calibration file not found", args.calibration)
-    sources = keypoint_sources(args.keypoints)
+    sources, layout = checked_inputs(args)
     fps = frame_rates(args.fps)
     if fps is None:
         if not (isinstance(sources, Path) and sources.suffix.lower() == ".npz"):
@@ -73,12 +65,6 @@ def run(args: argparse.Namespace) -> int:
     update = {k: v for k, v in (("reference", args.reference), ("max_offset_frames", args.max_offset_frames))
               if v is not None}
     conf = SyncConfig().model_copy(update=update)
-    try:
-        from capture.keypoints import get_layout
-
-        layout = get_layout(args.layout).name if args.layout else None
-    except ValueError as exc:
-        raise ConfigError(f"--layout: {exc}") from None
     output = main(conf, args.calibration, sources, args.output, layout=layout, fps=fps)
     print(_table(json.loads(output.read_text())))
     print(f"wrote {output}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mitori.commands.common import add_config_args
+from mitori.commands.common import add_config_args, add_input_args, checked_inputs
 
 
 def add_parser(sub) -> None:
@@ -16,12 +16,7 @@ def add_parser(sub) -> None:
                     "NAME=PATH): an OpenPose JSON folder, a COCO-style .json, a DeepLabCut .csv/.h5, a plain "
                     ".csv/.npz; or one tracks .npz holding every camera (xy (C, F, J, 2), score, joint_names, "
                     "camera_names, fps). Writes the motion and a quality report (OUT with suffix .json).")
-    p.add_argument("--calibration", type=Path, required=True,
-                   help="Anipose/Pose2Sim calibration TOML, or a Qualisys .qca / .qca.txt")
-    p.add_argument("--keypoints", nargs="+", action="extend", required=True, metavar="[NAME=]PATH",
-                   help="keypoint sources, one per camera (or one tracks .npz with every camera)")
-    p.add_argument("--layout", default=None, help="keypoint layout of OpenPose/COCO files: BODY_25, BODY_25B, "
-                                                  "COCO_18, COCO_17, HALPE_26 (default: by keypoint count)")
+    add_input_args(p, "keypoint sources, one per camera (or one tracks .npz with every camera)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of detector outputs (default: 30)")
     p.add_argument("--offsets", type=Path, default=None,
                    help="offsets.json from mitori sync: every camera is resampled onto the reference camera's "
@@ -37,21 +32,6 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def keypoint_sources(values: list[str]):
-    """``[NAME=]PATH`` arguments -> one path, a list of paths, or ``{name: path}``; ConfigError if mixed."""
-    from base.errors import ConfigError
-
-    named = [v.partition("=") for v in values]
-    if all(sep for _, sep, _ in named):
-        names = [n for n, _, _ in named]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"--keypoints: camera names repeat: {names}")
-        return {n: Path(p) for n, _, p in named}
-    if any(sep for _, sep, _ in named):
-        raise ConfigError("--keypoints: name every source (NAME=PATH) or none of them")
-    return Path(values[0]) if len(values) == 1 else [Path(v) for v in values]
-
-
 def run(args: argparse.Namespace) -> int:
     from base.errors import ConfigError
     from mitori.config import load_config
@@ -60,16 +40,9 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config, args.overrides)
     update = {k: v for k, v in (("robust", args.robust), ("smooth", args.smooth)) if v is not None}
     conf = config.triangulate.model_copy(update=update)
-    if not args.calibration.is_file():
-        raise ConfigError("calibration file not found", args.calibration)
+    sources, layout = checked_inputs(args)
     if not args.fps > 0:
         raise ConfigError(f"--fps: expected a positive frame rate, got {args.fps}")
-    try:
-        from capture.keypoints import get_layout
-
-        layout = get_layout(args.layout).name if args.layout else None
-    except ValueError as exc:
-        raise ConfigError(f"--layout: {exc}") from None
-    main(conf, args.calibration, keypoint_sources(args.keypoints), args.output, args.name or args.output.stem,
-         layout=layout, fps=args.fps, offsets=args.offsets)
+    main(conf, args.calibration, sources, args.output, args.name or args.output.stem, layout=layout, fps=args.fps,
+         offsets=args.offsets)
     return 0
