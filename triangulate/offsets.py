@@ -17,6 +17,7 @@ Only ``name`` and ``offset_s`` (or ``offset_frames`` with ``fps``) are required 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 from dataclasses import asdict, dataclass, field
@@ -30,6 +31,7 @@ from capture.keypoints.tracks2d import Tracks2D
 from triangulate.resample import frame_times, resample_linear
 
 FORMAT = "mitori-offsets"
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -183,6 +185,10 @@ def apply_offsets(tracks: Tracks2D, offsets: SyncResult, *, times: dict | None =
             f"the reference camera {offsets.reference!r} is not among the tracks' cameras"
         raise InputError(f"{what} (tracks: {list(tracks.camera_names)})", source)
     times = times or {}
+    doubtful = [c for c in offsets.ambiguous if c in tracks.camera_names]
+    if doubtful:
+        log.warning("%sapplying offsets that mitori sync flagged as ambiguous, for cameras %s",
+                    f"{source}: " if source else "", doubtful)
 
     def fps_of(name):
         fps = offsets[name].fps

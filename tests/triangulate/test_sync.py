@@ -87,6 +87,13 @@ def test_apply_offsets_shifts_whole_frames_exactly_and_interpolates_between():
         apply_offsets(tracks, SyncResult("cam_0", offsets.cameras[:2]), source="o.json")
 
 
+def test_applying_ambiguous_offsets_warns(caplog):
+    rig, tracks, _ = filmed([0.0, 0.0, 0.0, 0.0], noise_px=0.0, seed=3, duration_s=0.3)
+    flagged = SyncResult("cam_0", tuple(CameraOffset(n, 60.0, 0.0, ambiguous=n == "cam_2") for n in rig.names))
+    apply_offsets(tracks, flagged, source="o.json")
+    assert "o.json: applying offsets that mitori sync flagged as ambiguous, for cameras ['cam_2']" in caplog.text
+
+
 def test_offsets_file_round_trip(tmp_path):
     rig, tracks, _ = filmed([0.0, 2.5, -3.0, 1.0], seed=5)
     result = sync_tracks(rig, tracks)
