@@ -51,8 +51,8 @@ def test_sync_then_triangulate_with_offsets(session):
 
 def test_frame_rate_per_camera(session, tmp_path):
     out, rig, tracks, sources = session
-    proc = _cli("sync", "--calibration", out / "calib.toml", "--keypoints", *sources,
-                "--fps", "cam_0=60", "cam_1=60", "cam_2=60", "cam_3=120", "-o", tmp_path / "o.json")
+    proc = _cli("sync", "--calibration", out / "calib.toml", "--keypoints", *sources, "--max-offset-frames", 8,
+                "--fps", "cam_0=60", "cam_1=60", "--fps", "cam_2=60", "cam_3=120", "-o", tmp_path / "o.json")
     assert proc.returncode == 0, proc.stderr
     cam3 = json.loads((tmp_path / "o.json").read_text())["cameras"][3]
     assert cam3["fps"] == 120.0 and cam3["offset_frames"] == pytest.approx(2 * cam3["offset_s"] * 60, abs=1e-4)

@@ -45,8 +45,15 @@ def test_different_frame_rates_are_aligned_by_time():
     assert [c.offset_s for c in again.cameras] == [c.offset_s for c in result.cameras]
 
 
+@pytest.fixture(scope="module")
+def cam_2_first():
+    """Offsets against camera 2 (a sync takes ~1.5 s of CPU, so two tests share this one)."""
+    rig, tracks, _ = filmed([0.0, 2.0, -3.0, 5.0], seed=2)
+    return rig, tracks, sync_tracks(rig, tracks, SyncConfig(reference="cam_2"))
+
+
 def test_a_still_subject_is_ambiguous(caplog):
-    rig, tracks, _ = filmed([0.0, 3.2, -4.0, 1.5], still=True, seed=1)
+    rig, tracks, _ = filmed([0.0, 3.2, -4.0, 1.5], still=True, seed=1, duration_s=0.8)
     result = sync_tracks(rig, tracks)
     assert set(result.ambiguous) == {"cam_1", "cam_2", "cam_3"}
     for cam in result.cameras[1:]:
@@ -54,9 +61,8 @@ def test_a_still_subject_is_ambiguous(caplog):
     assert caplog.text.count("is ambiguous") == 3
 
 
-def test_reference_and_bad_input():
-    rig, tracks, _ = filmed([0.0, 2.0, -3.0, 5.0], seed=2)
-    result = sync_tracks(rig, tracks, SyncConfig(reference="cam_2"))
+def test_reference_and_bad_input(cam_2_first):
+    rig, tracks, result = cam_2_first
     assert result.reference == "cam_2" and result["cam_2"].offset_s == 0.0
     assert result["cam_0"].offset_frames == pytest.approx(3.0, abs=0.1)
     with pytest.raises(InputError, match="reference camera 'cam_9'"):
@@ -94,12 +100,11 @@ def test_applying_ambiguous_offsets_warns(caplog):
     assert "o.json: applying offsets that mitori sync flagged as ambiguous, for cameras ['cam_2']" in caplog.text
 
 
-def test_offsets_file_round_trip(tmp_path):
-    rig, tracks, _ = filmed([0.0, 2.5, -3.0, 1.0], seed=5)
-    result = sync_tracks(rig, tracks)
+def test_offsets_file_round_trip(tmp_path, cam_2_first):
+    rig, _, result = cam_2_first
     save_offsets(result, tmp_path / "offsets.json")
     doc = json.loads((tmp_path / "offsets.json").read_text())
-    assert doc["reference"] == "cam_0" and doc["cameras"][1]["offset_frames"] == pytest.approx(2.5, abs=0.1)
+    assert doc["reference"] == "cam_2" and doc["cameras"][3]["offset_frames"] == pytest.approx(8.0, abs=0.1)
     back = load_offsets(tmp_path / "offsets.json")
     assert back.names == rig.names
     np.testing.assert_allclose([c.offset_s for c in back.cameras], [c.offset_s for c in result.cameras],
