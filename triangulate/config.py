@@ -72,15 +72,19 @@ class SyncConfig(StageConfig):
     """How per-camera time offsets are found from the subject's motion (``mitori sync``, :mod:`triangulate.sync`)."""
 
     reference: str = Field("", description="camera whose clock the others are aligned to (empty: the first camera)")
-    max_offset_frames: float = Field(20.0, gt=0.0, description="largest offset searched either way (reference "
-                                     "frames)")
-    min_score: float = Field(0.3, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
-    smoothing_frames: float = Field(1.0, ge=0.5, le=5.0, description="std of the Gaussian kernel the tracks are "
-                                    "read through (frames of the slowest camera)")
-    max_uncertainty_frames: float = Field(0.25, gt=0.0, description="an offset less certain than this (one "
-                                          "standard deviation, frames) is reported as ambiguous")
-    min_motion_px: float = Field(0.2, ge=0.0, description="a camera whose joints move less than this (median "
-                                 "px per frame) is reported as ambiguous")
+    max_offset_frames: float = Field(20.0, gt=0.0, le=1000.0, allow_inf_nan=False,
+                                     description="largest offset searched either way (reference frames)")
+    min_score: float = Field(0.3, ge=0.0, le=1.0, allow_inf_nan=False,
+                             description="observations with a lower confidence are ignored")
+    smoothing_frames: float = Field(1.0, ge=0.5, le=5.0, allow_inf_nan=False,
+                                    description="std of the Gaussian kernel the tracks are read through (frames of "
+                                    "the slowest camera)")
+    max_uncertainty_frames: float = Field(0.25, gt=0.0, allow_inf_nan=False,
+                                          description="an offset less certain than this (one standard deviation, "
+                                          "frames) is reported as ambiguous")
+    min_motion_px: float = Field(0.2, ge=0.0, allow_inf_nan=False,
+                                 description="a camera whose joints move less than this (median px per frame) is "
+                                 "reported as ambiguous")
     sweeps: int = Field(3, ge=1, le=10, description="rounds of refining each camera's offset with the others fixed")
     max_frames: int = Field(1500, ge=10, description="reference frames the refinement is evaluated on (evenly "
                             "spaced when there are more)")

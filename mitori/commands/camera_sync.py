@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 from pathlib import Path
 
 from mitori.commands.common import add_input_args, checked_inputs
@@ -41,10 +42,10 @@ def frame_rates(values: list[str] | None):
     try:
         if len(values) == 1 and "=" not in values[0]:
             rates = float(values[0])
-            ok = rates > 0
+            ok = rates > 0 and math.isfinite(rates)
         else:
             rates = {name: float(rate) for name, _, rate in (v.partition("=") for v in values)}
-            ok = all(r > 0 for r in rates.values()) and all("=" in v for v in values)
+            ok = all(r > 0 and math.isfinite(r) for r in rates.values()) and all("=" in v for v in values)
     except ValueError:
         ok = False
     if not ok:

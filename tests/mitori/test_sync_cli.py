@@ -58,11 +58,20 @@ def test_frame_rate_per_camera(session, tmp_path):
     assert cam3["fps"] == 120.0 and cam3["offset_frames"] == pytest.approx(2 * cam3["offset_s"] * 60, abs=1e-4)
 
 
-@pytest.mark.parametrize("fps", [["0"], ["abc"], ["cam_0=60", "60"], ["cam_0=-1"]])
+@pytest.mark.parametrize("fps", [["0"], ["abc"], ["inf"], ["cam_0=60", "60"], ["cam_0=-1"], ["cam_0=nan"]])
 def test_bad_frame_rates_exit_2(session, tmp_path, fps):
     out, _, _, sources = session
     _one_line(_cli("sync", "--calibration", out / "calib.toml", "--keypoints", *sources, "--fps", *fps,
                    "-o", tmp_path / "o.json"), 2, "--fps")
+    assert not (tmp_path / "o.json").exists()
+
+
+@pytest.mark.parametrize("value, message", [("inf", "finite number"), ("1e9", "less than or equal to 1000"),
+                                            ("0", "greater than 0")])
+def test_bad_search_range_exits_2(session, tmp_path, value, message):
+    out, _, _, sources = session
+    _one_line(_cli("sync", "--calibration", out / "calib.toml", "--keypoints", *sources, "--fps", "60",
+                   "--max-offset-frames", value, "-o", tmp_path / "o.json"), 2, "max_offset_frames", message)
     assert not (tmp_path / "o.json").exists()
 
 
