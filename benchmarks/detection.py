@@ -42,13 +42,12 @@ from capture.detect.config import DetectConfig
 from capture.detect.run import detect_footage
 from capture.footage import match_calibration_size
 from capture.keypoints import read_tracks
-from triangulate.config import TriangulateConfig
+from triangulate.config import PLAIN_DLT
 from triangulate.people import choose_people
 from triangulate.points import triangulate
 
 CAMERAS = ("cam01", "cam02", "cam03", "cam04")
 MIN_SCORE = 0.3
-PLAIN_DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)     # the linear DLT, no gate, no refinement
 
 
 def cache_dir() -> Path:
