@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
+import threading
 
 from base.errors import MitoriError
 from mitori import __version__
@@ -42,8 +44,16 @@ def _fail(exc: Exception, code: int) -> int:
     return code
 
 
+def _interruptible() -> None:
+    """Make Ctrl+C (SIGINT) raise KeyboardInterrupt even when the process inherited it ignored: a shell starts
+    background jobs with SIGINT ignored, and Python then leaves it so, which made `mitori annotate` unstoppable."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
+    _interruptible()
     parser = build_parser()
     args = parser.parse_args(argv)
     _configure_logging(args.verbose)
