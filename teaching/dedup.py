@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from base.errors import ShapeError
 from base.joints import PARTS_8, LimbPart, Skeleton
+
+log = logging.getLogger(__name__)
 
 
 def body_axes(xyz: np.ndarray, joint_names, parts: tuple[LimbPart, ...] = PARTS_8) -> np.ndarray:
@@ -55,3 +59,34 @@ def remove_duplicates(xyz: np.ndarray, joint_names, threshold_m: float,
         if not moved < threshold_m:  # NaN compares False: kept
             kept.append(f)
     return np.array(kept, dtype=int)
+
+
+def jitter_mm(xyz: np.ndarray, joint_names, parts: tuple[LimbPart, ...] = PARTS_8) -> float:
+    """Median frame-to-frame second difference of the parts' joints, mm: how much they jump about.
+
+    For white noise of sigma per coordinate it is ~3.8 sigma; for smooth motion the acceleration times the frame
+    time squared (10 m/s^2 at 60 fps: 2.8 mm). NaN when fewer than 3 frames have the joints.
+
+    Args:
+        xyz: ``(F, J, 3)`` joints, metres, consecutive frames.
+        joint_names: ``(J,)`` names; must contain every part's joints.
+        parts: the parts whose joints are measured.
+    """
+    axes = body_axes(xyz, joint_names, parts)
+    second = np.linalg.norm(np.diff(axes, 2, axis=0), axis=-1)
+    second = second[np.isfinite(second)]
+    return float(1000.0 * np.median(second)) if second.size else float("nan")
+
+
+def warn_jitter(name: str, motion, dedup) -> None:
+    """Log a warning when ``motion`` (consecutive frames) jitters by more than half the ``dedup`` threshold:
+    duplicate removal then keeps frames because of noise, not motion."""
+    if dedup is None or dedup.dedup_threshold_mm <= 0 or motion.n_frames < 3:
+        return
+    from base.joints import parts_for
+
+    jitter = jitter_mm(motion.xyz, motion.joint_names, parts_for(dedup.dedup_parts))
+    if jitter > 0.5 * dedup.dedup_threshold_mm:
+        log.warning("motion %r: its joints jitter by %.0f mm per frame (median second difference), too much for "
+                    "duplicate removal at %g mm to tell still frames from noise; smooth the motion first "
+                    "(mitori triangulate --smooth, or [triangulate] filter)", name, jitter, dedup.dedup_threshold_mm)

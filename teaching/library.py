@@ -7,7 +7,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from base.arrays import Axes
-from base.errors import ShapeError
+from base.joints import CANONICAL_ORDER
+
+
+def union_joints(joint_sets) -> tuple[str, ...]:
+    """Every joint of the given joint-name tuples: the one tuple itself when they are all equal, else the canonical
+    joints in vocabulary order followed by the other (named) joints in order of first appearance."""
+    joint_sets = [tuple(s) for s in joint_sets]
+    if joint_sets and all(s == joint_sets[0] for s in joint_sets):
+        return joint_sets[0]
+    seen = list(dict.fromkeys(j for s in joint_sets for j in s))
+    return tuple(j for j in CANONICAL_ORDER if j in seen) + tuple(j for j in seen if j not in CANONICAL_ORDER)
 
 
 @dataclass(frozen=True, eq=False)
@@ -15,8 +25,8 @@ class Library:
     """All teaching frames of a teaching set, concatenated motion after motion.
 
     Attributes:
-        xyz: ``(N, J, 3)`` joints of every teaching frame, metres.
-        joint_names: ``(J,)`` canonical joint names.
+        xyz: ``(N, J, 3)`` joints of every teaching frame, metres; NaN where a frame's motion lacks the joint.
+        joint_names: ``(J,)`` joint names, the union of the motions' (:func:`union_joints`).
         motion_names: ``(M,)`` motion names, in file order.
         motion_index: ``(N,)`` which motion each frame belongs to (index into ``motion_names``).
         frame_index: ``(N,)`` each frame's original frame number in its motion (before duplicate removal).
@@ -50,16 +60,24 @@ class Library:
 
     @classmethod
     def from_motions(cls, motions, frame_indices=None) -> "Library":
-        """Concatenate ``Motion3D`` objects (same joint names); ``frame_indices`` default to 0..F-1."""
+        """Concatenate ``Motion3D`` objects over the union of their joints (NaN where a motion lacks one);
+        ``frame_indices`` default to 0..F-1."""
         motions = list(motions)
         if not motions:
             raise ValueError("Library.from_motions: no motions given")
-        joints = motions[0].joint_names
-        for m in motions[1:]:
-            if m.joint_names != joints:
-                raise ShapeError(f"motion {m.name!r} joint_names", str(list(joints)), (len(m.joint_names),))
+        joints = union_joints(m.joint_names for m in motions)
         if frame_indices is None:
             frame_indices = [np.arange(m.n_frames) for m in motions]
-        return cls(np.concatenate([m.xyz for m in motions]), joints, tuple(m.name for m in motions),
+        return cls(np.concatenate([_on_joints(m, joints) for m in motions]), joints, tuple(m.name for m in motions),
                    np.concatenate([np.full(m.n_frames, i) for i, m in enumerate(motions)]),
                    np.concatenate(frame_indices), np.array([m.fps for m in motions]))
+
+
+def _on_joints(motion, joints: tuple[str, ...]) -> np.ndarray:
+    """``(F, len(joints), 3)`` the motion's joints in ``joints`` order, NaN for those it lacks."""
+    if motion.joint_names == joints:
+        return motion.xyz
+    out = np.full((motion.n_frames, len(joints), 3), np.nan)
+    for j, name in enumerate(motion.joint_names):
+        out[:, joints.index(name)] = motion.xyz[:, j]
+    return out

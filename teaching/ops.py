@@ -7,14 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from base.errors import InputError
 from base.files import file_sha256, package_version
-from base.joints import COCO17, parts_for
+from base.joints import parts_for
 from teaching.config import TeachConfig
-from teaching.dedup import remove_duplicates
-from teaching.names import joint_order
+from teaching.dedup import remove_duplicates, warn_jitter
+from teaching.names import check_needed, needed_joints
 from teaching.teaching_set import StoredMotion, TeachingSet
 from triangulate.formats import read_motion, read_motion_quality, write_motion
+from triangulate.formats_import import import_motion
+from triangulate.formats_mapping import JointMap, apply_joint_map
 from triangulate.motion import Motion3D
 
 Pathish = str | os.PathLike
@@ -41,65 +42,131 @@ def dedup_motion(motion: Motion3D, conf: TeachConfig | None,
     return Motion3D(motion.xyz[kept], motion.joint_names, motion.fps, motion.name), original[kept]
 
 
-def add(path: Pathish, source: Pathish | Motion3D, *, name: str | None = None, mapping: dict | None = None,
-        dedup: TeachConfig | None = None, metadata: dict | None = None,
-        quality: dict | None = None, provenance: dict | None = None, y_up: bool = True) -> dict:
-    """Add a motion (a ``Motion3D`` or a TRC/C3D/CSV/HDF5/NPZ file) to the set at ``path`` (created if missing).
+def add(path: Pathish, source: Pathish | Motion3D, *, name: str | None = None,
+        mapping: dict | JointMap | None = None, dedup: TeachConfig | None = None, metadata: dict | None = None,
+        quality: dict | None = None, provenance: dict | None = None, up: str | None = None,
+        units: str | float | None = None, match_parts=None) -> dict:
+    """Add a motion (a ``Motion3D`` or a BVH/TRC/C3D/CSV/HDF5/NPZ file) to the set at ``path`` (created if missing).
 
-    Joint names are mapped onto the set's (or, for a new set, the canonical COCO-17 names) by
-    :func:`teaching.names.map_joints`; duplicates are removed as the ``[teach]`` table ``dedup`` says (None, or a
-    threshold of 0, keeps every frame).
+    Files are read by :func:`triangulate.formats_import.import_motion` (joints named through the skeleton's naming
+    or ``mapping``, metres, z up; units and up axis from the file, given, or detected). The motion keeps its own
+    joints (canonical ones plus the extras ``mapping`` names); it must have every joint that the parts matched
+    (``match_parts``) and compared by duplicate removal (``dedup.dedup_parts``) need. Duplicates are removed as the
+    ``[teach]`` table ``dedup`` says (None, or a threshold of 0, keeps every frame).
+
+    Args:
+        mapping: ``{source: joint}`` renames (``--map``) or a :class:`~triangulate.formats_mapping.JointMap`.
+        up, units: the file's up axis and units where it states none (None: detected).
+        match_parts: the parts matching will use (``4``, ``8``, ``"all"``; None: only duplicate removal's).
 
     Returns:
-        ``{"motion", "kept", "original"}``.
+        ``{"motion", "kept", "original", "joints", "import"}`` (``import``: where units and axes came from).
 
     Raises:
-        FileNotFoundError, InputError: unreadable source or teaching set. ValueError: a name clash, joints the
-        set needs but the motion lacks, an empty or all-NaN motion.
+        FileNotFoundError, InputError: unreadable source or teaching set, units or up axis that cannot be told.
+        ValueError: a name clash, joints the parts need but the motion lacks (named exactly), an empty or all-NaN
+            motion.
     """
     with TeachingSet(path, "a") as ts:
         return add_to(ts, source, name=name, mapping=mapping, dedup=dedup, metadata=metadata, quality=quality,
-                      provenance=provenance, y_up=y_up)
+                      provenance=provenance, up=up, units=units, match_parts=match_parts)
 
 
-def add_to(ts: TeachingSet, source: Pathish | Motion3D, *, name: str | None = None, mapping: dict | None = None,
-           dedup: TeachConfig | None = None, metadata: dict | None = None,
-           quality: dict | None = None, provenance: dict | None = None, y_up: bool = True) -> dict:
+def _needs(dedup: TeachConfig | None, match_parts) -> tuple[tuple[str, ...], str]:
+    """The joints a motion must have, and what needs them (for the message)."""
+    dedup_parts = TeachConfig.default("dedup_parts") if dedup is None else dedup.dedup_parts
+    parts = (dedup_parts,) if match_parts is None else (dedup_parts, match_parts)
+    why = (f"duplicate removal over {dedup_parts} parts" if match_parts is None else
+           f"matching with {match_parts} parts" + ("" if set(needed_joints(dedup_parts)) <= set(needed_joints(
+               match_parts)) else f" and duplicate removal over {dedup_parts} parts"))
+    return needed_joints(*parts), why
+
+
+def _read_source(source: Pathish | Motion3D, joint_map: JointMap, up, units, quality) -> tuple:
+    """``(named motion, report, raw quality, raw joint names, provenance)`` of a file or a ``Motion3D``."""
+    if isinstance(source, Motion3D):
+        motion, report = apply_joint_map(source, joint_map)
+        return motion, report, quality, source.joint_names, {}
+    prov = {"source": Path(source).name, "source_sha256": file_sha256(source)}
+    motion, report = import_motion(source, joint_map=joint_map, up=up, units=units)
+    raw_names = motion.joint_names
+    if quality is None and Path(source).suffix.lower() in (".npz", ".h5", ".hdf5"):
+        raw = read_motion(source, y_up=False)        # the triangulation's per-joint quality, when the file has it
+        quality, raw_names = read_motion_quality(source, raw), raw.joint_names
+    return motion, report, quality, raw_names, prov
+
+
+def _quality_of(quality: dict | None, raw_names, joints_from: dict) -> dict[str, np.ndarray]:
+    """Quality arrays ``(F, J)`` of the source joints onto the named joints: a joint made of one source keeps its
+    numbers; a mean of several markers has none (NaN)."""
+    out = {}
+    for key, value in (quality or {}).items():
+        value = np.asarray(value, float)
+        cols = [raw_names.index(s[0]) if len(s) == 1 and s[0] in raw_names else -1 for s in joints_from.values()]
+        padded = np.concatenate([value, np.full(value.shape[:1] + (1,), np.nan)], axis=1)
+        out[key] = padded[:, cols]
+    return out
+
+
+def add_to(ts: TeachingSet, source: Pathish | Motion3D, *, name: str | None = None,
+           mapping: dict | JointMap | None = None, dedup: TeachConfig | None = None, metadata: dict | None = None,
+           quality: dict | None = None, provenance: dict | None = None, up: str | None = None,
+           units: str | float | None = None, match_parts=None) -> dict:
     """:func:`add` into a teaching set already open for writing."""
-    prov = dict(provenance or {})
-    if not isinstance(source, Motion3D):
-        prov.update(source=Path(source).name, source_sha256=file_sha256(source))
-        path, source = source, read_motion(source, y_up=y_up)
-        if quality is None:                      # the triangulation's per-joint quality, when the file has it
-            quality = read_motion_quality(path, source)
-    motion = source if name is None else Motion3D(source.xyz, source.joint_names, source.fps, name)
+    joint_map = mapping if isinstance(mapping, JointMap) else JointMap.from_pairs(mapping or {})
+    motion, report, quality, raw_names, prov = _read_source(source, joint_map, up, units, quality)
+    if name is not None:
+        motion = Motion3D(motion.xyz, motion.joint_names, motion.fps, name)
+    needs, why = _needs(dedup, match_parts)
+    check_needed(motion, needs, why, report["dropped"])
+    prov = dict(provenance or {}) | prov
     prov.setdefault("mitori_version", package_version())
     prov["dedup"] = ({"threshold_mm": 0.0, "parts": TeachConfig.default("dedup_parts")} if dedup is None else
                      {"threshold_mm": dedup.dedup_threshold_mm, "parts": dedup.dedup_parts})
-    target = ts.joint_names or COCO17
-    order = joint_order(motion.joint_names, target, mapping, f"motion {motion.name!r}")
-    motion = Motion3D(motion.xyz[:, order], target, motion.fps, motion.name)
+    prov["import"] = report
     kept_motion, frame_index = dedup_motion(motion, dedup)
-    kept_quality = {k: np.asarray(v)[frame_index][:, order] for k, v in (quality or {}).items()}
+    kept_quality = {k: v[frame_index] for k, v in _quality_of(quality, raw_names, report["joints_from"]).items()}
     ts.add_motion(kept_motion, frame_index, prov, metadata, kept_quality, motion.n_frames)
-    return {"motion": motion.name, "kept": kept_motion.n_frames, "original": motion.n_frames}
+    warn_jitter(kept_motion.name, motion, dedup)
+    return {"motion": motion.name, "kept": kept_motion.n_frames, "original": motion.n_frames,
+            "joints": motion.joint_names, "import": {k: v for k, v in report.items() if k not in
+                                                     ("joints_from", "dropped")} | {"dropped": report["dropped"]}}
 
 
 def info(path: Pathish) -> list[dict]:
-    """One row per motion: name, frames kept and original, joints, fps, duration, NaN share, metadata."""
+    """One row per motion: name, frames kept and original, joints (names), fps, duration, NaN share, quality means
+    (``reproj_error_px`` weighted by the cameras used, so it is the mean over the observations triangulation
+    used, as its report gives it), metadata, and the set's ``schema_version``."""
     rows = []
     with TeachingSet(path) as ts:
+        version = ts.schema_version
         for name in ts.motion_names:
             s = ts.read_motion(name)
             rows.append({
                 "motion": name, "frames": s.motion.n_frames, "original_frames": s.original_frames,
-                "joints": len(s.motion.joint_names), "fps": s.motion.fps,
+                "joints": list(s.motion.joint_names), "fps": s.motion.fps, "schema_version": version,
                 "duration_s": s.original_frames / s.motion.fps,
                 "missing_pct": 100.0 * float(np.isnan(s.motion.xyz).any(-1).mean()),
-                "quality": {k: float(np.nanmean(v)) for k, v in s.quality.items() if np.isfinite(v).any()},
+                "quality": quality_means(s.quality),
                 "metadata": s.metadata,
             })
     return rows
+
+
+def quality_means(quality: dict[str, np.ndarray]) -> dict[str, float]:
+    """Mean of each ``(K, J)`` quality array over its finite cells; ``reproj_error_px`` (each cell a mean over the
+    cameras used for that joint) weighted by ``cameras_used`` when the motion has it."""
+    out = {}
+    for key, value in quality.items():
+        ok = np.isfinite(value)
+        if not ok.any():
+            continue
+        weight = quality.get("cameras_used") if key == "reproj_error_px" else None
+        if weight is not None and np.isfinite(weight[ok]).all() and weight[ok].sum() > 0:
+            out[key] = float((value[ok] * weight[ok]).sum() / weight[ok].sum())
+        else:
+            out[key] = float(value[ok].mean())
+    return out
 
 
 def remove(path: Pathish, names: list[str]) -> None:
@@ -158,28 +225,21 @@ def dedup(path: Pathish, conf: TeachConfig, names: list[str] | None = None) -> d
     return kept
 
 
-def validate(path: Pathish) -> list[str]:
-    """Check every motion of a teaching set; returns the problems found (empty when the file is sound).
+def validate(path: Pathish, needs=None, conf: TeachConfig | None = None) -> list[str]:
+    """Check a teaching set's structure and every motion's content (:func:`teaching.validate.validate`); returns the
+    findings, empty when the file is sound. ``needs``: joints every motion must have (None: the 12 limb joints)."""
+    from teaching.validate import validate as check
 
-    Raises:
-        FileNotFoundError, InputError: the file cannot be opened as a teaching set at all.
-    """
-    problems = []
+    return check(path, tuple(needs) if needs is not None else needed_joints(8), None if conf is None else conf.checks)
+
+
+def migrate(path: Pathish) -> tuple[int, int]:
+    """Rewrite a teaching set in the current schema version (nothing else changes); ``(old, new)`` versions."""
+    from teaching.teaching_set import SCHEMA_VERSION
+
     with TeachingSet(path) as ts:
-        joints = None
-        for name in ts.motion_names:
-            try:
-                s = ts.read_motion(name)
-            except InputError as exc:
-                problems.append(exc.detail)
-                continue
-            joints = joints or s.motion.joint_names
-            if s.motion.joint_names != joints:
-                problems.append(f"motion {name!r}: joint names differ from the first motion's")
-            if not np.isfinite(s.motion.xyz).any():
-                problems.append(f"motion {name!r}: no finite joints")
-            if np.any(np.diff(s.frame_index) <= 0) or (len(s.frame_index) and s.frame_index[-1] >= s.original_frames):
-                problems.append(f"motion {name!r}: frame_index is not increasing within 0..{s.original_frames - 1}")
-        if not ts.motion_names:
-            problems.append("teaching set holds no motions")
-    return problems
+        old = ts.schema_version
+    if old != SCHEMA_VERSION:
+        with TeachingSet(path, "a"):
+            pass
+    return old, SCHEMA_VERSION

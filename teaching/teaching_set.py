@@ -1,13 +1,16 @@
 """Teaching sets: 3D motions in one HDF5 file with a versioned schema (documented in docs/teaching_set.md).
 
-Layout (schema version 1)::
+Layout (schema version 2)::
 
-    /                      attrs: schema = "mitori.teaching", schema_version = 1, mitori_version
+    /                      attrs: schema = "mitori.teaching", schema_version = 2, mitori_version
     /motions/<name>/       attrs: fps, units = "m", order, original_frames, provenance (JSON), metadata (JSON)
         xyz                (K, J, 3) float64, chunked, gzip: the kept frames, metres
         frame_index        (K,) int64: original frame number of each kept frame (after duplicate removal)
-        joint_names        (J,) UTF-8 strings, the same for every motion of the set
+        joint_names        (J,) UTF-8 strings: this motion's joints (motions of a set may have different ones)
         quality/<key>      optional (K, J) per-joint quality from triangulation (e.g. reproj_error_px)
+
+Version 1 had the same layout with the same joint names in every motion; version 1 files are read as they are,
+and written as version 2 by any change (``mitori teach migrate`` rewrites one without changing anything else).
 
 Writes never touch the file in place: a writer takes an exclusive lock (``.<name>.lock`` beside the file, through
 ``filelock``),
@@ -32,13 +35,15 @@ from filelock import FileLock, Timeout
 from base.config import NAME_PATTERN
 from base.errors import InputError, NotFoundError
 from base.files import AtomicFile, package_version
-from teaching.library import Library
+from teaching.library import Library, union_joints
 from triangulate.motion import Motion3D
 
 log = logging.getLogger(__name__)
 
 SCHEMA = "mitori.teaching"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Schema versions this mitori reads (a version 1 file is a version 2 file whose motions share their joints).
+READABLE_VERSIONS = (1, 2)
 _NAME = re.compile(NAME_PATTERN)
 _CHUNK_FRAMES = 1024
 
@@ -78,8 +83,8 @@ def open_existing(path: Path) -> h5py.File:
     schema, version = h5.attrs.get("schema"), h5.attrs.get("schema_version")
     problem = ("not a mitori teaching set (no 'schema' attribute or /motions group)"
                if schema != SCHEMA or "motions" not in h5 else
-               f"schema version {version} is not supported (this mitori reads version {SCHEMA_VERSION})"
-               if version != SCHEMA_VERSION else None)
+               f"schema version {version} is not supported (this mitori reads versions "
+               f"{', '.join(map(str, READABLE_VERSIONS))})" if version not in READABLE_VERSIONS else None)
     if problem:
         h5.close()
         raise InputError(problem, path)
@@ -206,10 +211,15 @@ class TeachingSet:
 
     @property
     def joint_names(self) -> tuple[str, ...] | None:
-        """The set's joint names (those of its motions), or None while it is empty."""
+        """Every joint some motion of the set has (see :func:`teaching.library.union_joints`), or None while empty."""
         if self._joints_cache is None and self._orders():
-            self._joints_cache = self._joint_names(self.motion_names[0])
+            self._joints_cache = union_joints([self._joint_names(n) for n in self.motion_names])
         return self._joints_cache
+
+    @property
+    def schema_version(self) -> int:
+        """The file's schema version as opened (a version 1 file stays 1 until written)."""
+        return int(self._h5.attrs.get("schema_version", SCHEMA_VERSION))
 
     def _group(self, name: str) -> h5py.Group:
         if name not in self._h5["motions"]:
@@ -228,7 +238,7 @@ class TeachingSet:
         """Append ``motion`` (its frames as kept; ``frame_index`` maps them to original frames).
 
         Args:
-            motion: ``(K, J, 3)`` metres; its joint names must equal the set's (see :mod:`teaching.names`).
+            motion: ``(K, J, 3)`` metres, its own joints (named canonically, see :mod:`teaching.names`).
             frame_index: ``(K,)`` increasing original frame numbers; default ``0..K-1``.
             provenance: source files and hashes, calibration, config, version (JSON-safe).
             metadata: free-form (athlete, motion type, date, notes; JSON-safe).
@@ -236,8 +246,8 @@ class TeachingSet:
             original_frames: frames before duplicate removal; default ``frame_index[-1] + 1``.
 
         Raises:
-            ValueError: read-only set, a bad or duplicate name, joint names unlike the set's, a zero-frame or
-                all-NaN motion, or a ``frame_index``/``quality`` of the wrong shape.
+            ValueError: read-only set, a bad or duplicate name, a zero-frame or all-NaN motion, or a
+                ``frame_index``/``quality`` of the wrong shape.
         """
         group = self._writable()
         check_motion_name(motion.name)
@@ -245,9 +255,6 @@ class TeachingSet:
             raise ValueError(f"{self.path}: a motion called {motion.name!r} already exists")
         if motion.n_frames == 0 or not np.isfinite(motion.xyz).any():
             raise ValueError(f"motion {motion.name!r} has no frames with finite joints")
-        if self.joint_names not in (None, motion.joint_names):
-            raise ValueError(f"motion {motion.name!r} joint names differ from the teaching set's "
-                             f"{list(self.joint_names)}")
         frame_index = np.arange(motion.n_frames) if frame_index is None else np.asarray(frame_index, np.int64)
         if frame_index.shape != (motion.n_frames,) or np.any(np.diff(frame_index) <= 0) or frame_index.min() < 0:
             raise ValueError(f"frame_index must be {motion.n_frames} increasing frame numbers >= 0")
@@ -257,6 +264,7 @@ class TeachingSet:
             raise ValueError(f"quality {bad[0]!r} must have shape {motion.xyz.shape[:2]}")
         self._write_group(group, motion, frame_index, provenance or {}, metadata or {}, quality,
                           int(original_frames if original_frames is not None else frame_index[-1] + 1))
+        self._joints_cache = None
         log.info("added motion %r (%d frames) to %s", motion.name, motion.n_frames, self.path)
 
     def _write_group(self, group, motion, frame_index, provenance, metadata, quality, original_frames,
@@ -295,6 +303,7 @@ class TeachingSet:
         orders = self._orders()
         group.move(old, new)
         orders[new] = orders.pop(old)
+        self._joints_cache = None
 
     def replace_motion(self, stored: StoredMotion) -> None:
         """Overwrite a motion with ``stored`` (same name; e.g. after duplicate removal), keeping its order."""
@@ -332,16 +341,14 @@ class TeachingSet:
         return StoredMotion(motion, frame_index, original, extras["provenance"], extras["metadata"], quality)
 
     def library(self) -> Library:
-        """All motions as one :class:`Library` for matching.
+        """All motions as one :class:`Library` for matching, over the union of their joints (NaN where a motion
+        lacks one; see :func:`teaching.library.union_joints`).
 
         Raises:
-            InputError: an empty teaching set, damaged motions, or motions with different joint names.
+            InputError: an empty teaching set or damaged motions.
         """
         names = self.motion_names
         if not names:
             raise InputError("teaching set holds no motions", self.path)
         stored = [self.read_motion(n) for n in names]
-        joints = stored[0].motion.joint_names
-        if any(s.motion.joint_names != joints for s in stored):
-            raise InputError("motions have different joint names", self.path)
         return Library.from_motions([s.motion for s in stored], [s.frame_index for s in stored])

@@ -14,12 +14,12 @@ from base.errors import ConfigError
 from capture.calibration.config import CalibrateConfig
 from capture.detect.config import DetectConfig
 from match.config import DEFAULT, FitConfig, IndexConfig, MatchConfig, ViterbiConfig
-from teaching.config import TeachConfig
+from teaching.config import TeachConfig, ValidateConfig
 from triangulate.config import SyncConfig, TriangulateConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = {"capture": (CalibrateConfig, DetectConfig), "triangulate": (TriangulateConfig, SyncConfig),
-           "teaching": (TeachConfig,), "match": (MatchConfig, FitConfig, IndexConfig, ViterbiConfig)}
+           "teaching": (TeachConfig, ValidateConfig), "match": (MatchConfig, FitConfig, IndexConfig, ViterbiConfig)}
 #: Parameters that share a schema field's name on purpose, and why.
 ALLOWED = {
     "capture.calibration.boards.CharucoBoard.dictionary": "a board's own attribute, like its size: the [calibrate] "

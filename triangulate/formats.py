@@ -10,13 +10,17 @@ calibration (z up when the world is a floor board; the synthetic scenes are z up
 | ``.c3d`` | the ``POINT:UNITS`` parameter (``mm`` written) | ours (C3D readers take the lab's z up) |
 | ``.h5`` / ``.hdf5`` | metres | ours |
 | ``.npz`` | metres | ours |
+| ``.bvh`` (read only) | not stated: detected from the body, or given | detected or given (y up is usual) |
 
-TRC is written y up unless ``y_up=False``. Missing joints are NaN in memory; TRC and CSV leave the cells empty,
-C3D marks them with residual -1.
+TRC is written y up unless ``y_up=False``. BVH files hold joint rotations, not positions: they are read through
+forward kinematics and their skeleton's naming (:mod:`triangulate.formats_bvh`) by
+:func:`triangulate.formats_import.import_motion`, which finds their units and up axis; mitori does not write them.
+Missing joints are NaN in memory; TRC and CSV leave the cells empty, C3D marks them with residual -1.
 
 NPZ and HDF5 motion files written by ``mitori triangulate`` also carry per-joint quality arrays
-(``cameras_used``, ``uncertainty_mm`` per frame and joint; ``reproj_error_px`` per camera, frame and joint):
-:func:`read_motion_quality` reads them as ``(F, J)`` arrays, the per-camera one as its mean over the cameras.
+(``cameras_used``, ``uncertainty_mm`` per frame and joint; ``reproj_error_px`` per camera, frame and joint, NaN
+for a camera the point was not triangulated from): :func:`read_motion_quality` reads them as ``(F, J)`` arrays,
+the per-camera one as its mean over the cameras used.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from triangulate.motion import Motion3D, load_motion_npz, save_motion_npz
 _UNIT_SCALE = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 # OpenSim is y up: rotate our z-up world by -90 degrees about x, (x, y, z) -> (x, z, -y).
 _Y_UP_FROM_Z_UP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
-SUFFIXES = (".trc", ".csv", ".c3d", ".h5", ".hdf5", ".npz")
+SUFFIXES = (".trc", ".csv", ".c3d", ".h5", ".hdf5", ".npz", ".bvh")
 #: The quality arrays ``mitori triangulate`` writes beside a motion.
 QUALITY_KEYS = ("cameras_used", "reproj_error_px", "uncertainty_mm")
 
@@ -52,7 +56,7 @@ def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, 
     ``/motion/quality`` group), as ``{key: (F, J)}``.
 
     ``(F, J)`` arrays are returned as stored; ``(C, F, J)`` per-camera ones (``reproj_error_px``) as their mean over
-    the cameras with a finite value (NaN where none). Other formats carry none: ``{}``.
+    the cameras triangulation used (NaN where none): :func:`used_camera_mean`. Other formats carry none: ``{}``.
 
     Raises:
         InputError: a quality array that is not numeric or not ``(F, J)`` / ``(C, F, J)`` for this motion.
@@ -75,13 +79,27 @@ def read_motion_quality(path: str | os.PathLike, motion: Motion3D) -> dict[str, 
         if value.dtype.kind not in "biuf" or value.shape[-2:] != shape or value.ndim not in (2, 3):
             raise InputError(f"quality array {key!r} must be numeric, (F, J) = {shape} or (C, F, J), got "
                              f"{value.dtype} of shape {value.shape}", path)
-        value = value.astype(float)
-        if value.ndim == 3:
-            finite = np.isfinite(value)
-            with np.errstate(invalid="ignore"):
-                value = np.where(finite, value, 0.0).sum(0) / finite.sum(0)
-        out[key] = value
-    return out
+        out[key] = value.astype(float)
+    used = out.get("cameras_used") if out.get("cameras_used", np.zeros(0)).ndim == 2 else None
+    return {k: used_camera_mean(v, used) if v.ndim == 3 else v for k, v in out.items()}
+
+
+def used_camera_mean(per_camera: np.ndarray, cameras_used: np.ndarray | None = None) -> np.ndarray:
+    """``(C, F, J)`` per-camera values -> ``(F, J)`` mean over the cameras used for each point.
+
+    mitori triangulate writes NaN for the cameras it did not use, so the finite values are the used ones. Files
+    from before it did hold every detecting camera's error, the dropped ones too; there the ``cameras_used`` lowest
+    values are taken, which are the used ones (the robust gate drops the worst: the two agreed in every one of the
+    2 500 points of the Pose2Sim demo). NaN where no camera has a value.
+    """
+    if cameras_used is not None:
+        per_camera = np.sort(per_camera, axis=0)                                  # NaN last
+    finite = np.isfinite(per_camera)
+    if cameras_used is not None:
+        rank = np.arange(per_camera.shape[0])[:, None, None]
+        finite &= rank < np.where(np.isfinite(cameras_used), cameras_used, 0)[None]
+    with np.errstate(invalid="ignore"):
+        return np.where(finite, per_camera, 0.0).sum(0) / finite.sum(0)
 
 
 def write_motion(motion: Motion3D, path: str | os.PathLike, y_up: bool = True) -> Path:
@@ -96,6 +114,9 @@ def write_motion(motion: Motion3D, path: str | os.PathLike, y_up: bool = True) -
         InputError: an unknown suffix.
     """
     suffix = _suffix(path)
+    if suffix == ".bvh":
+        raise InputError("mitori does not write BVH (joint rotations); write joint positions as .trc, .c3d, .csv, "
+                         ".h5 or .npz", path)
     if suffix == ".trc":
         write_text_atomic(path, trc_text(motion, Path(path).name, y_up))
     elif suffix == ".csv":
@@ -128,6 +149,9 @@ def read_motion(path: str | os.PathLike, y_up: bool = True, name: str | None = N
     suffix = _suffix(path)
     if not Path(path).is_file():
         raise FileNotFoundError(f"{path}: motion file not found")
+    if suffix == ".bvh":
+        raise InputError("BVH holds joint rotations whose units and axes the file does not state: import it with "
+                         "triangulate.formats_import.import_motion (mitori teach add)", path)
     if suffix == ".trc":
         motion = read_trc(path, y_up)
     elif suffix == ".csv":
@@ -175,15 +199,27 @@ def _numbers(cells, path, where) -> np.ndarray:
 
 
 def read_trc(path: str | os.PathLike, y_up: bool = True) -> Motion3D:
-    """Read a TRC marker file into metres, z up (converting from y up unless ``y_up=False``)."""
+    """Read a TRC marker file into metres (a file without ``Units`` is taken as metres), z up (converting from
+    y up unless ``y_up=False``)."""
+    motion, _ = read_trc_units(path)
+    if not y_up:
+        return motion
+    # the inverse of the write rotation (orthogonal)
+    return Motion3D(motion.xyz @ _Y_UP_FROM_Z_UP, motion.joint_names, motion.fps, motion.name)
+
+
+def read_trc_units(path: str | os.PathLike) -> tuple[Motion3D, str | None]:
+    """A TRC file's markers in the file's axes, in metres when its header states ``Units`` (else as written), and
+    those units (None when not stated)."""
     lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise InputError("not a TRC file (no PathFileType header)", path)
     keys, values = lines[1].split("\t"), lines[2].split("\t")
     header = dict(zip([k.strip() for k in keys], [v.strip() for v in values]))
+    stated = header.get("Units") or None
     try:
         fps, n_markers = float(header["DataRate"]), int(header["NumMarkers"])
-        scale = _UNIT_SCALE[header.get("Units", "m")]
+        scale = _UNIT_SCALE[stated or "m"]
     except (KeyError, ValueError) as exc:
         raise InputError(f"TRC header is missing or has a bad DataRate/NumMarkers/Units ({exc})", path) from None
     names = [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
@@ -199,9 +235,7 @@ def read_trc(path: str | os.PathLike, y_up: bool = True) -> Motion3D:
         values = _numbers(cells[:3 * n_markers], path, f"frame row {i + 1}")  # short rows: trailing misses
         data[i, :len(values)] = values
     xyz = data.reshape(len(rows), n_markers, 3) * scale
-    if y_up:
-        xyz = xyz @ _Y_UP_FROM_Z_UP  # inverse of the write rotation (orthogonal)
-    return _motion(xyz, names, fps, Path(path).stem, path)
+    return _motion(xyz, names, fps, Path(path).stem, path), stated
 
 
 def csv_text(motion: Motion3D) -> str:

@@ -24,6 +24,14 @@ log = logging.getLogger(__name__)
 KeypointSources = str | os.PathLike | Sequence[str | os.PathLike] | Mapping[str, str | os.PathLike]
 
 
+def _quality_arrays(quality: dict) -> dict[str, np.ndarray]:
+    """The quality arrays a motion file keeps: ``reproj_error_px`` only for the cameras used (NaN for the dropped
+    ones), so that its mean over the cameras is the mean the quality report gives."""
+    return {"cameras_used": quality["cameras_used"],
+            "reproj_error_px": np.where(quality["used"], quality["reproj_error_px"], np.nan).astype(np.float32),
+            "uncertainty_mm": quality["uncertainty_mm"].astype(np.float32)}
+
+
 def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, output: Path, name: str = "motion",
          *, layout: str | None = None, fps: float = 30.0, offsets: Path | None = None) -> Path:
     """Triangulate keypoints with the cameras of ``calibration``; write ``output`` and ``output`` + ``.json``.
@@ -34,10 +42,11 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
         tracks: one tracks ``.npz`` holding every camera, or keypoint sources per camera (a sequence in the
             calibration's camera order, or ``{camera name: path}``; see :func:`capture.keypoints.read_tracks`).
         output: the motion file; ``.npz`` holds ``xyz (F, J, 3)`` metres, ``joint_names``, ``fps``, ``name``
-            and the quality arrays (``cameras_used (F, J)``, ``reproj_error_px (C, F, J)``,
-            ``uncertainty_mm (F, J)``); other suffixes (``.trc``, ``.csv``, ``.c3d``, ``.h5``) are written by
-            :func:`triangulate.formats.write_motion`. The ``.json`` beside it holds the quality summary and
-            the resolved config.
+            and the quality arrays (``cameras_used (F, J)``, ``reproj_error_px (C, F, J)`` of the cameras used,
+            NaN for the others, ``uncertainty_mm (F, J)``); ``.h5`` the same in ``/motion`` and
+            ``/motion/quality``; other suffixes (``.trc``, ``.csv``, ``.c3d``) are written by
+            :func:`triangulate.formats.write_motion`, without quality. The ``.json`` beside it holds the
+            quality summary and the resolved config.
         name: the motion's name.
         layout: keypoint layout of OpenPose / COCO-style sources (default: by keypoint count).
         fps: frame rate of detector outputs, which do not record it (tracks ``.npz`` files do).
@@ -57,9 +66,11 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
     output = Path(output)
     report = dict(quality["summary"], camera_names=list(tr.camera_names), config=conf.model_dump(mode="json"))
     if output.suffix.lower() == ".npz":
-        save_motion_npz(motion, output, cameras_used=quality["cameras_used"],
-                        reproj_error_px=quality["reproj_error_px"].astype(np.float32),
-                        uncertainty_mm=quality["uncertainty_mm"].astype(np.float32))
+        save_motion_npz(motion, output, **_quality_arrays(quality))
+    elif output.suffix.lower() in (".h5", ".hdf5"):
+        from triangulate.formats_h5 import write_motion_h5
+
+        write_motion_h5(motion, output, **_quality_arrays(quality))
     else:
         from triangulate.formats import write_motion
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from cli import mitori
 
@@ -25,8 +24,11 @@ def _error(proc, code, needle):
 
 
 @pytest.fixture
-def motion_file(tmp_path, rng):
-    xyz = rng.normal(0, 0.3, (40, 17, 3)) + np.linspace(0, 1, 40)[:, None, None]
+def motion_file(tmp_path):
+    from mitori.synthetic import body_proportions
+    from mitori.synthetic.broadcast import jumping_jack
+
+    xyz = jumping_jack(body_proportions(1.75)).xyz[:40]                  # z up: the C3D lab convention
     names = tuple("L" + n[5:].title() if n.startswith("left_") else "R" + n[6:].title() if n.startswith("right_")
                   else n.title() for n in COCO17)  # OpenPose-style: LShoulder, RKnee, Nose
     return write_motion(Motion3D(xyz, names, 60.0, "take"), tmp_path / "take.c3d")
@@ -42,7 +44,7 @@ def test_operations(tmp_path, motion_file):
     assert _cli("create", t).returncode == 0
     proc = _cli("add", t, motion_file, "--name", "swing", "--dedup-mm", "1", "--meta", "athlete=A")
     assert proc.returncode == 0 and "added swing: kept 40 of 40 frames" in proc.stdout, proc.stderr
-    assert _cli("add", t, motion_file, "--name", "swing2").returncode == 0
+    assert _cli("add", t, motion_file, "--name", "swing2", "--up", "z").returncode == 0    # detected z: the same
     info = _cli("info", t).stdout
     assert "swing2" in info and "2 motions, 80 frames" in info
     assert _cli("rename", t, "swing2", "other").returncode == 0

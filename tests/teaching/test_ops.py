@@ -6,10 +6,11 @@ import h5py
 import numpy as np
 import pytest
 
-from base.joints import COCO17
+from base.errors import InputError
+from base.joints import COCO17, canonical_name
 from teaching import ops
 from teaching.config import TeachConfig
-from teaching.names import canonical_name, map_joints
+from teaching.names import map_joints
 from teaching.teaching_set import TeachingSet
 from triangulate import Motion3D
 from triangulate.formats import read_motion, write_motion
@@ -36,15 +37,15 @@ def test_canonical_names(raw, canonical):
     assert canonical_name(raw) == canonical
 
 
-def test_map_joints_reorders_and_drops(rng):
-    names = ("Neck",) + OPENPOSE_NAMES[::-1]
-    xyz = rng.normal(size=(4, 18, 3))
+def test_map_joints_reorders_keeps_vocabulary_and_drops_the_rest(rng):
+    names = ("Neck", "Chest") + OPENPOSE_NAMES[::-1]
+    xyz = rng.normal(size=(4, 19, 3))
     mapped = map_joints(Motion3D(xyz, names, 30.0, "x"))
-    assert mapped.joint_names == COCO17
+    assert mapped.joint_names == COCO17 + ("neck",)          # canonical order; Chest has no canonical name
     np.testing.assert_array_equal(mapped.joint("left_shoulder"), xyz[:, names.index("LShoulder")])
-    with pytest.raises(ValueError, match=r"lacks joints \['nose'\]"):
-        map_joints(Motion3D(xyz[:, 1:-1], names[1:-1], 30.0, "x"))
-    with pytest.raises(ValueError, match="map onto"):
+    target = map_joints(Motion3D(xyz[:, 2:-1], names[2:-1], 30.0, "x"), target=COCO17)
+    assert target.joint_names == COCO17 and np.isnan(target.joint("nose")).all()
+    with pytest.raises(InputError, match="several joints .* are 'nose'"):
         map_joints(Motion3D(xyz, names, 30.0, "x"), mapping={"Neck": "nose"})
 
 
@@ -52,9 +53,10 @@ def test_add_from_trc_with_openpose_names(tmp_path, rng):
     m = _moving(rng)
     src = write_motion(Motion3D(m.xyz, OPENPOSE_NAMES, 60.0, "take"), tmp_path / "take_01.trc")
     row = ops.add(tmp_path / "t.h5", src, name="swing", dedup=TeachConfig(dedup_threshold_mm=10.0),
-                  metadata={"athlete": "A"})
+                  metadata={"athlete": "A"}, up="y")   # a random body: no up axis to detect, OpenSim's y up given
     # the pause (frames 10-19 identical to frame 9) collapses onto frame 9
-    assert row == {"motion": "swing", "kept": 20, "original": 30}
+    assert {k: row[k] for k in ("motion", "kept", "original")} == {"motion": "swing", "kept": 20, "original": 30}
+    assert row["joints"] == COCO17 and row["import"]["up_from"] == "given"
     with TeachingSet(tmp_path / "t.h5") as ts:
         s = ts.read_motion("swing")
     np.testing.assert_array_equal(s.frame_index, list(range(10)) + list(range(20, 30)))
@@ -113,8 +115,11 @@ def test_dedup_in_place_is_idempotent(tmp_path, rng):
 
 
 def test_validate(tmp_path, rng):
+    from mitori.synthetic import body_proportions
+    from mitori.synthetic.broadcast import jumping_jack
+
     path = tmp_path / "t.h5"
-    ops.add(path, _moving(rng, name="a"))
+    ops.add(path, jumping_jack(body_proportions(1.75), name="a"))
     assert ops.validate(path) == []
     with h5py.File(path, "r+") as h5:
         del h5["motions/a/xyz"]

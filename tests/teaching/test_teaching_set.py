@@ -59,8 +59,8 @@ def test_add_rejects_bad_motions(tmp_path, rng):
             ts.add_motion(Motion3D(np.full((5, 17, 3), np.nan), COCO17, 60, "nan"))
         with pytest.raises(ValueError, match="no frames"):
             ts.add_motion(Motion3D(np.zeros((0, 17, 3)), COCO17, 60, "empty"))
-        with pytest.raises(ValueError, match="joint names differ"):
-            ts.add_motion(Motion3D(np.zeros((3, 2, 3)), ("a", "b"), 60, "other"))
+        ts.add_motion(Motion3D(np.zeros((3, 2, 3)), ("a", "b"), 60, "other"))  # schema 2: its own joints
+        assert ts.joint_names == COCO17 + ("a", "b")
         with pytest.raises(ValueError, match="name"):
             ts.add_motion(_motion(rng, "a/b"))
     with TeachingSet(tmp_path / "t.h5") as ts, pytest.raises(ValueError, match="read-only"):
