@@ -16,6 +16,8 @@ class ValidateConfig(StageConfig):
                                                                       "most this share of a motion's frames")
     bone_tolerance: float = Field(0.2, gt=0.0, description="a bone off its median length by more than this fraction "
                                                            "is inconsistent in that frame")
+    bone_floor_mm: float = Field(25.0, ge=0.0, description="deviations up to this many mm never count, whatever the "
+                                                           "fraction (short bones, such as the face's)")
     max_bad_bone_share: float = Field(0.05, ge=0.0, le=1.0, description="a bone may be inconsistent in at most this "
                                                                         "share of frames (more: mislabelled joints)")
     max_flipped_share: float = Field(0.0, ge=0.0, le=1.0, description="share of frames whose hip axis may point "

@@ -15,7 +15,7 @@ from teaching.names import check_needed, needed_joints
 from teaching.teaching_set import StoredMotion, TeachingSet
 from triangulate.formats import read_motion, read_motion_quality, write_motion
 from triangulate.formats_import import import_motion
-from triangulate.formats_mapping import JointMap, apply_joint_map
+from triangulate.formats_mapping import JointMap, apply_joint_map, is_named, vocabulary_order
 from triangulate.motion import Motion3D
 
 Pathish = str | os.PathLike
@@ -85,6 +85,11 @@ def _needs(dedup: TeachConfig | None, match_parts) -> tuple[tuple[str, ...], str
 def _read_source(source: Pathish | Motion3D, joint_map: JointMap, up, units, quality) -> tuple:
     """``(named motion, report, raw quality, raw joint names, provenance)`` of a file or a ``Motion3D``."""
     if isinstance(source, Motion3D):
+        if not joint_map.joints and is_named(source.joint_names):    # named already (an import, a synthetic body)
+            order = vocabulary_order(list(source.joint_names))
+            motion = Motion3D(source.xyz[:, [source.joint_names.index(j) for j in order]], tuple(order), source.fps,
+                              source.name)
+            return motion, {"joints_from": {j: [j] for j in order}, "dropped": []}, quality, source.joint_names, {}
         motion, report = apply_joint_map(source, joint_map)
         return motion, report, quality, source.joint_names, {}
     prov = {"source": Path(source).name, "source_sha256": file_sha256(source)}

@@ -3,13 +3,14 @@
 Per motion (thresholds: the ``[teach.checks]`` table, :class:`teaching.config.ValidateConfig`):
 
 - **joints**: every needed joint is there and missing (NaN) in at most ``max_missing_share`` of the frames;
-- **bones**: each bone's length stays within ``bone_tolerance`` of its median over the motion in all but
-  ``max_bad_bone_share`` of the frames. Mislabelled joints (a BODY_25B file read as BODY_25, a marker map with
-  two markers confused) make bones change length from frame to frame;
+- **bones**: each bone's length stays within ``bone_tolerance`` of its median over the motion (or within
+  ``bone_floor_mm``, whichever is more) in all but ``max_bad_bone_share`` of the frames. Mislabelled joints (a
+  BODY_25B file read as BODY_25, a marker map with two markers confused) make bones change length from frame to
+  frame, and so does a poor reconstruction;
 - **left/right**: the hip axis (left hip minus right hip) and the shoulder axis point the same way (less than 90
   degrees apart; a golf swing's separation is ~50) in all but ``max_flipped_share`` of the frames, and no
-  left/right pair swaps labels between two frames (the labelled joints jump where their twins were, by more
-  than the swapped reading does): legs or arms swapped for part of a clip;
+  left/right pair swaps labels between two frames (the labelled joints jump to where their twins were):
+  legs or arms swapped for part of a clip;
 - **frame rate**: ``min_fps`` <= fps <= ``max_fps``, and the 99th percentile joint speed at that rate is at most
   ``max_joint_speed_m_s`` (a rate stored too low, or a unit too large, makes a person impossibly fast);
 - **jitter**: the limb joints' median frame-to-frame second difference is at most ``max_jitter_mm``;
@@ -64,11 +65,12 @@ def bone_findings(stored: StoredMotion, conf: ValidateConfig) -> list[str]:
         length = length[np.isfinite(length)]
         if length.size < 3 or np.median(length) <= 0:
             continue
-        off = np.abs(length / np.median(length) - 1) > conf.bone_tolerance
+        median = np.median(length)
+        off = np.abs(length - median) > max(conf.bone_tolerance * median, conf.bone_floor_mm / 1000.0)
         if off.mean() > conf.max_bad_bone_share:
             out.append(f"bone {a}-{b} is off its median length {1000 * np.median(length):.0f} mm by more than "
                        f"{100 * conf.bone_tolerance:.0f}% in {100 * off.mean():.0f}% of frames (limit "
-                       f"{100 * conf.max_bad_bone_share:.0f}%): mislabelled or swapped joints?")
+                       f"{100 * conf.max_bad_bone_share:.0f}%): mislabelled joints, or a poor reconstruction?")
     return out
 
 

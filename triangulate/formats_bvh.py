@@ -181,6 +181,8 @@ def parse_bvh(path: str | os.PathLike) -> tuple[BvhSkeleton, np.ndarray, float]:
     if not Path(path).is_file():
         raise FileNotFoundError(f"{path}: BVH file not found")
     lines = _Lines(Path(path).read_text(encoding="utf-8", errors="replace"), path)
+    if not lines.rows:
+        raise InputError("empty file, not a BVH hierarchy and motion", path)
     line, tokens = lines.next("HIERARCHY")
     if tokens != ["HIERARCHY"]:
         lines.fail(line, "not a BVH file (it must start with HIERARCHY)")
@@ -224,7 +226,12 @@ def _parse_motion(lines: _Lines, n_channels: int) -> tuple[np.ndarray, float]:
     try:
         values = np.array([c for _, cells in rows for c in cells], dtype=float).reshape(frames, n_channels)
     except ValueError:
-        raise InputError("a frame has a non-numeric channel value", lines.path) from None
+        for n, cells in rows:
+            for c in cells:
+                try:
+                    float(c)
+                except ValueError:
+                    lines.fail(n, f"a frame has a non-numeric value {c!r}")
     if not np.isfinite(values).all():
         raise InputError("a frame has a non-finite channel value (nan or inf)", lines.path)
     return values, fps

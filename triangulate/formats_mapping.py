@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -66,8 +67,8 @@ class JointMap:
         """Read a joint-map TOML file.
 
         Raises:
-            FileNotFoundError: no such file. ConfigError: bad TOML, unknown keys, empty names, a marker used for
-            two joints (names the file).
+            FileNotFoundError: no such file. ConfigError: bad TOML, unknown keys, empty names, a marker listed
+            twice for one joint (names the file).
         """
         from base.errors import ConfigError
 
@@ -83,7 +84,9 @@ class JointMap:
         """``{source: joint}`` pairs (``--map LShoulder=left_shoulder``) as a map of one source per joint."""
         joints: dict[str, tuple[str, ...]] = {}
         for source, joint in pairs.items():
-            joints[joint] = joints.get(joint, ()) + (source,)
+            if joint in joints:
+                raise InputError(f"{origin}: {joints[joint][0]!r} and {source!r} are both mapped to {joint!r}")
+            joints[joint] = (source,)
         problem = _problem(joints)
         if problem:
             raise InputError(f"{origin}: {problem}")
@@ -100,16 +103,19 @@ class JointMap:
 def _problem(joints: dict[str, tuple[str, ...]]) -> str | None:
     if any(not j.strip() for j in joints) or any(not s or not all(x.strip() for x in s) for s in joints.values()):
         return "joint and marker names must not be empty"
-    seen: dict[str, str] = {}
-    for joint, sources in joints.items():
-        for s in sources:
-            if s in seen and seen[s] != joint:
-                return f"marker {s!r} is used for both {seen[s]!r} and {joint!r}"
-            seen[s] = joint
-    return None
+    twice = next((j for j, s in joints.items() if len(set(s)) != len(s)), None)
+    return f"joint {twice!r} lists a marker twice" if twice else None
 
 
-def _vocabulary_order(names: list[str]) -> list[str]:
+def is_named(names) -> bool:
+    """Whether joint names are already as a teaching set stores them: each canonical, or a lower-case named extra
+    (``head``, ``left_clavicle``) that spells no canonical joint the motion lacks."""
+    names = tuple(names)
+    return all(n in CANONICAL_ORDER or (re.fullmatch(r"[a-z][a-z0-9_]*", n) is not None and
+                                        (canonical_name(n) == n or canonical_name(n) in names)) for n in names)
+
+
+def vocabulary_order(names: list[str]) -> list[str]:
     """Canonical joints in vocabulary order, then named extras in the order given."""
     rank = {n: i for i, n in enumerate(CANONICAL_ORDER)}
     return sorted(names, key=lambda n: (0, rank[n]) if n in rank else (1, names.index(n)))
@@ -144,6 +150,8 @@ def apply_joint_map(motion: Motion3D, joint_map: JointMap | None = None, what: s
         if name in used:
             continue
         joint = name if name in CANONICAL_ORDER else canonical_name(name)
+        if joint != name and joint in names:          # "head" beside a "head_top": the exact name is that joint
+            joint = name
         if joint not in CANONICAL_ORDER:
             dropped.append(name)
         elif joint in sources:
@@ -151,7 +159,7 @@ def apply_joint_map(motion: Motion3D, joint_map: JointMap | None = None, what: s
                              "to another name")
         else:
             sources[joint] = [name]
-    order = _vocabulary_order(list(sources))
+    order = vocabulary_order(list(sources))
     xyz = np.stack([_mean_of(motion, sources[j]) for j in order], axis=1) if order else motion.xyz[:, :0]
     if dropped:
         log.info("%s: dropping joints that are neither canonical nor named in the joint map: %s", what, dropped)

@@ -70,7 +70,9 @@ def test_errors(tmp_path, motion_file):
     _error(_cli("remove", good, "nope"), 1, "no motion 'nope'")
     _error(_cli("add", good, motion_file, "--name", "x", "--map", "bad"), 2, "expected KEY=VALUE")
     _error(_cli("add", good, motion_file, "--name", "x", "--map", "Nose=nose", "--map", "Neck=nose"), 1,
-           "does not have")
+           "'Nose' and 'Neck' are both mapped to 'nose'")
+    _error(_cli("add", good, motion_file, "--name", "x", "--map", "Neck=neck"), 1,
+           "names markers take.c3d does not have")
     _error(_cli("create", good), 1, "already exists")
     empty = tmp_path / "e.c3d"
     empty.write_bytes(b"")
