@@ -221,6 +221,8 @@ def dedup(path: Pathish, conf: TeachConfig, names: list[str] | None = None) -> d
     with TeachingSet(path, "a") as ts:
         for name in names or ts.motion_names:
             s = ts.read_motion(name)
+            if np.all(np.diff(s.frame_index) == 1):          # consecutive frames: the jitter can be measured
+                warn_jitter(name, s.motion, conf)
             motion, frame_index = dedup_motion(s.motion, conf, s.frame_index)
             local = np.searchsorted(s.frame_index, frame_index)
             quality = {k: v[local] for k, v in s.quality.items()}

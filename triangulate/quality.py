@@ -56,3 +56,33 @@ def summary(xyz: np.ndarray, error_px: np.ndarray, used: np.ndarray, uncertainty
         "mean_uncertainty_mm": _stat(uncertainty, np.mean),
         "per_joint": per_joint,
     }
+
+
+def banded_inverse_trace_mm(ab: np.ndarray, n_joints: int) -> np.ndarray:
+    """``(F, J)`` 1-sigma position uncertainty, mm, from an SPD information matrix in upper banded storage.
+
+    The matrix is ``(u + 1, J F 3)``, joint-major and block-diagonal per joint (as
+    :func:`triangulate.refine.clip_information` builds it). The diagonal of its inverse (m^2) comes from the
+    banded Cholesky factor by Takahashi's recurrence, ``Z = U^-1 U^-T`` computed from the last row up within the
+    band only: O(J F u^2), never the dense inverse; the 3 diagonal entries of each point sum to its variance.
+    """
+    from scipy.linalg import cholesky_banded
+
+    u = ab.shape[0] - 1
+    U = cholesky_banded(ab, lower=False).reshape(u + 1, n_joints, -1)    # U[u - d, :, i + d] = U_(i, i + d)
+    n = U.shape[2]
+    Z = np.zeros_like(U)                                                 # Z[d, :, i] = Z_(i, i + d)
+    for i in range(n - 1, -1, -1):
+        m = min(u, n - 1 - i)
+        inv = 1.0 / U[u, :, i]
+        if m:
+            a = np.arange(1, m + 1)
+            row = U[u - a, :, i + a]                                     # (m, J): U_(i, i + a)
+            lo, hi = np.minimum.outer(a, a), np.abs(np.subtract.outer(a, a))
+            block = Z[hi, :, i + lo]                                     # (m, m, J): Z_(i + a, i + b)
+            Z[1:m + 1, :, i] = -inv * np.einsum("aj,abj->bj", row, block)
+            Z[0, :, i] = inv * inv - inv * np.einsum("aj,aj->j", row, Z[1:m + 1, :, i])
+        else:
+            Z[0, :, i] = inv * inv
+    variance = Z[0].reshape(n_joints, -1, 3).sum(-1)                     # (J, F) m^2
+    return 1000.0 * np.sqrt(np.clip(variance, 0.0, None)).T

@@ -16,8 +16,8 @@ from triangulate.filters import butterworth, fill_gaps, gap_lengths, savitzky_go
 from triangulate.motion import Motion3D
 from triangulate.observations import prepare, whitening
 from triangulate.points import reprojection_error
-from triangulate.quality import pixel_noise, summary, uncertainty_mm
-from triangulate.refine import refine_clip
+from triangulate.quality import banded_inverse_trace_mm, pixel_noise, summary, uncertainty_mm
+from triangulate.refine import clip_information, refine_clip
 from triangulate.robust import triangulate_robust
 
 log = logging.getLogger(__name__)
@@ -35,15 +35,19 @@ def _triangulate(cams: CameraGroup, xy, score, conf: TriangulateConfig) -> Trian
                               gauss_newton_iters=conf.gauss_newton_iters)
 
 
-def _smooth(cams: CameraGroup, tracks: Tracks2D, score, tri: Triangulation, conf: TriangulateConfig) -> np.ndarray:
-    """The clip-wide refinement; gaps longer than ``max_gap_frames`` stay NaN."""
+def _smooth(cams: CameraGroup, tracks: Tracks2D, score, tri: Triangulation, conf: TriangulateConfig,
+            sigma_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """The clip-wide refinement, and its points' uncertainty (mm, ``(F, J)``, from the refinement's own
+    information: reprojection and smoothness); gaps longer than ``max_gap_frames`` stay NaN."""
     obs = prepare(cams, tracks.xy, score)
     bones = _bones(tracks.joint_names) if conf.bone_lengths else ()
     used = np.moveaxis(tri.used, 0, -1).reshape(-1, len(cams))
-    X, _ = refine_clip(cams, fill_gaps(tri.xyz), obs, whitening(cams, obs.u), used, conf, bones)
+    M = whitening(cams, obs.u)
+    X, _ = refine_clip(cams, fill_gaps(tri.xyz), obs, M, used, conf, bones)
+    unc = banded_inverse_trace_mm(clip_information(cams, X, obs, M, used, conf, sigma_px), X.shape[1])
     too_long = gap_lengths(~np.isfinite(tri.xyz).all(-1)) > conf.max_gap_frames
     X[too_long] = np.nan
-    return X
+    return X, unc
 
 
 def _postprocess(xyz: np.ndarray, fps: float, conf: TriangulateConfig) -> np.ndarray:
@@ -85,13 +89,16 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     cams = cameras.subset(tracks.camera_names)
     score = np.where(tracks.score >= conf.min_score, tracks.score, 0.0)
     tri = _triangulate(cams, tracks.xy, score, conf)
-    xyz = _smooth(cams, tracks, score, tri, conf) if conf.smooth else tri.xyz
+    sigma = conf.pixel_noise_px or pixel_noise(tri.error_px, tri.used)
+    sigma_or_1 = sigma if np.isfinite(sigma) else 1.0
+    if conf.smooth:
+        xyz, unc = _smooth(cams, tracks, score, tri, conf, sigma_or_1)
+    else:
+        xyz, unc = tri.xyz, uncertainty_mm(tri.covariance, sigma_or_1)
     xyz = _postprocess(xyz, tracks.fps, conf)
     used = tri.used & np.isfinite(xyz).all(-1)[None]
     err = reprojection_error(cams, xyz, tracks.xy)
-    sigma = conf.pixel_noise_px or pixel_noise(tri.error_px, tri.used)
-    unc = np.where(np.isfinite(xyz).all(-1), uncertainty_mm(tri.covariance, sigma if np.isfinite(sigma) else 1.0),
-                   np.nan)
+    unc = np.where(np.isfinite(xyz).all(-1), unc, np.nan)
     report = summary(xyz, err, used, unc, tracks.joint_names, sigma)
     quality = {"cameras_used": used.sum(0), "reproj_error_px": err, "used": used, "uncertainty_mm": unc,
                "mean_reproj_error_px": report["mean_reproj_error_px"],

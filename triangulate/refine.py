@@ -204,3 +204,25 @@ def refine_clip(cameras: CameraGroup, X0: np.ndarray, obs: Observations, M: np.n
     err2 = normal_equations(cameras, X.reshape(-1, 3), obs.u, M, base_w2)[0]
     X = np.where(valid.any(0)[None, :, None], X, np.nan)              # a joint never seen stays NaN
     return X, err2
+
+
+def clip_information(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray, used: np.ndarray,
+                     conf: TriangulateConfig, sigma_px: float) -> np.ndarray:
+    """The refinement's information matrix at ``X``, for pixel noise ``sigma_px``: reprojection (robust weights
+    as in the last iteration) / sigma^2 plus smoothness, joint-major, in upper banded storage ``(3d + 1, J F 3)``.
+
+    Its inverse is the posterior covariance of the refined points (m^2) under the smoothness prior; bone terms
+    are left out (they would add information: the uncertainty is then a little high with ``bone_lengths``).
+
+    Args:
+        X: ``(F, J, 3)`` refined points, metres; NaN joints (never observed) carry no reprojection term.
+        obs, M, used: as for :func:`refine_clip`.
+    """
+    f, j, _ = X.shape
+    flat = np.nan_to_num(X).reshape(-1, 3)
+    base_w2 = np.where(used, obs.w * obs.w, 0.0)
+    err2, _, _ = normal_equations(cameras, flat, obs.u, M, base_w2)
+    _, H, _ = normal_equations(cameras, flat, obs.u, M, base_w2 * _robust_weights(err2, conf.loss, conf.loss_scale_px))
+    H = H.reshape(f, j, 6).transpose(1, 0, 2) / sigma_px ** 2
+    bands = difference_bands(f, DERIVATIVES[conf.smooth_derivative])
+    return _banded(H, bands, 1.0 / conf.smooth_sigma_m ** 2, (j, f))

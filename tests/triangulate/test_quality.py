@@ -1,0 +1,86 @@
+"""Quality numbers: the smoothed clip's uncertainty from the refinement's own information (exact against a dense
+inverse, and calibrated against the actual error), and the per-camera error mean over the cameras used."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from base.joints import COCO17
+from mitori.synthetic import body_proportions, observe, ring_rig
+from mitori.synthetic.broadcast import jumping_jack
+from triangulate import Motion3D, triangulate_tracks
+from triangulate.config import TriangulateConfig
+from triangulate.formats import used_camera_mean
+from triangulate.quality import banded_inverse_trace_mm
+
+
+def _dense(ab: np.ndarray) -> np.ndarray:
+    u, n = ab.shape[0] - 1, ab.shape[1]
+    A = np.zeros((n, n))
+    for d in range(u + 1):
+        idx = np.arange(n - d)
+        A[idx, idx + d] = A[idx + d, idx] = ab[u - d, d:]
+    return A
+
+
+def test_banded_inverse_matches_the_dense_inverse(rng):
+    joints, frames, u = 3, 7, 6
+    m = frames * 3
+    A = np.zeros((joints * m, joints * m))
+    for j in range(joints):                                   # block-diagonal per joint, as the refinement's is
+        B = rng.normal(0, 0.3, (m, m)) * (np.abs(np.subtract.outer(np.arange(m), np.arange(m))) <= u)
+        A[j * m:(j + 1) * m, j * m:(j + 1) * m] = (B + B.T) / 2 + 5.0 * np.eye(m)     # diagonally dominant: SPD
+    n = joints * m
+    ab = np.zeros((u + 1, n))
+    for d in range(u + 1):                                    # upper banded storage: ab[u + i - j, j] = A[i, j]
+        ab[u - d, d:] = A[np.arange(n - d), np.arange(d, n)]
+    want = 1000 * np.sqrt(np.diag(np.linalg.inv(A)).reshape(joints, frames, 3).sum(-1)).T
+    np.testing.assert_allclose(banded_inverse_trace_mm(ab, joints), want, rtol=1e-10)
+
+
+def test_smoothed_uncertainty_is_updated_and_calibrated():
+    rig = ring_rig(4, seed=3)
+    pose = jumping_jack(body_proportions(1.75), duration_s=0.1).xyz[0]
+    t = np.arange(60)[:, None, None] / 60.0
+    truth = Motion3D(pose + t * np.array([0.8, 0.3, 0.0]), COCO17, 60.0, "glide")  # no acceleration: no bias
+    errors, predicted, plain = [], [], []
+    for seed in range(6):
+        tracks = observe(rig, truth, noise_px=1.0, seed=seed)
+        smooth, q = triangulate_tracks(rig, tracks, conf=TriangulateConfig(smooth=True, pixel_noise_px=1.0))
+        _, q0 = triangulate_tracks(rig, tracks, conf=TriangulateConfig(pixel_noise_px=1.0))
+        errors.append(np.linalg.norm(smooth.xyz - truth.xyz, axis=-1) * 1000)
+        predicted.append(q["uncertainty_mm"])
+        plain.append(q0["uncertainty_mm"])
+    rms = lambda a: float(np.sqrt(np.nanmean(np.square(a))))  # noqa: E731
+    # measured: actual RMS error 1.73 mm, predicted 2.31 mm (the posterior under the smoothness prior is a little
+    # conservative, as the DLT's own is: 4.17 predicted for 3.57 actual); before, smoothing reported the DLT's 4.17
+    assert rms(errors) < rms(predicted) < 1.6 * rms(errors), (rms(errors), rms(predicted))
+    assert rms(predicted) < 0.7 * rms(plain)
+
+
+def test_per_camera_errors_are_averaged_over_the_cameras_used():
+    err = np.array([[[1.0, 2.0]], [[3.0, np.nan]], [[50.0, 60.0]]])   # (C=3, F=1, J=2); camera 3 was dropped
+    masked = np.where([[[True, True]], [[True, False]], [[False, False]]], err, np.nan)
+    np.testing.assert_allclose(used_camera_mean(masked), [[2.0, 2.0]])           # files from now on
+    np.testing.assert_allclose(used_camera_mean(err, np.array([[2.0, 1.0]])), [[2.0, 2.0]])  # older files
+    assert np.isnan(used_camera_mean(np.full((2, 1, 1), np.nan))).all()
+
+
+def test_a_triangulated_sets_mean_agrees_with_the_report(tmp_path):
+    import json
+
+    from capture.keypoints.tracks2d import save_tracks_npz
+    from teaching import ops
+    from triangulate.run import main
+
+    rig = ring_rig(4, seed=5)
+    truth = jumping_jack(body_proportions(1.75), duration_s=0.5)
+    rig.save(tmp_path / "rig.toml")
+    save_tracks_npz(observe(rig, truth, noise_px=1.0, outlier_rate=0.1, seed=4), tmp_path / "tracks.npz")
+    main(TriangulateConfig(), tmp_path / "rig.toml", tmp_path / "tracks.npz", tmp_path / "m.npz")
+    report = json.loads((tmp_path / "m.json").read_text())
+    assert report["observations_dropped_fraction"] > 0.05                  # the gate dropped the outliers
+    ops.add(tmp_path / "set.h5", tmp_path / "m.npz")
+    mean = ops.info(tmp_path / "set.h5")[0]["quality"]["reproj_error_px"]
+    assert mean == pytest.approx(report["mean_reproj_error_px"], abs=1e-4)  # the report rounds to 4 decimals
