@@ -78,7 +78,7 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
         motions.append(motion)
     teaching = out / "teaching.h5"
     steps.append(Step("teach", "teach", config.teach, tuple(motions), (teaching,),
-                      functools.partial(teach_run.main, config.teach, motions, teaching)))
+                      functools.partial(teach_run.main, config.teach, motions, teaching, config.match.parts)))
     for value in inputs.annotations:
         notes = _path(base, value)
         result = out / "match" / f"{notes.stem}.json"

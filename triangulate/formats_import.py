@@ -18,13 +18,16 @@ motion's provenance.
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
 from base.errors import InputError
-from triangulate.formats_axes import check_axis, detect_units, detect_up, unit_scale, z_up
+from triangulate.formats_axes import BODY_SPAN_M, body_span, check_axis, detect_units, detect_up, unit_scale, z_up
 from triangulate.formats_mapping import JointMap, apply_joint_map
 from triangulate.motion import Motion3D
+
+log = logging.getLogger(__name__)
 
 #: Formats whose axes are the file's own (mocap conventions differ); the others are mitori's world frame.
 FOREIGN_AXES = (".trc", ".c3d", ".bvh")
@@ -51,6 +54,7 @@ def _read_raw(path: Path) -> tuple[Motion3D, str | None, dict[str, str]]:
 
 def _units(motion: Motion3D, stated, given, path) -> tuple[Motion3D, dict]:
     if stated is not None:
+        _check_size(motion, f"the file's units ({stated})", path)
         return motion, {"units": stated, "units_from": "file"}
     if given is not None:
         scale = unit_scale(given, "units")
@@ -61,7 +65,19 @@ def _units(motion: Motion3D, stated, given, path) -> tuple[Motion3D, dict]:
             raise InputError(f"cannot tell the units: {why}; give them (--units m, cm, mm, in or metres per unit)",
                              path)
         scale, how = unit_scale(unit), {"units": unit, "units_from": "detected", "units_why": why}
-    return Motion3D(motion.xyz * scale, motion.joint_names, motion.fps, motion.name), how
+    motion = Motion3D(motion.xyz * scale, motion.joint_names, motion.fps, motion.name)
+    if how["units_from"] == "given":
+        _check_size(motion, f"units {given!r}", path)
+    return motion, how
+
+
+def _check_size(motion: Motion3D, units: str, path) -> None:
+    """Warn when, in metres, the body is not a person's size (units stated or given wrongly)."""
+    span = body_span(motion.xyz, motion.joint_names)
+    lo, hi = BODY_SPAN_M
+    if span is not None and not lo <= span <= hi:
+        log.warning("%s: with %s the body measures %.3g m from shoulders to ankles, not a person's %g-%g m: are the "
+                    "units right?", path, units, span, lo, hi)
 
 
 def _up(motion: Motion3D, given, foreign: bool, path) -> tuple[Motion3D, dict]:

@@ -146,7 +146,7 @@ def _standing(rng, frames: int) -> dict[str, np.ndarray]:
     return values
 
 
-def test_ambiguous_units_are_required_and_given_units_apply(tmp_path, rng):
+def test_ambiguous_units_are_required_and_given_units_apply(tmp_path, rng, caplog):
     values = _standing(rng, 5)
     path = tmp_path / "cmu.bvh"
     scale = 0.01 / 0.056444                                     # CMU's unit, 1/0.45 inch: the body measures ~22
@@ -155,6 +155,9 @@ def test_ambiguous_units_are_required_and_given_units_apply(tmp_path, rng):
         import_motion(path)
     motion, report = import_motion(path, units=0.056444)
     assert report["units_from"] == "given"
+    with caplog.at_level("WARNING", logger="triangulate.formats_import"):
+        import_motion(path, units="m")                        # given wrongly: said, not silently used
+    assert "the body measures 24.9 m from shoulders to ankles" in caplog.text       # 1.40 m in CMU units
     centimetres, _ = import_motion(_write(tmp_path / "cm.bvh", _bvh_text(values)))
     np.testing.assert_allclose(motion.xyz, centimetres.xyz, atol=1e-12)
 
