@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from base.errors import InputError
-from capture.footage.image_files import ImageFolder
+from capture.footage.image_files import IMAGE_SUFFIXES, ImageFolder
 from capture.footage.video import VideoFile
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,11 @@ class Footage:
             arr.setflags(write=False)
 
     @property
+    def image_files(self) -> tuple[Path, ...] | None:
+        """The image file of each source frame (frame ``i`` is ``image_files[i]``); None for a video."""
+        return None if self.kind == "video" else tuple(self._source.files)
+
+    @property
     def frame_count(self) -> int:
         """F, the number of selected frames."""
         return len(self.frame_indices)
@@ -74,6 +79,12 @@ class Footage:
         """
         return self._source.read(index)
 
+    def twin(self) -> Footage:
+        """The same frames through a reader of their own (decoder position, frame cache), sharing this one's scan of
+        the source: for a second thread (reading is not thread-safe), or a sequential pass that should not move
+        the decoder another user of this footage is reading with."""
+        return Footage(self._source.twin(), self.frame_indices, self.fps, self.fps_source, self.timestamps_s)
+
     def close(self) -> None:
         self._source.close()
 
@@ -93,8 +104,8 @@ def open_footage(path: str | os.PathLike, start: int = 0, stop: int | None = Non
     """Open a video file or a folder of images.
 
     Args:
-        path: a video file OpenCV's FFmpeg backend decodes (``.mp4`` H.264 or VP9, ``.avi``, ``.mkv``, ...) or a
-            folder of image files (sorted naturally).
+        path: a video file OpenCV's FFmpeg backend decodes (``.mp4`` H.264 or VP9, ``.avi``, ``.mkv``, ...), a
+            folder of image files (sorted naturally) or one image file (:data:`IMAGE_SUFFIXES`; one frame).
         start: first source frame to select (0-based).
         stop: select frames before this one (exclusive, like ``range``); None for the end. Past the end means
             the end.
@@ -110,12 +121,12 @@ def open_footage(path: str | os.PathLike, start: int = 0, stop: int | None = Non
     """
     path = Path(path)
     _check_arguments(start, stop, step, fps)
-    if path.is_dir():
+    if path.is_dir() or (path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES):
         source: VideoFile | ImageFolder = ImageFolder(path)
     elif path.exists():
         source = VideoFile(path)
     else:
-        raise FileNotFoundError(f"{path}: video file or image folder not found")
+        raise FileNotFoundError(f"{path}: video file, image folder or image not found")
     indices = _select(source.frame_count, start, stop, step, path)
     rate, origin = _frame_rate(source, fps)
     stamps = _timestamps(source, indices, rate, origin)
@@ -154,8 +165,8 @@ def _frame_rate(source, fps: float | None) -> tuple[float, str]:
         return float(source.fps), "container"
     if _has_times(source, at_least=2):
         return 1.0 / _mean_interval_s(source.timestamps_ms), "container"
-    what = ("a folder of images records no frame rate" if isinstance(source, ImageFolder)
-            else "no frame rate in the container")
+    what = ("no frame rate in the container" if not isinstance(source, ImageFolder) else
+            "a folder of images records no frame rate" if source.path.is_dir() else "an image records no frame rate")
     log.warning("%s: %s; assuming %g fps (give the real rate with fps=/--fps)", source.path, what, DEFAULT_FPS)
     return DEFAULT_FPS, "default"
 

@@ -8,6 +8,7 @@ by OpenCV.
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 from pathlib import Path
@@ -47,10 +48,10 @@ def natural_key(name: str) -> tuple:
 
 
 class ImageFolder:
-    """The image files of one folder, read on demand.
+    """The image files of one folder (or one image file: footage of one frame), read on demand.
 
     Attributes:
-        path: the folder.
+        path: the folder (or the image file).
         files: the image files in natural order; frame ``i`` is ``files[i]``.
         frame_count: ``len(files)``.
         size_wh: ``(width, height)`` of the first image; every other image must match it.
@@ -61,10 +62,13 @@ class ImageFolder:
 
     def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
         self.path = Path(path)
-        if not self.path.is_dir():
+        if self.path.is_file() and self.path.suffix.lower() in IMAGE_SUFFIXES:
+            self.files = [self.path]
+        elif self.path.is_dir():
+            self.files = sorted((p for p in self.path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
+                                key=lambda p: natural_key(p.name))
+        else:
             raise FileNotFoundError(f"{self.path}: image folder not found")
-        self.files = sorted((p for p in self.path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
-                            key=lambda p: natural_key(p.name))
         if not self.files:
             raise InputError(f"no image files ({', '.join(IMAGE_SUFFIXES)}) in this folder", self.path)
         self.frame_count = len(self.files)
@@ -90,6 +94,12 @@ class ImageFolder:
             raise InputError(f"image is {image.shape[1]}x{image.shape[0]} but {self.files[0].name} is "
                              f"{self.size_wh[0]}x{self.size_wh[1]}; all frames must have one size", self.files[index])
         return image
+
+    def twin(self) -> ImageFolder:
+        """A reader of the same files with its own frame cache (no second listing of the folder)."""
+        other = copy.copy(self)
+        other._cache = FrameCache(self._cache.size)
+        return other
 
     def close(self) -> None:
         self._cache.clear()

@@ -8,15 +8,20 @@ mode is unavailable, packets are missing, or the last frame does not decode, eve
 (``grab``, 4-7 ms per 1080p frame), which gives the exact count of frames that decode. On the demo's videos
 (H.264 with B-frames, VP9) and the codecs OpenCV writes, both ways give identical counts and timestamps.
 
-Random access (:meth:`VideoFile.read`) keeps the decoder where the last read left it: the next frame is one
-``read``, a frame a little ahead is reached by grabbing forward, and only a jump backwards or far ahead seeks
-(300-400 ms on the demo's videos, which have few keyframes). A seek is checked against the scanned timestamp of
-the frame it should land on; where a container seeks inexactly the file is re-read from the start instead.
-A small LRU cache serves frames asked for again (an annotation tool going back and forth).
+Random access (:meth:`VideoFile.read`) keeps the decoder where the last read left it and reaches a frame by
+whichever of three ways decodes the fewest frames: grabbing forward from there, seeking (OpenCV's FFmpeg backend
+lands on the last keyframe at least :data:`SEEK_MARGIN` frames before the target and decodes forward), or
+reopening the file and reading from its start. The packet scan records which frames are keyframes, so the cost of
+each way is known: on the demo's videos, which have a keyframe only every 60 or more frames, a jump ahead grabs
+forward however far it is, and a seek costs as much as reading from the start. Without keyframes (no raw mode)
+frames up to :data:`GRAB_AHEAD` ahead are grabbed and anything else seeks. A seek is checked against the scanned
+timestamp of the frame it should land on; where a container seeks inexactly the file is re-read from the start
+instead. A small LRU cache serves frames asked for again (an annotation tool going back and forth).
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import os
 from pathlib import Path
@@ -32,6 +37,8 @@ log = logging.getLogger(__name__)
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg", ".wmv", ".mts")
 GRAB_AHEAD = 48        # frames: grabbing forward this far is cheaper than a seek (4-7 ms vs 300-400 ms)
+SEEK_MARGIN = 16       # frames: OpenCV's FFmpeg seek starts at the last keyframe before target - 16 (cap_ffmpeg_impl)
+REOPEN_FRAMES = 3      # frames: opening the file again costs about as much as decoding this many (10-22 ms, demo)
 LOST_FRAMES_TOLERATED = 2  # a container claiming up to this many frames more than decode is only warned about
 NOT_A_VIDEO = "not a readable video (corrupt, truncated, empty or not a video file)"
 
@@ -89,6 +96,8 @@ class VideoFile:
         size_wh: ``(width, height)`` of the decoded frames, pixels.
         codec: the stream's FourCC (``h264``, ``VP90``), for messages.
         scan: how the frames were counted: ``"packets"`` (fast) or ``"decoded"`` (every frame).
+        keyframes: ``(K,)`` sorted numbers of the frames that are keyframes (from the packet scan), or None when
+            not known (``scan == "decoded"``).
     """
 
     def __init__(self, path: str | os.PathLike, cache_frames: int = CACHE_FRAMES):
@@ -100,11 +109,12 @@ class VideoFile:
                 self._read_header(capture)
             finally:
                 capture.release()
-            stamps = self._packet_times()
+            packets = self._packet_times()
+            stamps, self.keyframes = packets if packets is not None else (None, None)
             self.scan = "packets"
             if stamps is None or self.header_frame_count - len(stamps) > LOST_FRAMES_TOLERATED or \
                     not self._last_frame_decodes(stamps):
-                stamps, self.scan = self._decoded_times(), "decoded"
+                stamps, self.keyframes, self.scan = self._decoded_times(), None, "decoded"
         self.timestamps_ms = stamps
         self.frame_count = len(stamps)
         self._check_count()
@@ -121,17 +131,21 @@ class VideoFile:
         self.codec = int(capture.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("latin-1").strip("\0 ")
         self.size_wh = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
 
-    def _packet_times(self) -> np.ndarray | None:
-        """Presentation times of the video packets, sorted (decode order differs with B-frames); None when the
-        backend has no raw mode."""
+    def _packet_times(self) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """Presentation times of the video packets, sorted (decode order differs with B-frames), and the frame
+        numbers of the keyframes among them (None if OpenCV does not say); None when the backend has no raw mode."""
         capture = _open_capture(self.path)
+        key_flag = getattr(cv2, "CAP_PROP_LRF_HAS_KEY_FRAME", None)
         try:
             if not capture.set(cv2.CAP_PROP_FORMAT, -1):
                 return None
-            stamps = []
+            stamps, keys = [], []
             while capture.grab():
                 stamps.append(capture.get(cv2.CAP_PROP_POS_MSEC))
-            return np.sort(np.asarray(stamps, dtype=float))
+                keys.append(key_flag is not None and capture.get(key_flag) > 0)
+            order = np.sort(np.asarray(stamps, dtype=float))
+            keyframes = np.unique(np.searchsorted(order, np.asarray(stamps)[np.asarray(keys, dtype=bool)]))
+            return order, (keyframes if len(keyframes) and keyframes[0] == 0 else None)
         finally:
             capture.release()
 
@@ -191,16 +205,32 @@ class VideoFile:
         return self._cache.get(index, self._decode)
 
     def _decode(self, index: int) -> np.ndarray:
-        if self._capture is not None and self._next <= index <= self._next + GRAB_AHEAD:
+        way = self._way_to(index)
+        if way == "forward":
             return self._read_forward(index)
-        self._reopen()
-        if index > GRAB_AHEAD and self._seekable:
+        if way == "seek":
+            if self._capture is None:
+                self._reopen()
             frame = self._seek_read(index)
             if frame is not None:
                 return frame
             log.debug("%s: seeking to frame %d is inexact; reading from the start", self.path, index)
-            self._reopen()
+        self._reopen()
         return self._read_forward(index)
+
+    def _way_to(self, index: int) -> str:
+        """``"forward"``, ``"seek"`` or ``"restart"``: how to reach frame ``index`` decoding the fewest frames."""
+        ahead = index - self._next if self._capture is not None and index >= self._next else None
+        if self.keyframes is None:
+            if ahead is not None and ahead <= GRAB_AHEAD:
+                return "forward"
+            return "seek" if index > GRAB_AHEAD and self._seekable else "restart"
+        cost = {"forward": ahead} if ahead is not None else {}
+        cost["restart"] = REOPEN_FRAMES + index
+        if self._seekable and index > 0:
+            start = self.keyframes[np.searchsorted(self.keyframes, max(index - SEEK_MARGIN, 0), "right") - 1]
+            cost["seek"] = (0 if self._capture is not None else REOPEN_FRAMES) + index - int(start)
+        return min(cost, key=cost.get)      # ties: forward, then restart, then seek (the order they are added in)
 
     def _read_forward(self, index: int) -> np.ndarray:
         while self._next < index:
@@ -228,6 +258,12 @@ class VideoFile:
         with quiet_fd2():
             self._capture = _open_capture(self.path)
         self._next = 0
+
+    def twin(self) -> VideoFile:
+        """A reader of the same file with its own decoder and cache, sharing this one's scan (no re-scan)."""
+        other = copy.copy(self)
+        other._capture, other._next, other._cache = None, 0, FrameCache(self._cache.size)
+        return other
 
     def close(self) -> None:
         """Release the decoder (reads reopen it)."""

@@ -63,3 +63,13 @@ def test_a_folder_without_images(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="empty: no image files"):
         open_footage(tmp_path / "empty")
+
+
+def test_one_image_is_footage_of_one_frame(tmp_path, caplog):
+    folder = write_folder(tmp_path / "cam", ["a.png", "b.png"])
+    with caplog.at_level(logging.WARNING):
+        footage = open_footage(folder / "b.png")
+    assert (footage.kind, footage.frame_count, footage.image_files) == ("images", 1, (folder / "b.png",))
+    assert int(footage.read(0)[0, 0, 0]) == 10 and "an image records no frame rate" in caplog.text
+    assert open_footage(folder, fps=30.0).image_files == (folder / "a.png", folder / "b.png")
+    assert [int(img[0, 0, 0]) for _, img in open_footage(folder, fps=30.0).twin()] == [0, 10]

@@ -129,6 +129,65 @@ def test_a_last_frame_that_does_not_decode_means_decoding_all(clip, monkeypatch)
     assert video_module.VideoFile(clip).scan == "decoded"
 
 
+def square_image(k: int) -> np.ndarray:
+    """A still background with a white square whose place encodes ``k`` (< 70): an encoder predicts such frames
+    from each other (a changing colour makes every frame a keyframe)."""
+    image = np.tile(np.linspace(40, 120, W, dtype=np.uint8), (H, 1))[..., None].repeat(3, axis=2)
+    x, y = 2 + (k % 10) * 6, 2 + (k // 10) * 6
+    image[y:y + 5, x:x + 5] = 255
+    return image
+
+
+def square_value(image: np.ndarray) -> int:
+    ys, xs = np.nonzero(image[..., 1] > 200)
+    return int(round((xs.mean() - 4) / 6)) + 10 * int(round((ys.mean() - 4) / 6))
+
+
+@pytest.fixture(scope="module")
+def mpeg4(tmp_path_factory):
+    """60 frames of MPEG-4 Part 2 with a keyframe every 12 (OpenCV's writer)."""
+    path = tmp_path_factory.mktemp("mpeg4") / "clip.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (W, H))
+    for k in range(60):
+        writer.write(square_image(k))
+    writer.release()
+    return path
+
+
+def test_keyframes_from_the_packet_scan(clip, mpeg4):
+    assert video_module.VideoFile(clip).keyframes.tolist() == list(range(120))          # MJPG: every frame
+    assert video_module.VideoFile(mpeg4).keyframes.tolist() == [0, 12, 24, 36, 48]
+
+
+def test_the_way_to_a_frame_decodes_the_fewest_frames(clip):
+    video = video_module.VideoFile(clip)
+    video.keyframes = np.array([0, 30, 60, 90])
+    assert video._way_to(5) == "restart"                  # nothing open: reopen and read 5 frames
+    video.read(10)                                        # the decoder now decodes frame 11 next
+    assert video_module.SEEK_MARGIN == 16                 # OpenCV seeks to the keyframe before target - 16
+    assert video._way_to(45) == "forward"                 # 34 grabs; a seek would decode 45 from keyframe 0
+    assert video._way_to(50) == "seek"                    # 39 grabs; a seek decodes 20 from keyframe 30
+    assert video._way_to(100) == "seek"                   # 89 grabs; a seek decodes 40 from keyframe 60
+    assert video._way_to(5) == "seek"                     # behind: a seek decodes 5 from keyframe 0, no reopen
+    video.keyframes = None                                # unknown keyframes: the fixed rule
+    assert video._way_to(11 + video_module.GRAB_AHEAD) == "forward" and video._way_to(100) == "seek"
+
+
+def test_random_access_between_keyframes(mpeg4):
+    footage = open_footage(mpeg4)
+    order = [0, 50, 13, 14, 40, 2, 59, 24, 23, 47, 36, 35]      # seeks, grabs ahead, reopens; across keyframes
+    assert [square_value(footage.read(k)) for k in order] == order
+
+
+def test_a_twin_reads_without_moving_the_decoder(clip):
+    footage = open_footage(clip)
+    footage.read(50)
+    twin = footage.twin()
+    assert twin.timestamps_s is footage.timestamps_s and twin.frame_count == footage.frame_count
+    assert [frame_value(twin.read(k)) for k in (0, 1, 2)] == [0, 1, 2]
+    assert footage._source._way_to(51) == "forward"        # still where it was
+
+
 def test_truncated_file_is_an_error_naming_it(tmp_path):
     whole = write_video(tmp_path / "whole.avi", 30).read_bytes()
     cut = tmp_path / "cut.avi"
