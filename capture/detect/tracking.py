@@ -39,7 +39,7 @@ class PeopleTracks:
     person_score: np.ndarray
 
 
-def _distance(a: np.ndarray, b: np.ndarray) -> float:
+def pose_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Median joint distance of two ``(J, 2)`` poses, pixels (inf if they share no joint)."""
     d = np.linalg.norm(a - b, axis=-1)
     d = d[np.isfinite(d)]
@@ -54,7 +54,8 @@ def merge_duplicates(people: People) -> People:
     sizes = people.size_px()
     kept: list[int] = []
     for p in order:
-        if all(not _distance(people.xy[p], people.xy[k]) < DUPLICATE * np.nanmax([sizes[p], sizes[k]]) for k in kept):
+        if all(not pose_distance(people.xy[p], people.xy[k]) < DUPLICATE * np.nanmax([sizes[p], sizes[k]])
+               for k in kept):
             kept.append(p)
     return people.take(np.array(sorted(kept), dtype=int))
 
@@ -68,7 +69,7 @@ def _assign(last: list[People | None], found: People) -> list[int | None]:
         if prev is not None:
             size = prev.size_px()[0]
             for p in range(n):
-                d = _distance(prev.xy[0], found.xy[p])
+                d = pose_distance(prev.xy[0], found.xy[p])
                 if d < MATCH_GATE * size:
                     cost[s, p] = d / size
     chosen: list[int | None] = [None] * slots

@@ -55,3 +55,40 @@ def bright_spot(conf):
 
 def not_a_backend(conf):
     return object()
+
+
+class Fixed:
+    """'Finds' one person at fixed pixels of whatever image it is given; records each image's ``(H, W)``."""
+
+    name = "fixed"
+
+    def __init__(self, joint_names, xy, score: float = 0.9):
+        self.joint_names = tuple(joint_names)
+        self.xy = np.asarray(xy, float).reshape(1, len(self.joint_names), 2)
+        self.score = score
+        self.shapes = []
+
+    def detect(self, image, tracked, wanted, time_s):
+        self.shapes.append(image.shape[:2])
+        j = len(self.joint_names)
+        return People(self.xy.copy(), np.full((1, j), self.score), np.ones(1), np.full((1, 4), np.nan))
+
+
+class BrightSquares:
+    """Finds a 'person' in every white (255) square of the image: its five joints at fixed places inside the
+    square, which spans ``size`` = the square's side (so a person's place and size are known exactly)."""
+
+    name = "bright_squares"
+    joint_names = JOINTS
+
+    def __init__(self):
+        self.shapes = []
+
+    def detect(self, image, tracked, wanted, time_s):
+        import cv2
+
+        self.shapes.append(image.shape[:2])
+        mask = (image == 255).all(-1).astype(np.uint8)
+        count, _, stats, _ = cv2.connectedComponentsWithStats(mask)
+        found = [person((x + (w - 1) / 2, y + (h - 1) / 2), size=float(w)) for x, y, w, h, _ in stats[1:count]]
+        return People.stack(found[:wanted], len(JOINTS))
