@@ -30,9 +30,10 @@ def add_parser(sub) -> None:
                    help="annotation file (.json); resumed when it exists (default: CLIP.annotations.json beside "
                         "the clip)")
     p.add_argument("--teaching", type=Path, help="teaching set (.h5) for the page's match button")
-    p.add_argument("--fps", type=float, help="the clip's frame rate (default: the video's; 30 for images)")
+    p.add_argument("--fps", type=float, help="the clip's frame rate (default: the video's; 30, with a warning, for "
+                                              "images)")
     p.add_argument("--detect", action="store_true",
-                   help="pre-fill joints with the 2D pose detector (needs mitori[detect])")
+                   help="propose joints with the 2D pose detector, BlazePose (needs pip install 'mitori[detect]')")
     add_web_args(p)
     add_config_args(p, "match", "match.smoothing=viterbi")
     p.set_defaults(run=run)
@@ -45,40 +46,32 @@ def default_output(clip: Path) -> Path:
     return clip.parent / f"{stem}.annotations.json"
 
 
-def _fps(args, clip) -> float:
-    if args.fps is not None:
-        if not args.fps > 0:
-            from base.errors import ConfigError
-
-            raise ConfigError(f"--fps must be positive, got {args.fps}")
-        return args.fps
-    if clip.fps is None:
-        print("mitori: warning: images carry no frame rate; using 30 fps (set it on the page or with --fps)",
-              file=sys.stderr)
-        return 30.0
-    return clip.fps
-
-
 def run(args: argparse.Namespace) -> int:
+    from base.errors import ConfigError
     from mitori.config import load_config
     from mitori.web.app import WebApp, load_library
-    from mitori.web.frames import open_clip, require_detector
+    from mitori.web.frames import open_clip
     from mitori.web.store import AnnotationStore
 
     conf = load_config(args.config, list(args.overrides)).match
-    if args.detect:
-        require_detector()
-    clip = open_clip(args.clip)
+    if args.fps is not None and not args.fps > 0:
+        raise ConfigError(f"--fps must be positive, got {args.fps}")
+    proposer = None
+    if args.detect:                 # made before the page opens: a missing runtime or model fails here
+        from mitori.web.proposals import Proposer
+
+        proposer = Proposer()
+    clip = open_clip(args.clip, args.fps)
     output = args.output or default_output(args.clip)
-    store = AnnotationStore(output, clip.size_wh, clip.frame_count, _fps(args, clip),
+    store = AnnotationStore(output, clip.size_wh, clip.frame_count, clip.fps,
                             clip.image_path if clip.kind != "video" else None)
     library = load_library(args.teaching) if args.teaching else None
     app = WebApp("annotate", clip=clip, store=store, teaching=args.teaching, match_config=conf, library=library,
-                 detect=args.detect)
+                 proposer=proposer)
     clip.warm()
     state = "resuming" if store.resumed else "will create"
-    print(f"mitori annotate: {clip.path} ({clip.frame_count} frames, {clip.size_wh[0]}x{clip.size_wh[1]}); "
-          f"{state} {output}")
+    print(f"mitori annotate: {clip.path} ({clip.frame_count} frames, {clip.size_wh[0]}x{clip.size_wh[1]}, "
+          f"{clip.fps:g} fps{' assumed' if clip.fps_source == 'default' else ''}); {state} {output}")
     return serve(app, args)
 
 

@@ -23,8 +23,11 @@ def run(args: argparse.Namespace) -> int:
     from mitori.web.app import view_app
     from mitori.web.frames import open_clip
 
-    app = view_app(args.result, open_clip(args.clip) if args.clip else None)
-    size = (app.view_annotations or {}).get("image_size")
+    app = view_app(args.result, None)
+    notes = app.view_annotations or {}
+    if args.clip:          # at the annotations' frame rate: images carry none
+        app.clip = open_clip(args.clip, notes.get("fps"))
+    size = notes.get("image_size")
     if app.clip is not None and size and list(app.clip.size_wh) != [int(v) for v in size]:
         from base.errors import InputError
 

@@ -16,7 +16,8 @@ from base.errors import InputError
 from base.joints import COCO_BONES, LIMB_JOINTS
 from match.annotations import load_annotations
 from match.config import MatchConfig
-from mitori.web.frames import Clip, propose_joints
+from mitori.web.frames import Clip
+from mitori.web.proposals import Proposer, parse_request
 from mitori.web.store import AnnotationStore
 
 log = logging.getLogger(__name__)
@@ -43,7 +44,7 @@ class WebApp:
         teaching: the teaching set matched against (None: no match button).
         match_config: the ``[match]`` table used by the match button.
         result: view mode: the results document shown.
-        detect: pre-fill joints with the 2D detector (``--detect``).
+        proposer: the 2D detector proposing joints (``--detect``), or None.
         token: the per-launch secret every request must carry.
     """
 
@@ -55,7 +56,7 @@ class WebApp:
     result: dict | None = None
     view_annotations: dict | None = None
     library: object = None
-    detect: bool = False
+    proposer: Proposer | None = None
     token: str = field(default_factory=lambda: secrets.token_urlsafe(24))
     _match_lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -63,7 +64,7 @@ class WebApp:
         """Everything the page needs at load: the clip, the annotation document, joints, bones, mode."""
         clip = None if self.clip is None else {
             "name": self.clip.path.name, "kind": self.clip.kind, "frame_count": self.clip.frame_count,
-            "size_wh": list(self.clip.size_wh), "fps": self.clip.fps}
+            "size_wh": list(self.clip.size_wh), "fps": self.clip.fps, "fps_source": self.clip.fps_source}
         limbs = set(LIMB_JOINTS)
         return {
             "mode": self.mode, "clip": clip, "joints": list(CLICK_ORDER),
@@ -72,25 +73,31 @@ class WebApp:
             "annotations_path": str(self.store.path) if self.store else None,
             "resumed": bool(self.store and self.store.resumed),
             "teaching": None if self.teaching is None else self.teaching.name,
-            "detect": self.detect, "result": self.result,
+            "detect": self.proposer is not None, "result": self.result,
             "rows": None if self.library is None else _rows(self.library),
         }
 
     def frame_jpeg(self, index: int) -> bytes:
-        if self.clip is None:
-            raise InputError("no clip was given (mitori view --clip CLIP shows its frames)")
-        return self.clip.jpeg(index)
+        return self.clip.jpeg(self.check_frame(index))
 
     def save(self, doc) -> dict:
         if self.store is None:
             raise PermissionError("mitori view is read-only")
         return self.store.save(doc)
 
-    def proposals(self, index: int) -> dict:
-        """The detector's joints in frame ``index``: ``{joint: [x, y, score]}``."""
-        if not self.detect:
+    def check_frame(self, index: int) -> int:
+        """``index`` when the clip has that frame; InputError otherwise (or without a clip)."""
+        if self.clip is None:
+            raise InputError("no clip was given (mitori view --clip CLIP shows its frames)")
+        return self.clip.check_index(index)
+
+    def proposals(self, index: int, request=None) -> dict:
+        """The detector's joints in frame ``index`` (:meth:`~mitori.web.proposals.Proposer.propose`), looking
+        where the page's ``request`` says (:func:`~mitori.web.proposals.parse_request`)."""
+        if self.proposer is None:
             raise PermissionError("started without --detect")
-        return {k: list(v) for k, v in propose_joints(self.clip, self.clip.check_index(index)).items()}
+        near, view = parse_request(request)
+        return self.proposer.propose(self.clip.image(self.check_frame(index)), near, view)
 
     def match(self) -> dict:
         """Match the saved annotations against the teaching set: ``{"frames": [result entries], "rows": ...}``."""

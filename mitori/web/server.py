@@ -11,7 +11,7 @@ Routes::
     GET  /static/<name>         the page's own files (from the table)
     GET  /api/state             clip, annotation document, joints, mode, results (view mode)
     GET  /api/frame/<n>.jpg     frame n as JPEG (cached)
-    GET  /api/detect/<n>        the detector's proposals for frame n (--detect)
+    POST /api/detect/<n>        the detector's proposals for frame n (--detect); body: where to look (optional)
     PUT  /api/annotations       the whole annotation document; validated, then written atomically
     POST /api/match             match the saved annotations against the teaching set (--teaching)
 """
@@ -113,14 +113,17 @@ class Handler(BaseHTTPRequestHandler):
             return _json(app.state())
         if method == "GET" and (m := _FRAME.fullmatch(path)):
             return HTTPStatus.OK, _call(app.frame_jpeg, int(m.group(1)), missing=HTTPStatus.NOT_FOUND), "image/jpeg"
-        if method == "GET" and (m := _DETECT.fullmatch(path)):
-            return _json(_call(app.proposals, int(m.group(1)), missing=HTTPStatus.NOT_FOUND))
+        if method == "POST" and (m := _DETECT.fullmatch(path)):
+            body = self._json_body(allow_empty=True)     # read first: the connection is reused
+            return _json(_call(app.proposals, _call(app.check_frame, int(m.group(1)), missing=HTTPStatus.NOT_FOUND),
+                               body))
         if method == "PUT" and path == "/api/annotations":
             return _json(_call(app.save, self._json_body()))
         if method == "POST" and path == "/api/match":
             self._json_body(allow_empty=True)
             return _json(_call(app.match))
-        if path in static or path in ("/", "/api/state", "/api/annotations", "/api/match") or _FRAME.fullmatch(path):
+        if path in static or path in ("/", "/api/state", "/api/annotations", "/api/match") or _FRAME.fullmatch(path) \
+                or _DETECT.fullmatch(path):
             raise _Reply(HTTPStatus.METHOD_NOT_ALLOWED, f"{method} is not allowed on {path}")
         raise _Reply(HTTPStatus.NOT_FOUND, "no such page or file")
 

@@ -24,6 +24,7 @@ from match.config import MatchConfig
 from mitori.cli import main
 from mitori.web.app import CLICK_ORDER, WebApp, load_library, view_app
 from mitori.web.frames import open_clip
+from mitori.web.proposals import Proposer
 from mitori.web.server import start
 from mitori.web.store import AnnotationStore
 
@@ -243,6 +244,20 @@ def test_click_save_reload_match(page, tmp_path):
     assert driver.execute_script("return mitori.view.s") > 1.0      # the whole frame is 0.55
     shoot(driver, tmp_path, "annotate_matched")
 
+    # The default 3-tap smoothing: the curve minimised is the score's 3-tap mean, drawn over the grey score,
+    # and the chosen row is its minimum (where the score's own minimum need not be).
+    server.app.match_config = MatchConfig()
+    key(driver, "m")
+    wait(driver, "mitori.matches === 2", timeout=30)
+    wait(driver, "mitoriResults.drawn && mitoriResults.drawn.curves.length === 2")
+    drawn, entry = driver.execute_script("return [mitoriResults.drawn, mitoriResults.shown]")
+    assert drawn == {"frame": 2, "curves": ["scores", "smoothed_scores"], "bold": "smoothed_scores",
+                     "chosen": entry["library_index"]}
+    smoothed = np.array([np.inf if v is None else v for v in entry["smoothed_scores"]])
+    assert entry["library_index"] == int(np.argmin(smoothed)) and entry["score"] == pytest.approx(smoothed.min())
+    assert "(its 3-tap mean: the coloured curve's minimum)" in driver.find_element("id", "answer").text
+    shoot(driver, tmp_path, "annotate_matched_3tap")
+
 
 def test_view_shows_a_command_line_result(browser, scene, tmp_path):
     root, clip, teaching = scene
@@ -272,22 +287,40 @@ def test_view_shows_a_command_line_result(browser, scene, tmp_path):
         server.server_close()
 
 
-def test_detector_proposals_are_accepted_or_dragged(browser, scene, tmp_path, monkeypatch):
+class FixedBackend:
+    """A :class:`~capture.detect.backend.PoseBackend` that 'finds' one person at given pixels of the whole frame."""
+
+    name, joint_names = "fixed", CLICK_ORDER
+
+    def __init__(self, xy: dict, size_wh):
+        self.xy, self.size_wh = np.array([xy[j] for j in CLICK_ORDER], float), tuple(size_wh)
+
+    def detect(self, image, tracked, wanted, time_s=0.0):
+        from capture.detect import People
+
+        assert image.shape[1::-1] == self.size_wh            # asked about the whole frame (nothing clicked)
+        return People(self.xy[None], np.full((1, 12), 0.9), np.ones(1), np.full((1, 4), np.nan))
+
+
+def test_detector_proposals_are_accepted_or_dragged(browser, scene, tmp_path):
     """``--detect``: proposals drawn as rings; ``a`` accepts them, a dragged one is accepted where it is dropped.
-    The detector itself (issue 12) is replaced at the adapter boundary by one that returns the true pixels + 3 px."""
+    The detector is replaced at the backend boundary (the PoseBackend protocol) by one that returns the true
+    pixels + 3 px; tests/web/test_web_proposals.py runs the real one."""
     root, clip, _ = scene
     truth = {j: clip.pixel(0, j) + 3.0 for j in CLICK_ORDER}
     truth["left_knee"] = clip.pixel(0, "left_knee") + [15.0, -10.0]     # a bad proposal, corrected by a drag
-    monkeypatch.setattr("mitori.web.app.propose_joints",
-                        lambda c, i: {j: (*map(float, truth[j]), 0.9) for j in CLICK_ORDER} if i == 0 else {})
     frames = open_clip(root / "frames")
     out = tmp_path / "clicks.json"
-    server = start(WebApp("annotate", clip=frames, detect=True,
+    server = start(WebApp("annotate", clip=frames, proposer=Proposer(backend=FixedBackend(truth, frames.size_wh)),
                           store=AnnotationStore(out, frames.size_wh, frames.frame_count, 60.0)))
     try:
         browser.get(server.url)
         wait(browser, "window.mitori && mitori.ready && mitori.proposals.has(0)")
         assert not out.exists()                              # proposals are not clicks until accepted
+        assert "12 joints proposed" in browser.find_element("id", "status").text
+        key(browser, "f")                                    # zoom onto the proposals
+        wait(browser, "mitori.drawn && mitori.drawn.frame === 0")
+        shoot(browser, tmp_path, "annotate_proposals")
         start_at = client(browser, *truth["left_knee"])
         drag(browser, start_at, client(browser, *clip.pixel(0, "left_knee")))
         key(browser, "a")
@@ -299,6 +332,7 @@ def test_detector_proposals_are_accepted_or_dragged(browser, scene, tmp_path, mo
         for j in set(CLICK_ORDER) - {"left_knee"}:
             np.testing.assert_allclose(points[j], truth[j], atol=1e-9)
         assert doc["fps"] == 60.0
+        shoot(browser, tmp_path, "annotate_proposals_accepted")
     finally:
         server.shutdown()
         server.server_close()

@@ -24,10 +24,10 @@ def test_detect_without_the_detector_says_what_to_install(scene, capsys, monkeyp
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "capture.detect" else real(name, *a))
+                        lambda name, *a: None if name == "ai_edge_litert" else real(name, *a))
     assert main(["annotate", str(scene[0] / "frames"), "--detect", "--no-browser"]) == 2
     err = capsys.readouterr().err
-    assert "install mitori[detect]" in err and "Traceback" not in err
+    assert "(ai-edge-litert), which is not installed: pip install 'mitori[detect]'" in err and "Traceback" not in err
 
 
 def _file(name, data):
@@ -43,8 +43,9 @@ def _empty_folder(root):
 
 
 @pytest.mark.parametrize("make,message", [
-    (lambda p: p / "missing.mp4", "clip not found"), (_empty_folder, "no images"),
-    (_file("x.mp4", b"not a video"), "not a readable video"), (_file("x.png", b""), "not a readable image"),
+    (lambda p: p / "missing.mp4", "clip not found"), (_empty_folder, "no image files"),
+    (_file("x.mp4", b"not a video"), "not a readable video"), (_file("x.png", b""), "image file is empty"),
+    (_file("y.png", b"\x89PNG garbage"), "not a readable image"),
     (_file("notes.txt", b"hi"), "not a clip"),
 ])
 def test_bad_clips_are_one_line_errors(tmp_path, capsys, make, message):
@@ -118,7 +119,7 @@ def test_images_without_a_frame_rate_say_so(scene, tmp_path):
     proc, url = _launch(["annotate", str(scene[0] / "frames"), "-o", str(tmp_path / "n.json")], tmp_path)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=20)
-    assert "using 30 fps" in err and "127.0.0.1" in url
+    assert "a folder of images records no frame rate; assuming 30 fps" in err and "127.0.0.1" in url
 
 
 def test_a_video_reads_every_frame_by_index(tmp_path):
@@ -143,9 +144,9 @@ def test_a_folder_is_in_natural_order_and_one_size(tmp_path):
         cv2.imwrite(str(tmp_path / f"f{n}.png"), np.full((8, 10, 3), n, np.uint8))
     clip = open_clip(tmp_path)
     assert [clip.image_path(i).name for i in range(3)] == ["f1.png", "f2.png", "f10.png"]
-    assert clip.image(2)[0, 0, 0] == 10 and clip.fps is None
+    assert clip.image(2)[0, 0, 0] == 10 and (clip.fps, clip.fps_source) == (30.0, "default")
     cv2.imwrite(str(tmp_path / "f3.png"), np.zeros((9, 10, 3), np.uint8))
-    with pytest.raises(InputError, match="all frames of a clip must have one size"):
+    with pytest.raises(InputError, match="all frames must have one size"):
         open_clip(tmp_path).image(2)
     one = open_clip(tmp_path / "f2.png")
     assert (one.kind, one.frame_count) == ("image", 1)

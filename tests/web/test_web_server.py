@@ -11,6 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from fake_pose import Fixed
 
 from base.errors import InputError
 from base.joints import LIMB_JOINTS
@@ -18,6 +19,7 @@ from match.annotations import load_annotations
 from match.config import MatchConfig
 from mitori.web.app import WebApp, load_library
 from mitori.web.frames import open_clip
+from mitori.web.proposals import Proposer
 from mitori.web.server import MAX_BODY_BYTES, start
 from mitori.web.store import AnnotationStore
 
@@ -245,7 +247,7 @@ def test_match_without_clicks_or_teaching_is_refused(served, scene, tmp_path):
     plain = start(WebApp("annotate", clip=frames, store=store))
     try:
         assert request(plain, "POST", "/api/match")[0] == 403
-        assert request(plain, "GET", "/api/detect/0")[0] == 403
+        assert request(plain, "POST", "/api/detect/0")[0] == 403
     finally:
         plain.shutdown()
         plain.server_close()
@@ -263,14 +265,28 @@ def test_view_mode_is_read_only(scene, tmp_path):
     assert not list(Path(tmp_path).iterdir())
 
 
-def test_detect_route_returns_the_adapters_proposals(scene, tmp_path, monkeypatch):
-    frames = open_clip(scene[0] / "frames")
-    monkeypatch.setattr("mitori.web.app.propose_joints", lambda c, i: {"left_knee": (10.0, 20.0, 0.8)})
-    server = start(WebApp("annotate", clip=frames, detect=True,
-                          store=AnnotationStore(tmp_path / "n.json", frames.size_wh, frames.frame_count, 60.0)))
+def test_detect_route_looks_where_the_page_says(scene, opened, tmp_path):
+    """The detector (a fixed backend here; test_web_proposals.py runs BlazePose) is asked about the whole frame, or
+    the region the page shows; its pixels come back in the frame's pixels; bad requests are refused."""
+    clip = opened[0]
+    backend = Fixed(LIMB_JOINTS, [[10.0 + k, 20.0] for k in range(12)])
+    server = start(WebApp("annotate", clip=clip, proposer=Proposer(backend=backend),
+                          store=AnnotationStore(tmp_path / "n.json", clip.size_wh, clip.frame_count, 60.0)))
     try:
-        assert request(server, "GET", "/api/detect/0") == (200, {"left_knee": [10.0, 20.0, 0.8]})
-        assert request(server, "GET", "/api/detect/3")[0] == 404          # outside the clip
+        status, reply = request(server, "POST", "/api/detect/0")
+        assert status == 200 and reply["joints"]["left_shoulder"] == [10.0, 20.0, 0.9]
+        assert backend.shapes == [(1080, 1920)] and reply["region"] == [0, 0, 1920, 1080]
+        status, reply = request(server, "POST", "/api/detect/1", {"view": [500.2, 300, 900, 600.5], "near": {}})
+        assert backend.shapes[-1] == (301, 400) and reply["region"] == [500.2, 300, 900, 600.5]
+        assert reply["joints"]["left_shoulder"] == [510.0, 320.0, 0.9]         # + the region's corner (500, 300)
+        assert request(server, "POST", "/api/detect/3")[0] == 404                # outside the clip
+        assert request(server, "GET", "/api/detect/0")[0] == 405
+        calls = len(backend.shapes)
+        for bad in ({"near": {"nose": [1, 2]}}, {"near": {"left_knee": [1, math.nan]}}, {"view": [5, 5, 1, 9]},
+                    {"view": [0, 0, 10]}, {"look": "here"}, ["near"], {"near": {"left_knee": [True, 2]}}):
+            status, reply = request(server, "POST", "/api/detect/0", bad)
+            assert status == 422 and "detect request" in reply["error"], bad
+        assert len(backend.shapes) == calls                                    # refused before detecting
     finally:
         server.shutdown()
         server.server_close()

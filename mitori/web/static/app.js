@@ -54,7 +54,10 @@ function goTo(i) {
   const mark = M.marks.get(M.frame);
   if (mark) { M.clipId = mark.clip; $("clip-id").value = mark.clip; }
   M.joint = firstMissing(0);
-  if (M.info.detect && !mark && !M.proposals.has(M.frame)) fetchProposals(M.frame);
+  if (M.info.detect && !mark && !M.proposals.has(M.frame)) {
+    const frame = M.frame;      // ask once the user stays on the frame: stepping through frames queues nothing
+    setTimeout(() => { if (M.frame === frame && !M.proposals.has(frame)) fetchProposals(frame); }, 150);
+  }
   refresh();
 }
 
@@ -218,11 +221,29 @@ function acceptProposals() {
   M.proposals.delete(M.frame);
 }
 
+// Where the detector should look: around the frame's clicks (before any, the nearest annotated frame's: the same
+// player), and in the part of the frame on screen when zoomed in (a far view's player is too small for the whole
+// frame). The server keeps the person nearest those clicks.
+function detectRequest(frame) {
+  let near = pointsOf(frame);
+  if (Object.keys(near).length < 2) {
+    const others = [...M.marks.keys()].filter((f) => f !== frame).sort((a, b) => Math.abs(a - frame) - Math.abs(b - frame));
+    near = others.length ? M.marks.get(others[0]).points : {};
+  }
+  const r = canvas.getBoundingClientRect(), [w, h] = M.size;
+  const [x0, y0] = toImage(0, 0), [x1, y1] = toImage(r.width, r.height);
+  const view = [Math.max(x0, -0.5), Math.max(y0, -0.5), Math.min(x1, w - 0.5), Math.min(y1, h - 0.5)];
+  const zoomed = (view[0] > -0.5 || view[1] > -0.5 || view[2] < w - 0.5 || view[3] < h - 0.5) &&
+    view[0] < view[2] && view[1] < view[3];
+  return { near, view: zoomed ? view : null };
+}
+
 async function fetchProposals(frame) {
   try {
-    const found = await api(`/api/detect/${frame}`);
-    M.proposals.set(frame, found);
-    if (frame === M.frame) draw();
+    const reply = await api(`/api/detect/${frame}`, { method: "POST", headers: { "Content-Type": "application/json" },
+                                                      body: JSON.stringify(detectRequest(frame)) });
+    M.proposals.set(frame, reply.joints);
+    if (frame === M.frame) { status(reply.message, !Object.keys(reply.joints).length); refresh(); }
   } catch (err) { status(`detector: ${err.message}`, true); }
 }
 
@@ -306,6 +327,9 @@ async function start() {
   $("slider").max = M.frameCount - 1;
   $("fps").value = M.fps;
   $("clip-name").textContent = M.info.clip ? `${M.info.clip.name} \u00b7 ${M.size[0]}\u00d7${M.size[1]}` : "(no clip)";
+  const source = M.info.clip && M.info.clip.fps_source;
+  $("fps").title = notes ? "the annotation file's frame rate" : source === "container" ? "the video's frame rate" :
+    source === "default" ? "assumed: images carry no frame rate; set the clip's" : "the frame rate given";
   if (M.info.mode === "view") {
     document.body.classList.add("view");
     $("clip-id").disabled = $("fps").disabled = true;
@@ -324,6 +348,7 @@ async function start() {
 
 M.draw = draw;
 M.goTo = goTo;
+M.fetchProposals = fetchProposals;
 M.refresh = refresh;
 M.toScreen = toScreen;
 new ResizeObserver(() => resize()).observe(canvas);     // the window, or the answer panel opening below

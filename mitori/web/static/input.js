@@ -68,9 +68,10 @@ const KEYS = {
   s: () => skip(), Delete: () => skip(), w: () => swapFrame(), z: () => undo(), a: () => acceptProposals(),
   "+": () => zoomCentre(1.25), "=": () => zoomCentre(1.25), "-": () => zoomCentre(0.8), 0: () => fit(), f: () => fitPoints(),
   m: () => window.mitoriResults && window.mitoriResults.match(),
+  d: () => M.info.detect && fetchProposals(M.frame),
 };
 
-const EDIT_KEYS = new Set(["n", "p", "s", "Delete", "w", "z", "a"]);
+const EDIT_KEYS = new Set(["n", "p", "s", "Delete", "w", "z", "a", "d"]);
 
 function zoomCentre(f) {
   const r = canvas.getBoundingClientRect();

@@ -64,7 +64,7 @@
     if (!entry.ok) { el.textContent = `frame ${frame}: no fit: ${entry.reason}`; drawCurve(entry); drawPose(null); return; }
     const r = entry.runner_up;
     const lines = [`frame ${frame}${entry.clip ? ` (clip ${entry.clip})` : ""} \u2192 ${entry.motion} frame ${entry.teaching_frame}`,
-      `score ${entry.score.toFixed(2)} px`,
+      `score ${entry.score.toFixed(2)} px${smoothed(entry) ? " (its 3-tap mean: the coloured curve's minimum)" : ""}`,
       r ? `runner-up: ${r.motion} frame ${r.teaching_frame} (score \u00d7${r.ratio === null ? "\u221e" : r.ratio.toFixed(2)})` : "runner-up: none"];
     el.innerHTML = "";
     for (const line of lines) el.appendChild(document.createTextNode(line + "\n"));
@@ -80,6 +80,10 @@
   };
 
   // ---- score curve per motion --------------------------------------------------------------------------------
+  // The score of each teaching frame, and (3-tap smoothing, the paper's e_w) the mean over its neighbours, which
+  // is what the choice minimises: both are drawn, the minimised one bold, as match/figures.py does.
+  const smoothed = (entry) => Array.isArray(entry.smoothed_scores) && (entry.smoothing ? entry.smoothing === "3tap" :
+    entry.smoothed_scores.some((v, i) => v !== entry.scores[i]));
   function panels(entry) {
     const n = entry.scores.length, rows = R.rows && R.rows.motion_index.length === n ? R.rows : null;
     if (!rows) return [{ name: "library rows", idx: [...Array(n).keys()], x: [...Array(n).keys()] }];
@@ -98,9 +102,16 @@
     g.clearRect(0, 0, W, H);
     if (!entry || !entry.scores) return;
     g.fillStyle = "#9aa0a8"; g.font = "11px system-ui";
-    const caption = "score per teaching frame (lower is better); gaps: frames not scored";
+    const both = smoothed(entry), chosenBy = entry.smoothing === "viterbi" ? "; chosen: the clip's best path" : "";
+    const caption = (both ? "grey: score per teaching frame (\u25cb its minimum) \u00b7 colour: its 3-tap mean, the " +
+      "curve minimised (\u25cf chosen)" : "score per teaching frame") + `${chosenBy}; lower is better, gaps: not scored`;
     g.fillText(caption, W - 8 - g.measureText(caption).width, H - 6);
-    const values = entry.scores.filter((v) => v !== null).sort((a, b) => a - b);
+    // [values, line width, colour or null for the motion's]: the score thin and grey under its mean
+    const curves = both ? [[entry.scores, 1, "#8a9099"], [entry.smoothed_scores, 2, null]] : [[entry.scores, 1.2, null]];
+    const argmin = (c) => c.reduce((best, v, i) => (v !== null && (best < 0 || v < c[best]) ? i : best), -1);
+    R.drawn = { frame: entry.query_frame, curves: both ? ["scores", "smoothed_scores"] : ["scores"],
+                bold: both ? "smoothed_scores" : "scores", chosen: entry.ok ? entry.library_index : null };
+    const values = curves.flatMap(([c]) => c).filter((v) => v !== null).sort((a, b) => a - b);
     if (!values.length) return;
     const lo = 0, hi = values[Math.floor(0.95 * (values.length - 1))] * 1.1 || 1;
     const ps = panels(entry), total = ps.reduce((s, p) => s + p.idx.length, 0), left = 44, gap = 12;
@@ -115,22 +126,32 @@
       g.strokeStyle = "#333"; g.strokeRect(x0, 18, pw, H - 38);
       g.fillStyle = PALETTE[k % PALETTE.length];
       g.fillText(`${p.name} (frames ${xmin}\u2013${xmax})`, x0 + 2, 14);
-      g.strokeStyle = PALETTE[k % PALETTE.length]; g.lineWidth = 1.2; g.beginPath();
-      let pen = false;
-      p.idx.forEach((i, j) => {
-        const v = entry.scores[i];
-        if (v === null) { pen = false; return; }        // not scored: a gap, never a zero
-        if (pen) g.lineTo(x(p.x[j]), y(v)); else g.moveTo(x(p.x[j]), y(v));
-        pen = true;
-      });
-      g.stroke();
+      for (const [curve, width, colour] of curves) {
+        g.strokeStyle = colour || PALETTE[k % PALETTE.length]; g.lineWidth = width; g.beginPath();
+        let pen = false;
+        p.idx.forEach((i, j) => {
+          const v = curve[i];
+          if (v === null) { pen = false; return; }        // not scored: a gap, never a zero
+          if (pen) g.lineTo(x(p.x[j]), y(v)); else g.moveTo(x(p.x[j]), y(v));
+          pen = true;
+        });
+        g.stroke();
+      }
+      const dot = (curve, row, filled) => {
+        const j = p.idx.indexOf(row);
+        if (j < 0 || curve[row] === null) return;
+        g.beginPath(); g.arc(x(p.x[j]), y(curve[row]), 3.5, 0, 2 * Math.PI);
+        if (filled) { g.fillStyle = "#ff4d4d"; g.fill(); } else { g.strokeStyle = "#e8e8e8"; g.lineWidth = 1; g.stroke(); }
+      };
+      if (entry.ok) dot(curves[curves.length - 1][0], entry.library_index, true);
+      if (both && argmin(entry.scores) !== entry.library_index) dot(entry.scores, argmin(entry.scores), false);
       const mark = (row, colour, label) => {
         const j = p.idx.indexOf(row);
         if (j < 0) return;
         g.strokeStyle = colour; g.setLineDash(label === "runner-up" ? [4, 3] : []);
         g.beginPath(); g.moveTo(x(p.x[j]), 18); g.lineTo(x(p.x[j]), H - 20); g.stroke(); g.setLineDash([]);
         g.fillStyle = colour;
-        g.fillText(`${label} ${p.x[j]}`, Math.min(x(p.x[j]) + 3, x0 + pw - 80), label === "chosen" ? 30 : H - 6);
+        g.fillText(`${label} ${p.x[j]}`, Math.min(x(p.x[j]) + 3, x0 + pw - 80), label === "chosen" ? 30 : 44);
       };
       if (entry.ok) mark(entry.library_index, "#ff4d4d", "chosen");
       if (entry.runner_up) mark(entry.runner_up.library_index, "#bbbbbb", "runner-up");
