@@ -14,7 +14,7 @@ import numpy as np
 from capture.detect.backend import People, PoseBackend
 from capture.detect.tracking import merge_duplicates, pose_distance
 
-PEOPLE = 4             # people the backend is asked for in each place looked in
+WANTED = 4             # people the backend is asked for in each place looked in
 MIN_REGION_PX = 64     # a region is grown (about its centre) to at least this width and height
 REGION_SCALES = (2.0, 4.0)   # squares around given points, x their extent: when they span the body / part of it
 
@@ -45,18 +45,18 @@ def clip_region(region, image_wh) -> tuple[int, int, int, int]:
     return x0, y0, x1, y1
 
 
-def detect_region(image: np.ndarray, backend: PoseBackend, region, people: int = PEOPLE) -> People:
+def detect_region(image: np.ndarray, backend: PoseBackend, region, wanted: int = WANTED) -> People:
     """Everyone the backend finds in one region of the image (cropped to :func:`clip_region` of ``region``),
     with no tracking state; ``xy`` and ``roi`` in pixels of the whole image."""
     x0, y0, x1, y1 = clip_region(region, image.shape[1::-1])
-    found = merge_duplicates(backend.detect(np.ascontiguousarray(image[y0:y1, x0:x1]), None, people, 0.0))
+    found = merge_duplicates(backend.detect(np.ascontiguousarray(image[y0:y1, x0:x1]), None, wanted, 0.0))
     shift = np.array([x0, y0], dtype=float)
     return People(found.xy + shift, found.score, found.person_score,
                   np.concatenate([found.roi[:, :2] + shift, found.roi[:, 2:]], axis=1), found.state)
 
 
 def detect_image(image: np.ndarray, backend: PoseBackend, near: np.ndarray | None = None, regions=(),
-                 people: int = PEOPLE) -> tuple[People, tuple | None]:
+                 wanted: int = WANTED) -> tuple[People, tuple | None]:
     """Find one person in one image.
 
     Places looked in, in order: squares around ``near`` (:data:`REGION_SCALES`), each of ``regions``, the whole
@@ -69,7 +69,7 @@ def detect_image(image: np.ndarray, backend: PoseBackend, near: np.ndarray | Non
         backend: a :class:`~capture.detect.backend.PoseBackend`.
         near: ``(J, 2)`` pixels in ``backend.joint_names`` order, NaN where unknown (e.g. a user's clicks).
         regions: ``(x0, y0, x1, y1)`` pixel regions to look in before the whole image (e.g. a zoomed view).
-        people: how many people the backend is asked for in each place.
+        wanted: how many people the backend is asked for in each place.
 
     Returns:
         ``(person, region)``: :class:`~capture.detect.backend.People` with one person or none (pixels of the whole
@@ -86,7 +86,7 @@ def detect_image(image: np.ndarray, backend: PoseBackend, near: np.ndarray | Non
             places.append(tuple(region))
     best, best_d, where = People.none(len(backend.joint_names)), np.inf, None
     for region in places:
-        found = detect_region(image, backend, region, people)
+        found = detect_region(image, backend, region, wanted)
         if not len(found):
             continue
         if near is None:
