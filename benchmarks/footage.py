@@ -67,15 +67,18 @@ def fixed_rule(path: Path) -> VideoFile:
 
 
 def time_reads(reader, frames: list[int], truth: list[np.ndarray], start: int) -> tuple[float, float, int]:
-    """Median and max ms per read, and the number of frames that differ from a sequential decode."""
+    """Median wall-clock and CPU ms per read (CPU: all of the process's threads, FFmpeg's decoding threads included;
+    steadier than wall-clock time on a machine others use too), and the frames that differ from a sequential
+    decode."""
     reader.read(start)
-    times, wrong = [], 0
+    wall, cpu, wrong = [], [], 0
     for i in frames:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         image = reader.read(i)
-        times.append(1000 * (time.perf_counter() - t))
+        wall.append(1000 * (time.perf_counter() - t))
+        cpu.append(1000 * (time.process_time() - c))
         wrong += not np.array_equal(image, truth[i])
-    return float(np.median(times)), float(np.max(times)), wrong
+    return float(np.median(wall)), float(np.median(cpu)), wrong
 
 
 def decode_all(path: Path) -> list[np.ndarray]:
@@ -100,9 +103,10 @@ def main() -> None:
             videos += [("real cam01 (H.264)", real), ("real cam02 (VP9)", real.with_name("cam02.mp4"))]
         readers = (("OpenCV seek", OpenCVSeek), ("fixed rule", fixed_rule),
                    ("keyframes", lambda p: VideoFile(p, cache_frames=0)))
-        print("random access, ms per frame read (median / max), 2-core machine shared with other sessions")
+        print("random access, ms per frame read: median wall-clock / median CPU, 2-core machine shared with other "
+              "sessions")
         print(f"{'video':<20} {'keyframes':<16} {'pattern':<11} " + " ".join(f"{n:>15}" for n, _ in readers)
-              + f" {'keyframes/seek':>15}")
+              + f" {'CPU keyframes/seek':>19}")
         for label, path in videos:
             truth, keys = decode_all(path), VideoFile(path).keyframes
             shown = "unknown" if keys is None else ",".join(map(str, keys[:4])) + ("..." if len(keys) > 4 else "")
@@ -111,8 +115,8 @@ def main() -> None:
                 cells = [time_reads(make(path), frames, truth, len(truth) // 2) for _, make in readers]
                 if any(c[2] for c in cells):
                     print(f"  wrong frames read: {[c[2] for c in cells]}")
-                row = " ".join(f"{m:7.1f} /{w:6.0f}" for m, w, _ in cells)
-                print(f"{label:<20} {shown:<16} {name:<11} {row} {cells[2][0] / cells[0][0]:15.2f}")
+                row = " ".join(f"{m:7.1f} /{c:6.1f}" for m, c, _ in cells)
+                print(f"{label:<20} {shown:<16} {name:<11} {row} {cells[2][1] / cells[0][1]:19.2f}")
         if not real:
             print("(real rows missing: pip download of pose2sim failed)")
     finally:
