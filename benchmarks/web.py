@@ -7,6 +7,11 @@ next two), jumping to a frame the server has cached but the browser has not, and
 (the server decodes and encodes it). The baseline is OpenCV alone in-process: seek, decode and JPEG-encode a frame,
 which every frame change would cost without the cache. Target: < 100 ms with the frames cached.
 
+Frame change while the cache warms (in-process, ``Clip.jpeg``): the page opened, the background warming started,
+jumps to 8 uncached frames of the second half, 50 ms apart; the warming thread reading through its own twin of the
+footage (as the page does) beside it sharing the page's one decoder (as it did before), where every jump moves the
+decoder away from the warmer and back. Also the frames the warming thread encoded meanwhile (of 60 and 100).
+
 Match round trip: the match button to the answer on the page, for teaching sets of 300, 1 000 and 3 000 rows and
 3 annotated frames, beside ``match_annotations`` called directly (the baseline: the matcher's own time) and the
 HTTP request alone. Target: < 1 s at 1 000 rows. The first match of a set builds its coarse index; it is shown
@@ -145,6 +150,34 @@ def frame_change_rows(driver, path: Path, label: str, tmp: Path) -> list[tuple]:
             for case, v in (("next frame", step), ("jump, server cached", jump), ("jump, uncached", uncached))]
 
 
+class _SharedReader:
+    """The warming thread reading through the page's own decoder (the page's design before Footage.twin)."""
+
+    def __init__(self, clip):
+        self.read, self.close = clip.image, lambda: None
+
+
+def warming_rows(path: Path, label: str, repeats: int) -> list[tuple]:
+    out = []
+    for design in ("shared decoder", "own twin"):
+        times, warmed = [], []
+        for rep in range(repeats):
+            clip = open_clip(path)
+            if design == "shared decoder":
+                clip.footage.twin = lambda clip=clip: _SharedReader(clip)
+            clip.warm()
+            n = clip.frame_count
+            for target in np.random.default_rng(rep).permutation(np.arange(n // 2, n))[:8]:
+                time.sleep(0.05)
+                t = time.perf_counter()
+                clip.jpeg(int(target))
+                times.append(1000 * (time.perf_counter() - t))
+            warmed.append(len(clip._jpegs) - 8)       # frames the warming thread encoded meanwhile
+            clip.close()
+        out.append((label, design, len(times), float(np.median(times)), float(np.max(times)), np.mean(warmed)))
+    return out
+
+
 def teaching_set(path: Path, rows: int) -> Path:
     """A set of exactly ``rows`` rows: the three motions by bodies of other proportions, the last one cut."""
     rng, motions, total, seed = np.random.default_rng(1), [], 0, 0
@@ -231,6 +264,11 @@ def main() -> None:
             print(f"{label:<22} {size:>10} {case:<20} {n:>3} {med:7.1f} {worst:7.1f} {base:13.1f} {med / base:6.2f}")
         if not real:
             print("(real row missing: pip download of pose2sim failed)")
+        print("\nframe change while the cache warms, in-process, ms per jump to an uncached frame")
+        print(f"{'video':<22} {'warming thread reads':<22} {'n':>3} {'median':>7} {'max':>7} {'frames warmed':>14}")
+        for label, design, n, med, worst, warmed in [r for label, path in videos[1:]
+                                                     for r in warming_rows(path, label, 2 if args.quick else 3)]:
+            print(f"{label:<22} {design:<22} {n:>3} {med:7.1f} {worst:7.1f} {warmed:14.1f}")
         sizes = (300, 1000) if args.quick else (300, 1000, 3000)
         print("\nmatch round trip, 3 annotated frames, ms")
         print(f"{'rows':>6} {'first (index)':>14} {'matcher alone':>14} {'page median':>12} {'page max':>9} "
