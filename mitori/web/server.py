@@ -23,6 +23,7 @@ import json
 import logging
 import re
 import socket
+import sys
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -183,6 +184,11 @@ class AppServer(ThreadingHTTPServer):
         return f"http://{host}:{port}/?token={self.app.token}"
 
     def handle_error(self, request, client_address):
+        exc = sys.exc_info()[1]
+        if isinstance(exc, (BrokenPipeError, ConnectionResetError)):
+            # the browser dropped a request it no longer wants (a frame stepped past): nothing failed here
+            log.debug("request from %s: the browser closed the connection (%s)", client_address, exc)
+            return
         log.error("request from %s failed", client_address, exc_info=True)
 
 

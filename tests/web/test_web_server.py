@@ -290,3 +290,21 @@ def test_detect_route_looks_where_the_page_says(scene, opened, tmp_path):
     finally:
         server.shutdown()
         server.server_close()
+
+
+def test_a_browser_that_drops_a_request_is_not_an_error(served, caplog):
+    """Stepping quickly past frames, the browser resets connections it no longer wants: the server logs no error
+    (it printed a traceback per dropped request) and keeps serving."""
+    server, _ = served
+    for exc in (BrokenPipeError(32, "Broken pipe"), ConnectionResetError(104, "Connection reset by peer")):
+        try:
+            raise exc
+        except OSError:
+            server.handle_error(None, ("127.0.0.1", 1))
+    assert not [r for r in caplog.records if r.levelname == "ERROR"]
+    try:
+        raise ValueError("a real failure")
+    except ValueError:
+        server.handle_error(None, ("127.0.0.1", 1))
+    assert [r.levelname for r in caplog.records] == ["ERROR"]
+    assert request(server, "GET", "/api/frame/0.jpg")[0] == 200
