@@ -17,6 +17,7 @@ import numpy as np
 _NEWTON_STEPS = 20  # at most; the iteration stops once converged
 _TOLERANCE = 1e-14  # normalised units: far below 1e-9 px for any focal length
 _QUADRATIC_STOP = 1e-7  # a converging Newton step this small leaves an error of ~its square
+_BLOCK = 16384  # points per block of the pinhole inversion: its ~20 temporaries (128 kB each) stay in cache
 
 
 def distort_pinhole(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -56,11 +57,28 @@ def undistort_pinhole(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     ``_QUADRATIC_STOP`` while shrinking at least 100-fold: Newton then converges quadratically, so the remaining
     error is of the order of that step squared (< 1e-14, about 1e-11 px). A typical lens needs 3 steps over
     the whole image; at most ``_NEWTON_STEPS`` are taken.
+
+    One lens is solved in blocks of ``_BLOCK`` points, each block with its own stopping test: the cost is then
+    linear in the number of points (the temporaries stay in cache, and one slow-converging point far out in a
+    corner no longer costs every other point extra steps).
     """
     dist = np.asarray(dist, dtype=float)
     if not np.any(dist):
         return np.array(xy_d, dtype=float)
-    shape = dist.shape[:-1] + (1,) * (xy_d.ndim - 1 - dist.ndim + 1)
+    xy_d = np.asarray(xy_d, dtype=float)
+    lenses = 1 if dist.ndim == 1 else len(dist)
+    flat = xy_d.reshape((lenses, -1, 2) if dist.ndim > 1 else (-1, 2))
+    out = np.empty_like(flat)
+    step = max(_BLOCK // lenses, 1)
+    for start in range(0, flat.shape[-2], step):
+        block = np.s_[..., start:start + step, :]
+        out[block] = _undistort_pinhole_block(flat[block], dist)
+    return out.reshape(xy_d.shape)
+
+
+def _undistort_pinhole_block(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """:func:`undistort_pinhole` of one block ``(N, 2)``, or ``(C, N, 2)`` with ``dist (C, 5)``; one stopping test."""
+    shape = dist.shape[:-1] + (1,) * (xy_d.ndim - dist.ndim)
     k1, k2, p1, p2, k3 = (dist[..., k].reshape(shape) if dist.ndim > 1 else float(dist[k]) for k in range(5))
     xd, yd = xy_d[..., 0], xy_d[..., 1]
     r2 = xd * xd + yd * yd

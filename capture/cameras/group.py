@@ -16,7 +16,7 @@ from base.errors import ShapeError
 from base.poses import centers as pose_centers
 from capture.cameras.anipose_toml import read_camera_tables, save_calibration
 from capture.cameras.distortion import undistort_fisheye, undistort_pinhole
-from capture.cameras.projection import normalised, to_pixels
+from capture.cameras.projection import affine2, normalised, to_pixels
 from capture.cameras.qualisys import is_qualisys_path, read_qualisys
 
 
@@ -131,8 +131,7 @@ class CameraGroup:
         model = undistort_fisheye if self.fisheye else undistort_pinhole
         out = np.empty_like(xy)
         for c in range(len(self)):
-            xd = xy[c] @ self._K_inv[c, :2, :2].T + self._K_inv[c, :2, 2]
-            out[c] = model(xd, self.dist[c])
+            out[c] = model(affine2(xy[c], self._K_inv[c]), self.dist[c])
         return out
 
     @classmethod

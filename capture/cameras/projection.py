@@ -19,6 +19,20 @@ def normalised(xc: np.ndarray) -> np.ndarray:
         return np.where(z > 0, xc[..., :2] / z, np.nan)
 
 
+def affine2(xy: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``xy (..., 2)`` through the top two rows of ``A (3, 3)`` (``A[:2, :2] xy + A[:2, 2]``), elementwise.
+
+    Not ``xy @ A[:2, :2].T``: OpenBLAS multithreads that tall-skinny product from ~65 000 points on, and it then
+    runs 30x slower on a busy machine (3.5 M points/s at 1 M points against 128 M at 10 000), which made
+    undistorting and projecting cost more than linear time.
+    """
+    x, y = xy[..., 0], xy[..., 1]
+    out = np.empty(np.shape(xy))
+    out[..., 0] = A[0, 0] * x + A[0, 1] * y + A[0, 2]
+    out[..., 1] = A[1, 0] * x + A[1, 1] * y + A[1, 2]
+    return out
+
+
 def to_pixels(xy: np.ndarray, K: np.ndarray, dist: np.ndarray, fisheye: bool) -> np.ndarray:
     """Normalised undistorted ``(x/z, y/z)`` -> distorted pixels.
 
@@ -34,7 +48,7 @@ def to_pixels(xy: np.ndarray, K: np.ndarray, dist: np.ndarray, fisheye: bool) ->
     K, dist = np.asarray(K, dtype=float), np.asarray(dist, dtype=float)
     model = distort_fisheye if fisheye else distort_pinhole
     if K.ndim == 2:
-        return model(xy, dist) @ K[:2, :2].T + K[:2, 2]
+        return affine2(model(xy, dist), K)
     xd = model(xy, dist.T)                                   # each coefficient an (M,) array
     return np.stack([K[:, 0, 0] * xd[:, 0] + K[:, 0, 1] * xd[:, 1] + K[:, 0, 2],
                      K[:, 1, 1] * xd[:, 1] + K[:, 1, 2]], axis=1)
