@@ -21,9 +21,15 @@ class TriangulateConfig(StageConfig):
 
     min_cameras: int = Field(2, ge=2, description="fewest (consistent) cameras that must see a joint to triangulate it")
     min_score: float = Field(0.0, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
-    robust: bool = Field(True, description="drop cameras beyond max_reproj_error_px, keeping the largest "
-                         "consistent set")
-    max_reproj_error_px: float = Field(10.0, gt=0.0, description="robust gate on a camera's reprojection error (px)")
+    robust: bool = Field(True, description="drop cameras beyond the gate, keeping the largest consistent set")
+    gate: Literal["noise", "fixed"] = Field("noise", description="robust gate: noise = gate_sigmas x the measured "
+                                            "noise of each camera and joint; fixed = max_reproj_error_px")
+    gate_sigmas: float = Field(4.0, gt=0.0, description="noise gate, in robust standard deviations of the camera's "
+                               "reprojection error for that joint (from the median)")
+    min_gate_px: float = Field(3.0, gt=0.0, description="smallest noise gate (px), so that near noise-free data "
+                               "is not gated at 0")
+    max_reproj_error_px: float = Field(10.0, gt=0.0, description="the fixed robust gate (gate = fixed), and the "
+                                       "noise gate where no noise could be measured (px)")
     gauss_newton_iters: int = Field(1, ge=0, le=20,
                                     description="Gauss-Newton steps on the pixel reprojection error after the DLT")
     smooth: bool = Field(False, description="refine the whole clip jointly: reprojection + smoothness (+ bones)")

@@ -13,7 +13,10 @@ from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import dlt_points, triangulate_points
 from triangulate.observations import check_xy, prepare
-from triangulate.robust import triangulate_robust
+from triangulate.robust import measure_gate, triangulate_robust
+
+_CHUNK = 32768    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
+_SAMPLE = 65536   # points the noise gate of a larger batch is measured on (evenly spaced)
 
 
 def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
@@ -23,15 +26,20 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     Each observation is undistorted to normalised coordinates; the weighted DLT is solved in closed form for
     the whole batch at once. ``conf.gauss_newton_iters`` steps then refine it on the pixel reprojection error
     (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``conf.robust`` drops
-    cameras that disagree by more than ``conf.max_reproj_error_px`` (:func:`triangulate.robust.triangulate_robust`).
+    cameras that disagree by more than the gate (:func:`triangulate.robust.triangulate_robust`; by default
+    ``gate_sigmas`` times each camera's measured noise per joint, the last batch axis).
     ``TriangulateConfig(robust=False, gauss_newton_iters=0)`` is the plain DLT.
+
+    The points are solved in chunks of ``_CHUNK``, so the cost is linear in their number; the noise gate of a
+    batch is measured once for all chunks, on an evenly spaced sample of whole rows (all joints) of at most
+    ``_SAMPLE`` points.
 
     Args:
         cameras: the C calibrated cameras.
         xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
         score: ``(C, ...)`` confidences >= 0 (weights); default all 1. Zero weight means unused.
         conf: the ``[triangulate]`` table (None: its defaults, robust with one Gauss-Newton step); its
-            ``min_cameras``, ``robust``, ``max_reproj_error_px`` and ``gauss_newton_iters`` are used.
+            ``min_cameras``, ``robust``, the gate settings and ``gauss_newton_iters`` are used.
 
     Returns:
         ``(..., 3)`` world points, metres; NaN where fewer than ``min_cameras`` (consistent) cameras saw the point.
@@ -40,8 +48,27 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
     conf = TriangulateConfig() if conf is None else conf
+    xy, score = check_xy(cameras, xy, score)
+    c, batch = len(cameras), xy.shape[1:-1]
+    joints = batch[-1] if len(batch) >= 2 else 1
+    rows_xy, rows_score = xy.reshape(c, -1, joints, 2), score.reshape(c, -1, joints)
+    n_rows = rows_xy.shape[1]
+    gate = None
+    per = max(1, _CHUNK // joints)
+    if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
+        every = -(-n_rows * joints // _SAMPLE)
+        gate = measure_gate(cameras, rows_xy[:, ::every], rows_score[:, ::every], conf)
+    out = np.empty((n_rows, joints, 3))
+    for start in range(0, n_rows, per):
+        rows = slice(start, start + per)
+        out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate)
+    return out.reshape(batch + (3,))
+
+
+def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
+           gate: np.ndarray | None) -> np.ndarray:
     if conf.robust:
-        return triangulate_robust(cameras, xy, score, conf).xyz
+        return triangulate_robust(cameras, xy, score, conf, gate).xyz
     if conf.gauss_newton_iters > 0:
         return triangulate_points(cameras, xy, score, min_cameras=conf.min_cameras,
                                   gauss_newton_iters=conf.gauss_newton_iters).xyz

@@ -6,6 +6,12 @@ the **most** cameras within the gate wins (ties: the smallest sum of squared inl
 re-solved from that inlier set, twice (inliers of the re-solved point). Choosing the lowest-mean-error subset
 instead would prefer 2-camera fits, which always fit best and triangulate worst.
 
+The gate (``conf.gate``): ``"noise"`` (the default) measures each camera's noise for each joint from the
+residuals of the all-camera fit (the median error, read as a Rayleigh median: ``sigma = median / sqrt(2 ln 2)``)
+and gates at ``gate_sigmas`` such sigmas, at least ``min_gate_px``. A camera whose calibration or detector is
+worse than the others' (real rigs reproject at 5-25 px per camera) then keeps its good observations, and a
+precise camera still loses its gross outliers. ``"fixed"`` gates every observation at ``max_reproj_error_px``.
+
 Vectorised over points; the only Python loops run over the C (C - 1) / 2 camera pairs.
 """
 
@@ -22,6 +28,54 @@ from triangulate.dlt import Triangulation, camera_terms, finish_points, solve_no
 from triangulate.observations import Observations, prepare, squared_errors, whitening
 
 log = logging.getLogger(__name__)
+
+RAYLEIGH_MEDIAN = float(np.sqrt(2 * np.log(2)))  # median of |e| for 2D Gaussian noise of unit sigma per axis
+_MIN_SAMPLES = 10  # fewest errors a camera-joint median is taken over; fewer: the camera's pooled median
+
+
+def joint_groups(batch: tuple[int, ...]) -> tuple[np.ndarray, int]:
+    """``(N,)`` the joint (last batch axis) of each flattened point, and the number of joints; points without a
+    joint axis (a batch of 0 or 1 dimensions) are all one group."""
+    n = int(np.prod(batch, dtype=int))
+    groups = batch[-1] if len(batch) >= 2 else 1
+    return np.arange(n) % max(groups, 1), max(groups, 1)
+
+
+def _medians(err: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """``(C, G)`` median finite error per camera and group (NaN with fewer than ``_MIN_SAMPLES``), falling back
+    to the camera's pooled median, then to everything pooled."""
+    c = err.shape[1]
+    out = np.full((c, n_groups), np.nan)
+    finite = np.isfinite(err)
+    pooled = np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+    for k in range(c):
+        col, ok = err[:, k], finite[:, k]
+        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled
+        for g in range(n_groups):
+            sel = ok & (group == g)
+            out[k, g] = np.median(col[sel]) if sel.sum() >= _MIN_SAMPLES else own
+    return out
+
+
+def noise_gate(cameras: CameraGroup, obs: Observations, M: np.ndarray, X: np.ndarray,
+               conf: TriangulateConfig) -> np.ndarray:
+    """``(C, G)`` the noise gate (px) per camera and joint, from the errors of the all-camera points ``X (N, 3)``
+    (module docstring); ``max_reproj_error_px`` where nothing could be measured."""
+    group, n_groups = joint_groups(obs.batch)
+    err = np.where(obs.seen, _errors(cameras, X, obs, M), np.nan)
+    err[~np.isfinite(err)] = np.nan
+    sigma = _medians(err, group, n_groups) / RAYLEIGH_MEDIAN
+    gate = np.maximum(conf.gate_sigmas * sigma, conf.min_gate_px)
+    return np.where(np.isfinite(gate), gate, conf.max_reproj_error_px)
+
+
+def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
+                 conf: TriangulateConfig) -> np.ndarray:
+    """The noise gate ``(C, G)`` of observations ``xy (C, ..., 2)`` (G: the size of the last batch axis, or 1)."""
+    obs = prepare(cameras, xy, score)
+    X = solve_normal(camera_terms(cameras, obs).sum(1))
+    X[obs.seen.sum(1) < 2] = np.nan
+    return noise_gate(cameras, obs, whitening(cameras, obs.u), X, conf)
 
 
 def _errors(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray) -> np.ndarray:
@@ -59,17 +113,20 @@ def _resolve(cameras, obs, M, terms, inliers, gate):
 
 
 def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
-                       conf: TriangulateConfig | None = None) -> Triangulation:
-    """Triangulate, dropping cameras whose reprojection error exceeds ``max_reproj_error_px``.
+                       conf: TriangulateConfig | None = None, gate: np.ndarray | None = None) -> Triangulation:
+    """Triangulate, dropping cameras whose reprojection error exceeds the gate (see the module docstring).
 
     Args:
         cameras: the C calibrated cameras.
-        xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation.
+        xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation. With two or more batch axis the last is
+            the joint, and the noise gate is measured per joint.
         score: ``(C, ...)`` confidences >= 0 (DLT weights); default all 1.
-        conf: the ``[triangulate]`` table (None: its defaults): ``max_reproj_error_px``, the gate on a camera's
-            reprojection error (pixels); ``min_cameras``, below which a point is NaN (a 2-camera point whose two
-            rays disagree by more than the gate cannot say which camera is wrong, and is NaN too);
+        conf: the ``[triangulate]`` table (None: its defaults): ``gate``, ``gate_sigmas``, ``min_gate_px`` and
+            ``max_reproj_error_px`` set the gate; ``min_cameras``, below which a point is NaN (a 2-camera point
+            whose two rays disagree by more than the gate cannot say which camera is wrong, and is NaN too);
             ``gauss_newton_iters``, steps on the inliers' pixel error after the linear solve.
+        gate: ``(C, G)`` a gate measured beforehand (:func:`measure_gate`, e.g. on a sample of a long clip), px;
+            None: measured on ``xy`` itself (``gate = "noise"``) or ``max_reproj_error_px`` (``"fixed"``).
 
     Returns:
         A :class:`~triangulate.dlt.Triangulation`; ``used`` marks the inlier cameras.
@@ -78,21 +135,27 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
     conf = TriangulateConfig() if conf is None else conf
-    max_reproj_error_px, min_cameras = conf.max_reproj_error_px, conf.min_cameras
+    min_cameras = conf.min_cameras
     obs = prepare(cameras, xy, score)
     M = whitening(cameras, obs.u)
     terms = camera_terms(cameras, obs)                             # (N, C, 9)
     n_seen = obs.seen.sum(1)
     X = solve_normal(terms.sum(1))
     X[n_seen < 2] = np.nan
-    used = _errors(cameras, X, obs, M) <= max_reproj_error_px
+    if gate is None:
+        gate = noise_gate(cameras, obs, M, X, conf) if conf.gate == "noise" else \
+            np.full((len(cameras), 1), conf.max_reproj_error_px)
+    group, _ = joint_groups(obs.batch)
+    limit = np.asarray(gate, dtype=float).T[group % gate.shape[1]]   # (N, C) px
+    used = _errors(cameras, X, obs, M) <= limit
     doubtful = np.flatnonzero((used.sum(1) < n_seen) & (n_seen >= 2))
     if doubtful.size:
-        sub, sub_M, sub_terms = obs.take(doubtful), M[doubtful], terms[doubtful]
-        inliers = _best_pair_inliers(cameras, sub, sub_M, sub_terms, max_reproj_error_px)
+        sub, sub_M, sub_terms, sub_limit = obs.take(doubtful), M[doubtful], terms[doubtful], limit[doubtful]
+        inliers = _best_pair_inliers(cameras, sub, sub_M, sub_terms, sub_limit)
         for _ in range(2):
-            X_d, inliers = _resolve(cameras, sub, sub_M, sub_terms, inliers, max_reproj_error_px)
+            X_d, inliers = _resolve(cameras, sub, sub_M, sub_terms, inliers, sub_limit)
         X[doubtful], used[doubtful] = X_d, inliers
-    log.debug("robust triangulation: %d of %d points had a camera beyond %.1f px; %.1f%% of observations dropped",
-              doubtful.size, len(X), max_reproj_error_px, 100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
+    log.debug("robust triangulation: %d of %d points had a camera beyond the gate (median %.1f px); %.1f%% of "
+              "observations dropped", doubtful.size, len(X), float(np.median(gate)),
+              100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
     return finish_points(cameras, X, obs, used, max(min_cameras, 2), conf.gauss_newton_iters, M)

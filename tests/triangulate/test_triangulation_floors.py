@@ -82,7 +82,7 @@ def test_robust_prefers_more_cameras_over_lower_error(rng):
     rig = make_rig(4, seed=6)
     pts = _points(rng, 500)
     xy = rig.project(pts) + rng.normal(0, 2.0, (4, 500, 2))
-    result = triangulate_robust(rig, xy, conf=TriangulateConfig(max_reproj_error_px=15.0))
+    result = triangulate_robust(rig, xy, conf=TriangulateConfig(gate="fixed", max_reproj_error_px=15.0))
     assert (result.cameras_used == 4).all()
 
 
