@@ -30,6 +30,12 @@ class TriangulateConfig(StageConfig):
                                "is not gated at 0")
     max_reproj_error_px: float = Field(10.0, gt=0.0, description="the fixed robust gate (gate = fixed), and the "
                                        "noise gate where no noise could be measured (px)")
+    fix_swaps: bool = Field(True, description="find frames where one camera's left/right labels are mirrored "
+                            "(from the other cameras; 3+ cameras) and swap them back")
+    warn_dropped_fraction: float = Field(0.1, ge=0.0, le=1.0, description="warn when the robust gate drops more "
+                                         "than this share of the observations")
+    warn_missing_fraction: float = Field(0.5, ge=0.0, le=1.0, description="warn when more than this share of "
+                                         "the joint-frames could not be reconstructed")
     gauss_newton_iters: int = Field(1, ge=0, le=20,
                                     description="Gauss-Newton steps on the pixel reprojection error after the DLT")
     smooth: bool = Field(False, description="refine the whole clip jointly: reprojection + smoothness (+ bones)")

@@ -19,8 +19,55 @@ from triangulate.points import reprojection_error
 from triangulate.quality import banded_inverse_trace_mm, pixel_noise, summary, uncertainty_mm
 from triangulate.refine import clip_information, refine_clip
 from triangulate.robust import triangulate_robust
+from triangulate.swaps import describe, fix_swaps
 
 log = logging.getLogger(__name__)
+
+_SAME_POSE_M = 1e-3  # cameras whose centres all lie within this distance (m) have no baseline to triangulate from
+
+
+def check_reconstructible(cams: CameraGroup, tracks: Tracks2D, score: np.ndarray, conf: TriangulateConfig) -> None:
+    """Refuse input that cannot give a single 3D point: no frames, one camera, nothing seen by two cameras, or
+    every camera at one position. Raises InputError with the reason."""
+    needed = max(conf.min_cameras, 2)
+    if tracks.n_frames == 0 or not tracks.joint_names:
+        raise InputError(f"nothing to triangulate: the keypoints have {tracks.n_frames} frames and "
+                         f"{len(tracks.joint_names)} joints")
+    if len(cams) < needed:
+        raise InputError(f"triangulating needs at least {needed} cameras (min_cameras), the keypoints have "
+                         f"{len(cams)}: {list(cams.names)}")
+    seen = (score > 0) & np.isfinite(tracks.xy).all(-1)
+    if not (seen.sum(0) >= needed).any():
+        per_camera = ", ".join(f"{n} {int(s)}" for n, s in zip(cams.names, seen.sum((1, 2))))
+        raise InputError(f"no joint in any frame is seen by {needed} or more cameras with a score above "
+                         f"min_score = {conf.min_score} (usable observations per camera: {per_camera}): the "
+                         "keypoints are all missing (NaN) or all of zero score")
+    centres = cams.centers
+    if np.linalg.norm(centres - centres[0], axis=1).max() < _SAME_POSE_M:
+        raise InputError(f"the cameras {list(cams.names)} all sit at one position (centres within "
+                         f"{1000 * _SAME_POSE_M:g} mm): without a baseline nothing can be triangulated; check the "
+                         "calibration's extrinsics")
+
+
+def _warn_quality(tri: Triangulation, xyz: np.ndarray, seen: np.ndarray, cams: CameraGroup,
+                  conf: TriangulateConfig) -> None:
+    """Say so on the console when the gate dropped a large share or much stayed unreconstructed; fail when
+    nothing was reconstructed."""
+    missing = 1.0 - float(np.isfinite(xyz).all(-1).mean())
+    if missing >= 1.0:
+        raise InputError("nothing was reconstructed: no joint had enough consistent cameras (the views disagree "
+                         "beyond the robust gate everywhere, or the calibration does not match the keypoints)")
+    if missing > conf.warn_missing_fraction:
+        log.warning("only %.1f%% of the joint-frames were reconstructed (warning when more than %.0f%% are "
+                    "missing)", 100 * (1 - missing), 100 * conf.warn_missing_fraction)
+    n_seen = seen.sum((1, 2))
+    dropped = (seen & ~tri.used).sum((1, 2))
+    share = dropped.sum() / max(int(n_seen.sum()), 1)
+    if conf.robust and share > conf.warn_dropped_fraction:
+        per_camera = ", ".join(f"{n} {100 * d / max(s, 1):.0f}%" for n, d, s in zip(cams.names, dropped, n_seen))
+        log.warning("the robust gate dropped %.1f%% of the observations (warning above %.0f%%; per camera: %s); "
+                    "a poor calibration or detector shows here, see triangulate.gate", 100 * share,
+                    100 * conf.warn_dropped_fraction, per_camera)
 
 
 def _bones(joint_names) -> tuple[tuple[int, int], ...]:
@@ -78,8 +125,15 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
         ``mean_reproj_error_px``, ``reconstructed_fraction``; and ``summary`` (JSON-ready, see
         :func:`triangulate.quality.summary`).
 
+    Left/right swaps of one camera are undone first (``conf.fix_swaps``, :mod:`triangulate.swaps`; the
+    quality summary counts them per camera in ``swapped_frames``); a warning says when the robust gate dropped
+    more than ``warn_dropped_fraction`` of the observations or more than ``warn_missing_fraction`` of the
+    joint-frames stayed unreconstructed.
+
     Raises:
-        InputError: a track camera missing from the calibration.
+        InputError: a track camera missing from the calibration; nothing reconstructible (no frames, fewer
+            than 2 cameras, no joint seen by 2 cameras with a positive score, all cameras at one position), or
+            nothing reconstructed.
     """
     conf = TriangulateConfig() if conf is None else conf
     missing = [c for c in tracks.camera_names if c not in cameras.names]
@@ -88,6 +142,14 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
                          f"(calibration cameras: {list(cameras.names)})")
     cams = cameras.subset(tracks.camera_names)
     score = np.where(tracks.score >= conf.min_score, tracks.score, 0.0)
+    check_reconstructible(cams, tracks, score, conf)
+    swapped = np.zeros(tracks.xy.shape[:2], dtype=bool)
+    if conf.fix_swaps:
+        xy, score, swapped = fix_swaps(cams, tracks.xy, score, tracks.joint_names)
+        for line in describe(swapped, cams.names):
+            log.warning("%s", line)
+        tracks = Tracks2D(xy, np.where(np.isfinite(xy).all(-1), score, 0.0), tracks.joint_names,
+                          tracks.camera_names, tracks.fps)
     tri = _triangulate(cams, tracks.xy, score, conf)
     sigma = conf.pixel_noise_px or pixel_noise(tri.error_px, tri.used)
     sigma_or_1 = sigma if np.isfinite(sigma) else 1.0
@@ -96,10 +158,12 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     else:
         xyz, unc = tri.xyz, uncertainty_mm(tri.covariance, sigma_or_1)
     xyz = _postprocess(xyz, tracks.fps, conf)
+    _warn_quality(tri, xyz, (score > 0) & np.isfinite(tracks.xy).all(-1), cams, conf)
     used = tri.used & np.isfinite(xyz).all(-1)[None]
     err = reprojection_error(cams, xyz, tracks.xy)
     unc = np.where(np.isfinite(xyz).all(-1), unc, np.nan)
     report = summary(xyz, err, used, unc, tracks.joint_names, sigma)
+    report["swapped_frames"] = {n: int(k) for n, k in zip(cams.names, swapped.sum(1))}
     quality = {"cameras_used": used.sum(0), "reproj_error_px": err, "used": used, "uncertainty_mm": unc,
                "mean_reproj_error_px": report["mean_reproj_error_px"],
                "reconstructed_fraction": report["reconstructed_fraction"], "summary": report}
