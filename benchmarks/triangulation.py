@@ -1,18 +1,31 @@
 """Triangulation speed and accuracy, side by side on the same synthetic data.
 
     python benchmarks/triangulation.py [--frames 1000] [--long-frames 10000] [--cameras 4]
+        [--sweep 10000,100000,1000000,4000000] [--anipose-python /work/venv-anipose/bin/python]
 
 Rows: a per-point numpy SVD DLT loop (the baseline a user would write), mitori's plain DLT (undistortion
 included), DLT + Gauss-Newton, robust, temporal refinement (on a 10 000-frame clip), and aniposelib's
 ``triangulate`` / ``triangulate_ransac`` when aniposelib is importable. Data: a 4-camera ring with lens
 distortion, 17 joints of a batting swing, 1 px noise, 5 % gross outliers for the robust rows. Prints a table:
 points/s, mean and p95 3D error, and the speed ratio to the baseline.
+
+The size sweep (``--sweep``): the same clip repeated and re-noised up to each size, triangulated by mitori's
+plain DLT and by its default ``triangulate()`` (noise gate, one Gauss-Newton step), and by aniposelib's
+``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
+same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
+(``time.process_time``, all threads), best of 2 below 1 M points; points/s, the ratio to aniposelib and to the
+smallest size (1.0 = linear cost).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -89,12 +102,103 @@ def _rvec(R):
     return cv2.Rodrigues(R)[0].ravel()
 
 
+ANIPOSE_SCRIPT = """
+import json, sys, time
+import numpy as np
+from aniposelib.cameras import Camera, CameraGroup
+d = np.load(sys.argv[1])
+cams = [Camera(matrix=d["K"][c], dist=d["dist"][c], rvec=d["rvec"][c], tvec=d["t"][c], name=str(c))
+        for c in range(len(d["K"]))]
+group = CameraGroup(cams)
+out = {}
+for n in json.loads(sys.argv[2]):
+    pts = d["xy"][:, :n]
+    best = float("inf")
+    for _ in range(1 if n >= 1_000_000 else 2):
+        start = time.process_time()
+        X = group.triangulate(pts, undistort=True, progress=False)
+        best = min(best, time.process_time() - start)
+    out[n] = [best, float(np.nanmean(np.linalg.norm(X - d["truth"][:n], axis=-1)))]
+print(json.dumps(out))
+"""
+
+
+def _cpu_timed(fn, repeats):
+    best, result = np.inf, None
+    for _ in range(repeats):
+        start = time.process_time()
+        result = fn()
+        best = min(best, time.process_time() - start)
+    return result, best
+
+
+def _sweep_data(rig, n_max: int, seed: int = 7):
+    """``n_max`` points: the swing clip repeated, 1 px noise drawn afresh, flattened to (C, N, 2)."""
+    motion, _ = clip(rig, 1000, 0, 0.0)
+    truth = motion.xyz.reshape(-1, 3)
+    reps = -(-n_max // len(truth))
+    truth = np.tile(truth, (reps, 1))[:n_max]
+    rng = np.random.default_rng(seed)
+    xy = rig.project(truth) + rng.normal(0, 1.0, (len(rig), n_max, 2))
+    return truth, xy
+
+
+def _anipose_sweep(python: str, rig, truth, xy, sizes) -> dict[int, tuple[float, float]] | None:
+    if not python or not Path(python).exists():
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "points.npz")
+        np.savez(path, K=rig.K, dist=rig.dist, rvec=np.array([_rvec(R) for R in rig.R]), t=rig.t, xy=xy,
+                 truth=truth)
+        proc = subprocess.run([python, "-c", ANIPOSE_SCRIPT, path, json.dumps(sizes)], capture_output=True,
+                              text=True, env=dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1"))
+    if proc.returncode != 0:
+        print(f"aniposelib failed: {proc.stderr.strip().splitlines()[-1:]}")
+        return None
+    return {int(k): tuple(v) for k, v in json.loads(proc.stdout.strip().splitlines()[-1]).items()}
+
+
+def sweep(rig, sizes, anipose_python: str) -> list[str]:
+    truth, xy = _sweep_data(rig, max(sizes))
+    theirs = _anipose_sweep(anipose_python, rig, truth, xy, sizes) or {}
+    dlt = TriangulateConfig(robust=False, gauss_newton_iters=0)
+    lines = [f"Size sweep: {len(rig)} cameras, k1 = -0.2, 1 px noise; CPU time; points/s (x 10 k: relative to the "
+             "smallest size, 1.0 = linear)",
+             f"{'points':>10} {'DLT pts/s':>12} {'x 10 k':>7} {'default pts/s':>14} {'x 10 k':>7} "
+             f"{'aniposelib pts/s':>17} {'default / anipose':>17} {'default mm':>10} {'anipose mm':>10}"]
+    first = None
+    for n in sizes:
+        repeats = 1 if n >= 1_000_000 else 2
+        _, t_dlt = _cpu_timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
+        X, t_def = _cpu_timed(lambda: triangulate(rig, xy[:, :n]), repeats)
+        first = first or (n / t_dlt, n / t_def)
+        mm = float(np.nanmean(np.linalg.norm(X - truth[:n], axis=-1)) * 1000)
+        if n in theirs:
+            t_ani, e_ani = theirs[n]
+            ani = f"{n / t_ani:>17,.0f} {t_ani / t_def:>17.1f} {mm:>10.2f} {1000 * e_ani:>10.2f}"
+        else:
+            ani = f"{'not installed':>17} {'':>17} {mm:>10.2f}"
+        lines.append(f"{n:>10,} {n / t_dlt:>12,.0f} {n / t_dlt / first[0]:>7.2f} {n / t_def:>14,.0f} "
+                     f"{n / t_def / first[1]:>7.2f} {ani}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000)
     parser.add_argument("--long-frames", type=int, default=10000)
     parser.add_argument("--cameras", type=int, default=4)
+    parser.add_argument("--sweep", default="10000,100000,1000000,4000000",
+                        help="comma-separated point counts of the size sweep (empty: no sweep)")
+    parser.add_argument("--anipose-python", default="/work/venv-anipose/bin/python",
+                        help="python of a virtual environment with aniposelib installed")
+    parser.add_argument("--sweep-only", action="store_true", help="only the size sweep")
     args = parser.parse_args()
+    if args.sweep:
+        sizes = [int(float(v)) for v in args.sweep.split(",")]
+        print("\n".join(sweep(ring_rig(args.cameras, seed=0, k1=-0.2), sizes, args.anipose_python)), end="\n\n")
+    if args.sweep_only:
+        return
     rig = ring_rig(args.cameras, seed=0, k1=-0.2)
     motion, clean = clip(rig, args.frames, 0, 0.0)
     _, dirty = clip(rig, args.frames, 0, 0.05)

@@ -38,7 +38,9 @@ class TriangulateConfig(StageConfig):
                                          "the joint-frames could not be reconstructed")
     gauss_newton_iters: int = Field(1, ge=0, le=20,
                                     description="Gauss-Newton steps on the pixel reprojection error after the DLT")
-    smooth: bool = Field(False, description="refine the whole clip jointly: reprojection + smoothness (+ bones)")
+    smooth: bool | Literal["auto"] = Field("auto", description="refine the whole clip jointly: reprojection + "
+                                           "smoothness (+ bones); auto: when the frames are a smooth motion "
+                                           "(10+ frames that move little from one to the next)")
     smooth_derivative: Literal["velocity", "acceleration", "jerk"] = Field(
         "acceleration", description="the derivative whose size the smoothness term penalises")
     smooth_sigma_mm: float = Field(1.5, gt=0.0, description="expected per-frame finite difference of that "
@@ -47,7 +49,7 @@ class TriangulateConfig(StageConfig):
                        "soft_l1 or cauchy")
     loss_scale_px: float = Field(3.0, gt=0.0, description="reprojection error where the robust loss starts to "
                                  "discount, in the refinement (px; huber: linear beyond it)")
-    bone_lengths: bool = Field(False, description="in the refinement, keep each bone near its median length "
+    bone_lengths: bool = Field(True, description="in the refinement, keep each bone near its median length "
                                "over the clip")
     bone_sigma_mm: float = Field(10.0, gt=0.0, description="allowed deviation of a bone from its median length (mm)")
     refine_iterations: int = Field(4, ge=1, le=50, description="Gauss-Newton iterations of the clip-wide refinement")

@@ -139,6 +139,18 @@ def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.n
     return X, H
 
 
+def gauss_newton_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray,
+                        weight: np.ndarray, iterations: int) -> np.ndarray:
+    """:func:`gauss_newton`'s points alone: the normal matrix at the result (for covariances) is not formed."""
+    weight2 = weight * weight
+    X = X.copy()
+    for _ in range(iterations):
+        _, H, g = normal_equations(cameras, X, obs.u, M, weight2)
+        delta = solve_normal(np.concatenate([H, g], axis=-1))          # -H^-1 g
+        X = np.where(np.isfinite(delta), X + delta, X)
+    return X
+
+
 def finish_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: np.ndarray, min_cameras: int,
             gauss_newton_iters: int, M: np.ndarray | None = None) -> Triangulation:
     """Gauss-Newton on the used observations, then errors and covariances; NaN with too few cameras."""

@@ -13,10 +13,10 @@ from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import dlt_points, triangulate_points
 from triangulate.observations import check_xy, prepare
-from triangulate.robust import measure_gate, triangulate_robust
+from triangulate.robust import measure_gate, robust_points
 
 _CHUNK = 32768    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
-_SAMPLE = 65536   # points the noise gate of a larger batch is measured on (evenly spaced)
+_SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
 
 
 def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
@@ -68,7 +68,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
 def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
            gate: np.ndarray | None) -> np.ndarray:
     if conf.robust:
-        return triangulate_robust(cameras, xy, score, conf, gate).xyz
+        return robust_points(cameras, xy, score, conf, gate)
     if conf.gauss_newton_iters > 0:
         return triangulate_points(cameras, xy, score, min_cameras=conf.min_cameras,
                                   gauss_newton_iters=conf.gauss_newton_iters).xyz

@@ -97,8 +97,36 @@ def _smooth(cams: CameraGroup, tracks: Tracks2D, score, tri: Triangulation, conf
     return X, unc
 
 
-def _postprocess(xyz: np.ndarray, fps: float, conf: TriangulateConfig) -> np.ndarray:
-    if conf.fill_gaps and not conf.smooth:
+_AUTO_MIN_FRAMES = 10     # smooth = auto needs a clip at least this long
+_AUTO_MAX_STEP = 0.5      # ... whose frame-to-frame motion is below this share of its motion over half the clip
+_AUTO_MIN_NOISE_PX = 0.5  # ... and whose reprojection residuals show at least this much 2D noise (px)
+
+
+def wants_smoothing(xyz: np.ndarray, conf: TriangulateConfig, sigma_px: float) -> tuple[bool, str]:
+    """Whether to run the clip-wide refinement, and why: ``conf.smooth`` when it is a bool; for ``"auto"``, yes
+    when ``xyz (F, J, 3)`` has 10+ frames, its median frame-to-frame step is less than half its median
+    displacement over half the clip (a motion, not a set of unrelated poses), and the measured 2D noise
+    ``sigma_px`` is at least 0.5 px (noise-free input has nothing to smooth)."""
+    if conf.smooth != "auto":
+        return bool(conf.smooth), "set in the config"
+    if not sigma_px >= _AUTO_MIN_NOISE_PX:
+        return False, f"auto: measured 2D noise {sigma_px:.2g} px, below {_AUTO_MIN_NOISE_PX} px"
+    f = xyz.shape[0]
+    if f < _AUTO_MIN_FRAMES:
+        return False, f"auto: {f} frames, fewer than {_AUTO_MIN_FRAMES}"
+    with np.errstate(invalid="ignore"):
+        step = np.nanmedian(np.linalg.norm(np.diff(xyz, axis=0), axis=-1))
+        far = np.nanmedian(np.linalg.norm(xyz[f // 2:] - xyz[:f - f // 2], axis=-1))
+    ratio = step / far if far > 0 else np.nan
+    if not np.isfinite(ratio):
+        return False, "auto: too few joints reconstructed in consecutive frames"
+    verdict = ratio < _AUTO_MAX_STEP
+    return bool(verdict), (f"auto: frame-to-frame motion is {100 * ratio:.0f}% of the motion over half the clip "
+                           f"({'below' if verdict else 'not below'} {100 * _AUTO_MAX_STEP:.0f}%)")
+
+
+def _postprocess(xyz: np.ndarray, fps: float, conf: TriangulateConfig, smoothed: bool) -> np.ndarray:
+    if conf.fill_gaps and not smoothed:
         xyz = fill_gaps(xyz, conf.max_gap_frames)
     if conf.filter == "butterworth":
         xyz = butterworth(xyz, fps, conf.filter_cutoff_hz)
@@ -153,16 +181,19 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     tri = _triangulate(cams, tracks.xy, score, conf)
     sigma = conf.pixel_noise_px or pixel_noise(tri.error_px, tri.used)
     sigma_or_1 = sigma if np.isfinite(sigma) else 1.0
-    if conf.smooth:
+    smoothed, reason = wants_smoothing(tri.xyz, conf, sigma)
+    log.info("clip-wide smoothing %s (%s)", "on" if smoothed else "off", reason)
+    if smoothed:
         xyz, unc = _smooth(cams, tracks, score, tri, conf, sigma_or_1)
     else:
         xyz, unc = tri.xyz, uncertainty_mm(tri.covariance, sigma_or_1)
-    xyz = _postprocess(xyz, tracks.fps, conf)
+    xyz = _postprocess(xyz, tracks.fps, conf, smoothed)
     _warn_quality(tri, xyz, (score > 0) & np.isfinite(tracks.xy).all(-1), cams, conf)
     used = tri.used & np.isfinite(xyz).all(-1)[None]
     err = reprojection_error(cams, xyz, tracks.xy)
     unc = np.where(np.isfinite(xyz).all(-1), unc, np.nan)
     report = summary(xyz, err, used, unc, tracks.joint_names, sigma)
+    report["smoothed"], report["smoothing_reason"] = smoothed, reason
     report["swapped_frames"] = {n: int(k) for n, k in zip(cams.names, swapped.sum(1))}
     quality = {"cameras_used": used.sum(0), "reproj_error_px": err, "used": used, "uncertainty_mm": unc,
                "mean_reproj_error_px": report["mean_reproj_error_px"],

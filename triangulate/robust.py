@@ -24,7 +24,7 @@ import numpy as np
 
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import Triangulation, camera_terms, finish_points, solve_normal
+from triangulate.dlt import Triangulation, camera_terms, finish_points, gauss_newton_points, solve_normal
 from triangulate.observations import Observations, prepare, squared_errors, whitening
 
 log = logging.getLogger(__name__)
@@ -135,7 +135,22 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
     conf = TriangulateConfig() if conf is None else conf
-    min_cameras = conf.min_cameras
+    obs, M, X, used = _inliers(cameras, xy, score, conf, gate)
+    return finish_points(cameras, X, obs, used, max(conf.min_cameras, 2), conf.gauss_newton_iters, M)
+
+
+def robust_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf: TriangulateConfig,
+                  gate: np.ndarray | None = None) -> np.ndarray:
+    """The points of :func:`triangulate_robust` alone, ``(..., 3)``: no errors or covariances are computed."""
+    obs, M, X, used = _inliers(cameras, xy, score, conf, gate)
+    weight = np.where(used, obs.w, 0.0)
+    X = gauss_newton_points(cameras, X, obs, M, weight, conf.gauss_newton_iters)
+    X[(used.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
+    return X.reshape(obs.batch + (3,))
+
+
+def _inliers(cameras, xy, score, conf, gate):
+    """Prepared observations, their metric, and the robust points ``(N, 3)`` with their inliers ``(N, C)``."""
     obs = prepare(cameras, xy, score)
     M = whitening(cameras, obs.u)
     terms = camera_terms(cameras, obs)                             # (N, C, 9)
@@ -158,4 +173,4 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
     log.debug("robust triangulation: %d of %d points had a camera beyond the gate (median %.1f px); %.1f%% of "
               "observations dropped", doubtful.size, len(X), float(np.median(gate)),
               100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
-    return finish_points(cameras, X, obs, used, max(min_cameras, 2), conf.gauss_newton_iters, M)
+    return obs, M, X, used

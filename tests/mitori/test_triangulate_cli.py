@@ -44,7 +44,7 @@ def scene(tmp_path_factory):
 def test_tracks_npz_and_per_camera_sources_agree(scene, tmp_path):
     out, rig, motion = scene
     assert _cli("--calibration", out / "calib.toml", "--keypoints", out / "tracks.npz", "-o", tmp_path / "a.npz",
-                "--fps", 60).returncode == 0
+                "--fps", 60, "--no-smooth").returncode == 0
     named = [f"{n}={out / f'{n}.csv'}" for n in reversed(rig.names)]
     proc = _cli("--calibration", out / "calib.toml", "--keypoints", *named, "-o", tmp_path / "b.npz", "--fps", 60,
                 "--smooth")

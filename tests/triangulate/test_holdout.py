@@ -28,13 +28,22 @@ def _with(tracks: Tracks2D, xy=None, score=None) -> Tracks2D:
                     tracks.joint_names, tracks.camera_names, tracks.fps)
 
 
-@pytest.mark.parametrize("method", [plain_dlt(), configured()])
+@pytest.mark.parametrize("method", [plain_dlt(), configured(TriangulateConfig(smooth=False))])
 def test_noise_free_is_zero(scene, method):
     rig, _, tracks = scene
     result = leave_one_camera_out(rig, tracks, method)
     assert result.camera_names == rig.names
     assert np.all(result.median_px < 1e-6)                             # measured: 1e-13 px
     assert np.all(result.compared == 60 * 12)                          # every limb joint seen, score 0.85+
+
+
+def test_noise_free_with_smoothing_is_close(scene):
+    """Refining the clip (smoothness + bone lengths) costs exactness on a fast swing; the default (auto) does
+    not smooth noise-free input."""
+    rig, _, tracks = scene
+    smoothed = configured(TriangulateConfig(smooth=True))
+    assert np.all(leave_one_camera_out(rig, tracks, smoothed).median_px < 0.6)     # measured 0.28-0.40 px
+    assert np.all(leave_one_camera_out(rig, tracks, configured()).median_px < 1e-6)
 
 
 def test_a_shifted_camera_shows_its_shift(scene):

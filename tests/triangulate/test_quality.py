@@ -48,7 +48,7 @@ def test_smoothed_uncertainty_is_updated_and_calibrated():
     for seed in range(6):
         tracks = observe(rig, truth, noise_px=1.0, seed=seed)
         smooth, q = triangulate_tracks(rig, tracks, conf=TriangulateConfig(smooth=True, pixel_noise_px=1.0))
-        _, q0 = triangulate_tracks(rig, tracks, conf=TriangulateConfig(pixel_noise_px=1.0))
+        _, q0 = triangulate_tracks(rig, tracks, conf=TriangulateConfig(smooth=False, pixel_noise_px=1.0))
         errors.append(np.linalg.norm(smooth.xyz - truth.xyz, axis=-1) * 1000)
         predicted.append(q["uncertainty_mm"])
         plain.append(q0["uncertainty_mm"])

@@ -117,3 +117,20 @@ def test_large_dropped_share_is_said(scene, caplog):
         triangulate_tracks(rig, _tracks(tracks, xy), conf=TriangulateConfig(gate="fixed"))
     msg = [r.getMessage() for r in caplog.records if "robust gate dropped" in r.getMessage()]
     assert msg and "warning above 10%" in msg[0] and f"{rig.names[2]} 100%" in msg[0]
+
+
+def test_auto_smoothing_follows_the_data(scene, rng):
+    rig, motion, tracks = scene
+    from triangulate.reconstruct import wants_smoothing
+
+    conf = TriangulateConfig()
+    assert conf.smooth == "auto"
+    on, why = wants_smoothing(motion.xyz, conf, 1.0)
+    assert on and "below 50%" in why
+    shuffled = motion.xyz[rng.permutation(motion.n_frames)]       # unrelated poses, not a motion
+    assert not wants_smoothing(shuffled, conf, 1.0)[0]
+    assert not wants_smoothing(motion.xyz[:5], conf, 1.0)[0]      # too short to say
+    assert not wants_smoothing(motion.xyz, conf, 1e-9)[0]         # noise-free: nothing to smooth
+    assert wants_smoothing(shuffled, TriangulateConfig(smooth=True), 1.0)[0]
+    _, quality = triangulate_tracks(rig, tracks)
+    assert quality["summary"]["smoothed"] is True
