@@ -44,9 +44,12 @@ FPS = 60.0
 METHODS = {
     "plain DLT (baseline)": None,
     "mitori default": TriangulateConfig(),
-    "no robust gate": TriangulateConfig(robust=False),
-    "default + smooth": TriangulateConfig(smooth=True),
-    "no robust + smooth": TriangulateConfig(robust=False, smooth=True),
+    "default, no smoothing": TriangulateConfig(smooth=False),
+    "old default (10 px gate)": TriangulateConfig(gate="fixed", smooth=False, bone_lengths=False),
+    "no robust gate": TriangulateConfig(robust=False, smooth=False),
+    "smooth, no bone term": TriangulateConfig(smooth=True, bone_lengths=False),
+    "no robust + smooth": TriangulateConfig(robust=False, smooth=True, bone_lengths=False),
+    "no robust + smooth + bones": TriangulateConfig(robust=False, smooth=True),
 }
 RANGES = ((0, 100), (50, 100))
 
@@ -221,6 +224,27 @@ def _cells(values) -> str:
     return " ".join(f"{v:>7.2f}" for v in values)
 
 
+def _reprojected(cams: CameraGroup, tracks: Tracks2D, xyz: np.ndarray, span) -> np.ndarray:
+    """Median distance per camera between the 12 limb detections (score >= 0.3) and ``xyz`` reprojected."""
+    idx = [tracks.joint_names.index(j) for j in LIMB_JOINTS]
+    xy, ok = tracks.xy[:, span[0]:span[1]][:, :, idx], tracks.score[:, span[0]:span[1]][:, :, idx] >= 0.3
+    err = np.linalg.norm(cams.subset(tracks.camera_names).project(xyz[span[0]:span[1]]) - xy, axis=-1)
+    return np.array([np.median(e[o & np.isfinite(e)]) for e, o in zip(err, ok)])
+
+
+def reference_rows(cams: CameraGroup, tracks: Tracks2D, span) -> list[tuple[str, np.ndarray]]:
+    """In-sample references (each camera helped make the points it is compared with): Pose2Sim's own TRC and
+    the plain DLT of all four cameras, reprojected. No triangulation from the other cameras can be expected to
+    beat these in a left-out camera; they show how much of the held-out error is the calibration's."""
+    trc = data.pose2sim_trc()
+    ref = _limbs(trc.xyz, trc.joint_names)
+    sub = Tracks2D(tracks.xy, tracks.score, tracks.joint_names, tracks.camera_names, tracks.fps)
+    all4 = plain_dlt()(cams.subset(tracks.camera_names), sub)
+    limbs = all4[:, [tracks.joint_names.index(j) for j in LIMB_JOINTS]]
+    return [("Pose2Sim TRC, in-sample", _reprojected(cams, tracks, ref, span)),
+            ("all-4 plain DLT, in-sample", _reprojected(cams, tracks, limbs, span))]
+
+
 def holdout_table(label: str, rigs: dict[str, tuple[CameraGroup, tuple]], tracks: Tracks2D,
                   synced: Tracks2D | None) -> list[str]:
     names = tracks.camera_names
@@ -235,6 +259,10 @@ def holdout_table(label: str, rigs: dict[str, tuple[CameraGroup, tuple]], tracks
                 base = base or loo.mean_px
                 lines.append(f"{rig_label:<26} {method_label:<26} {span[0]:>3}-{span[1] - 1:<3} "
                              f"{_cells(loo.median_px)} {loo.mean_px:>7.2f} {loo.mean_px / base:>7.3f}")
+            if rig_label.startswith("Qualisys (raw"):
+                for ref_label, med in reference_rows(cams, tracks, span):
+                    lines.append(f"{rig_label:<26} {ref_label:<26} {span[0]:>3}-{span[1] - 1:<3} {_cells(med)} "
+                                 f"{med.mean():>7.2f} {med.mean() / base:>7.3f}")
             if synced is not None and rig_label.startswith("Qualisys (raw"):
                 loo = leave_one_camera_out(cams, synced, plain_dlt(), frames=span)
                 lines.append(f"{rig_label:<26} {'plain DLT, synced':<26} {span[0]:>3}-{span[1] - 1:<3} "
