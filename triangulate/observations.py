@@ -94,25 +94,31 @@ def to_cameras_first(a: np.ndarray, batch: tuple[int, ...]) -> np.ndarray:
 
 
 def whitening(cameras: CameraGroup, u: np.ndarray) -> np.ndarray:
-    """``(N, C, 3)`` pixel metric ``(m00, m01, m11)`` of ``M = W^T W`` at undistorted observations ``u (N, C, 2)``."""
-    jac = np.empty(u.shape[:2] + (2, 2))
+    """``(N, C, 3)`` pixel metric ``(m00, m01, m11)`` of ``M = W^T W`` at undistorted observations ``u (N, C, 2)``.
+
+    ``W = K[:2, :2] J`` with ``J`` the lens Jacobian, written out elementwise: a stacked ``(N, C, 2, 2)`` matmul
+    costs 4x more than the whole rest of this function.
+    """
+    M = np.empty(u.shape[:2] + (3,))
     for c in range(len(cameras)):
         if cameras.fisheye:
+            cols = []
             for k in range(2):
                 h = np.zeros(2)
                 h[k] = _FD_STEP
-                jac[:, c, :, k] = (distort_fisheye(u[:, c] + h, cameras.dist[c])
-                                   - distort_fisheye(u[:, c] - h, cameras.dist[c])) / (2 * _FD_STEP)
+                cols.append((distort_fisheye(u[:, c] + h, cameras.dist[c])
+                             - distort_fisheye(u[:, c] - h, cameras.dist[c])) / (2 * _FD_STEP))
+            a, b, cc, d = cols[0][:, 0], cols[1][:, 0], cols[0][:, 1], cols[1][:, 1]
         elif np.any(cameras.dist[c]):
             a, b, cc, d = pinhole_jacobian(u[:, c, 0], u[:, c, 1], cameras.dist[c])
-            jac[:, c, 0, 0], jac[:, c, 0, 1], jac[:, c, 1, 0], jac[:, c, 1, 1] = a, b, cc, d
         else:
-            jac[:, c] = np.eye(2)
-    W = np.matmul(cameras.K[:, :2, :2], jac)
-    M = np.empty(u.shape[:2] + (3,))
-    M[..., 0] = W[..., 0, 0] ** 2 + W[..., 1, 0] ** 2
-    M[..., 1] = W[..., 0, 0] * W[..., 0, 1] + W[..., 1, 0] * W[..., 1, 1]
-    M[..., 2] = W[..., 0, 1] ** 2 + W[..., 1, 1] ** 2
+            a, b, cc, d = 1.0, 0.0, 0.0, 1.0
+        (k00, k01), (k10, k11) = cameras.K[c, :2, :2]
+        w00, w01 = k00 * a + k01 * cc, k00 * b + k01 * d
+        w10, w11 = k10 * a + k11 * cc, k10 * b + k11 * d
+        M[:, c, 0] = w00 ** 2 + w10 ** 2
+        M[:, c, 1] = w00 * w01 + w10 * w11
+        M[:, c, 2] = w01 ** 2 + w11 ** 2
     return M
 
 
