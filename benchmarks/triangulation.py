@@ -53,11 +53,12 @@ def baseline_dlt(cameras, xy):
 
 
 def timed(fn, repeats=3):
+    """Best CPU time (``time.process_time``: all threads, not the wait for a busy machine's cores)."""
     best, result = np.inf, None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         result = fn()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
     return result, best
 
 
