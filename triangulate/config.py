@@ -21,12 +21,26 @@ class TriangulateConfig(StageConfig):
 
     min_cameras: int = Field(2, ge=2, description="fewest (consistent) cameras that must see a joint to triangulate it")
     min_score: float = Field(0.0, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
-    robust: bool = Field(True, description="drop cameras beyond max_reproj_error_px, keeping the largest "
-                         "consistent set")
-    max_reproj_error_px: float = Field(10.0, gt=0.0, description="robust gate on a camera's reprojection error (px)")
+    robust: bool = Field(True, description="drop cameras beyond the gate, keeping the largest consistent set")
+    gate: Literal["noise", "fixed"] = Field("noise", description="robust gate: noise = gate_sigmas x the measured "
+                                            "noise of each camera and joint; fixed = max_reproj_error_px")
+    gate_sigmas: float = Field(4.0, gt=0.0, description="noise gate, in robust standard deviations of the camera's "
+                               "reprojection error for that joint (from the median)")
+    min_gate_px: float = Field(3.0, gt=0.0, description="smallest noise gate (px), so that near noise-free data "
+                               "is not gated at 0")
+    max_reproj_error_px: float = Field(10.0, gt=0.0, description="the fixed robust gate (gate = fixed), and the "
+                                       "noise gate where no noise could be measured (px)")
+    fix_swaps: bool = Field(True, description="find frames where one camera's left/right labels are mirrored "
+                            "(from the other cameras; 3+ cameras) and swap them back")
+    warn_dropped_fraction: float = Field(0.1, ge=0.0, le=1.0, description="warn when the robust gate drops more "
+                                         "than this share of the observations")
+    warn_missing_fraction: float = Field(0.5, ge=0.0, le=1.0, description="warn when more than this share of "
+                                         "the joint-frames could not be reconstructed")
     gauss_newton_iters: int = Field(1, ge=0, le=20,
                                     description="Gauss-Newton steps on the pixel reprojection error after the DLT")
-    smooth: bool = Field(False, description="refine the whole clip jointly: reprojection + smoothness (+ bones)")
+    smooth: bool | Literal["auto"] = Field("auto", description="refine the whole clip jointly: reprojection + "
+                                           "smoothness (+ bones); auto: when the frames are a smooth motion "
+                                           "(10+ frames that move little from one to the next)")
     smooth_derivative: Literal["velocity", "acceleration", "jerk"] = Field(
         "acceleration", description="the derivative whose size the smoothness term penalises")
     smooth_sigma_mm: float = Field(1.5, gt=0.0, description="expected per-frame finite difference of that "
@@ -35,7 +49,7 @@ class TriangulateConfig(StageConfig):
                        "soft_l1 or cauchy")
     loss_scale_px: float = Field(3.0, gt=0.0, description="reprojection error where the robust loss starts to "
                                  "discount, in the refinement (px; huber: linear beyond it)")
-    bone_lengths: bool = Field(False, description="in the refinement, keep each bone near its median length "
+    bone_lengths: bool = Field(True, description="in the refinement, keep each bone near its median length "
                                "over the clip")
     bone_sigma_mm: float = Field(10.0, gt=0.0, description="allowed deviation of a bone from its median length (mm)")
     refine_iterations: int = Field(4, ge=1, le=50, description="Gauss-Newton iterations of the clip-wide refinement")
