@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from base.errors import InputError
+from capture.calibration.checkerboard_grid import validate_grid
 
 log = logging.getLogger(__name__)
 
@@ -89,8 +90,10 @@ class Checkerboard:
     """A chessboard of ``(cols + 1) x (rows + 1)`` squares with ``cols x rows`` inner corners.
 
     Corner ids run row by row: id ``r * cols + c`` sits at board point ``((c + 1) s, (r + 1) s, 0)``.
-    Its corner order is ambiguous under a half turn when ``cols`` and ``rows`` are both odd or both even;
-    use a :class:`CharucoBoard` when several cameras must agree on corner ids.
+    Its corner order is physically unique when one of ``cols``, ``rows`` is odd and the other even (a half turn
+    swaps black and white): id 0 is then the corner next to the black corner square, in every camera, and such
+    a board can calibrate a rig. Both odd or both even: the order is ambiguous under a half turn (see
+    :mod:`capture.calibration.checkerboard_grid`); use a :class:`CharucoBoard` or an odd x even board for a rig.
     """
 
     cols: int
@@ -135,6 +138,10 @@ class Checkerboard:
     def detect(self, image: np.ndarray) -> BoardDetection:
         """Find all inner corners (a checkerboard is found whole or not at all); sub-pixel positions.
 
+        OpenCV's detectors are tried in a fixed order and the first grid that passes
+        :func:`~capture.calibration.checkerboard_grid.validate_grid` (inside the image, a plane, a checkerboard
+        pattern) is kept, in canonical corner order; so the same image gives the same corners, whatever ran before.
+
         Args:
             image: ``(H, W)`` or ``(H, W, 3)`` image.
 
@@ -145,13 +152,42 @@ class Checkerboard:
         wh = (gray.shape[1], gray.shape[0])
         if gray.max() - gray.min() < 20:
             return BoardDetection.failed(wh, "image has no contrast (blank?)")
-        found, xy = cv2.findChessboardCornersSB(gray, (self.cols, self.rows), flags=cv2.CALIB_CB_EXHAUSTIVE)
-        if not found:
-            return BoardDetection.failed(wh, f"no {self.cols}x{self.rows} checkerboard found (partial view or wrong "
-                                             f"size?)")
-        xy = _refine(gray, np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.cols)
-        xy = _canonical_order(xy, self.cols, self.rows)
-        return BoardDetection(np.arange(self.n_corners), xy, wh)
+        reasons = []
+        for attempt in _ATTEMPTS:  # a fixed order, each grid validated: the result depends on the image alone
+            xy = attempt(gray, (self.cols, self.rows))
+            if xy is None:
+                continue
+            xy = _refine(gray, np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.cols)
+            ordered, reason = validate_grid(gray, xy, self.cols, self.rows)
+            if ordered is not None:
+                return BoardDetection(np.arange(self.n_corners), ordered, wh)
+            reasons.append(reason)
+        if reasons:
+            return BoardDetection.failed(wh, reasons[0])
+        return BoardDetection.failed(wh, f"no {self.cols}x{self.rows} checkerboard found (partial view or wrong size?)")
+
+    @property
+    def unambiguous(self) -> bool:
+        """Whether the corner order is physically unique (odd x even inner corners), so cameras agree on ids."""
+        return (self.cols + self.rows) % 2 == 1
+
+
+def _sector(flags: int):
+    def find(gray, size):
+        found, xy = cv2.findChessboardCornersSB(gray, size, flags=flags)
+        return xy if found else None
+    return find
+
+
+def _classic(gray, size):
+    found, xy = cv2.findChessboardCorners(gray, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    return xy if found else None
+
+
+# The sector-based detector first; it is tried twice because its first call in a process returned a wrong grid
+# on a demo image where every later call was right; then with other flags, then the classic detector.
+_ATTEMPTS = (_sector(cv2.CALIB_CB_EXHAUSTIVE), _sector(cv2.CALIB_CB_EXHAUSTIVE),
+             _sector(cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY), _sector(0), _classic)
 
 
 def _refine(gray: np.ndarray, xy: np.ndarray, cols: int) -> np.ndarray:
@@ -166,17 +202,6 @@ def _refine(gray: np.ndarray, xy: np.ndarray, cols: int) -> np.ndarray:
     refined = cv2.cornerSubPix(gray, xy.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1),
                                _SUBPIX_CRITERIA)
     return refined.reshape(-1, 2).astype(np.float64)
-
-
-def _canonical_order(xy: np.ndarray, cols: int, rows: int) -> np.ndarray:
-    """Reverse OpenCV's corner order when it starts at the far end, so id 0 is the corner nearest the image top-left.
-
-    OpenCV may return a symmetric board's corners rotated by a half turn; this makes the choice repeatable
-    (same image, same ids) though not physically unique.
-    """
-    if xy[0].sum() > xy[-1].sum():
-        return xy[::-1].copy()
-    return xy
 
 
 _DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000", "DICT_5X5_50", "DICT_5X5_100",
