@@ -3,14 +3,16 @@
 Models: OpenCV pinhole with 5 coefficients ``(k1, k2, p1, p2, k3)`` (``cv2.calibrateCamera``) or OpenCV fisheye
 ``(k1..k4)`` (``cv2.fisheye.calibrate``; its flags are taken by name, since their values changed between
 OpenCV 4 and 5, and ``CALIB_RECOMPUTE_EXTRINSIC`` is needed for it to converge). Views with too few corners
-are rejected before the fit, views whose reprojection RMS is an outlier after it (then the fit is redone).
-A fit that cannot be made (too few usable views, OpenCV refusing the data) is a falsy result with a reason.
+are rejected before the fit, a view whose reprojection RMS is an outlier after it, confirmed against the other
+views' fit (then the fit is redone). A fit that cannot be made (too few usable views, OpenCV refusing the data)
+or that does not pass the checks of :mod:`capture.calibration.fit_checks` (RMS, plausible focal length and its
+standard deviation, a monotonic distortion) is a falsy result with a reason.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -18,6 +20,7 @@ import numpy as np
 from base.errors import InputError
 from capture.calibration.boards import Board, BoardDetection
 from capture.calibration.config import CalibrateConfig
+from capture.calibration.fit_checks import fit_failure, fit_warnings, named_std
 from capture.calibration.images import check_same_size, iter_images
 from capture.cameras.group import CameraGroup
 from capture.cameras.projection import project_camera_points
@@ -47,6 +50,8 @@ class IntrinsicsResult:
         labels: ``(V,)`` where each view came from (file name, ``video#frame``, ``array[i]``).
         warnings: what makes the result weakly determined (poor coverage, parallel boards).
         reason: why the fit failed ("" when it succeeded).
+        std: OpenCV's standard deviations of the intrinsics by name (``fx``, ``fy``, ``cx``, ``cy``, ``k1``, ...),
+            pixels or unitless; empty for fisheye fits and failed ones.
     """
 
     K: np.ndarray
@@ -63,6 +68,7 @@ class IntrinsicsResult:
     labels: tuple[str, ...]
     warnings: tuple[str, ...] = ()
     reason: str = ""
+    std: dict = field(default_factory=dict)
 
     def __bool__(self) -> bool:
         return not self.reason
@@ -107,30 +113,63 @@ def project_board(K: np.ndarray, dist: np.ndarray, fisheye: bool, cam_from_board
     return project_camera_points(points @ cam_from_board[:, :3].T + cam_from_board[:, 3], K, dist, fisheye)
 
 
-def _fit(obj: list, img: list, wh, fisheye: bool):
-    """OpenCV's calibration on the given views -> ``(K, dist, (V, 3, 4) poses)``, or a reason string."""
+def _fit(obj: list, img: list, wh, fisheye: bool, fix_principal_point: bool):
+    """OpenCV's calibration on the given views -> ``(K, dist, (V, 3, 4) poses, std)``, or a reason string.
+
+    ``std`` names OpenCV's standard deviations of the pinhole intrinsics (empty for fisheye, which reports none).
+    With ``fix_principal_point`` the principal point stays at the image centre, ``((w - 1) / 2, (h - 1) / 2)``.
+    """
+    w, h = wh
+    K0 = np.array([[max(wh), 0, (w - 1) / 2], [0, max(wh), (h - 1) / 2], [0, 0, 1]])
+    std = None
     try:
         if fisheye:
             flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+            if fix_principal_point:
+                flags |= cv2.fisheye.CALIB_USE_INTRINSIC_GUESS | cv2.fisheye.CALIB_FIX_PRINCIPAL_POINT
             _, K, dist, rvecs, tvecs = cv2.fisheye.calibrate(
-                [o[:, None] for o in obj], [i[:, None] for i in img], wh, np.eye(3), np.zeros(4), flags=flags,
-                criteria=_CRITERIA)
+                [o[:, None] for o in obj], [i[:, None] for i in img], wh, K0 if fix_principal_point else np.eye(3),
+                np.zeros(4), flags=flags, criteria=_CRITERIA)
         else:
-            _, K, dist, rvecs, tvecs = cv2.calibrateCamera(
-                [o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img], wh, None, None,
-                criteria=_CRITERIA)
+            flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT if fix_principal_point else 0
+            _, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
+                [o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img], wh,
+                K0 if fix_principal_point else None, None, flags=flags, criteria=_CRITERIA)
     except cv2.error as exc:  # OpenCV rejects ill-conditioned data this way: a failed fit, not a crash
         return f"OpenCV could not calibrate: {str(exc).strip().splitlines()[-1]}"
     poses = np.array([np.hstack([cv2.Rodrigues(r)[0], np.reshape(t, (3, 1))]) for r, t in zip(rvecs, tvecs)])
-    return np.asarray(K, float), np.asarray(dist, float).reshape(-1), poses
+    return np.asarray(K, float), np.asarray(dist, float).reshape(-1), poses, named_std(std)
 
 
-def _failed(detections, labels, fisheye, wh, rejected, reason) -> IntrinsicsResult:
+def _view_rms_alone(K, dist, fisheye, obj, img) -> float:
+    """RMS (px) of one view with the intrinsics fixed and its board pose fitted alone (IPPE, then LM)."""
+    camera = CameraGroup(("c",), K[None], dist[None], np.eye(3, 4)[None], np.ones((1, 2)), fisheye)
+    norm = camera.undistort(img[None])[0]
+    ok, rvec, tvec = cv2.solvePnP(obj, norm, np.eye(3), None, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        return float("inf")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, norm, np.eye(3), None, rvec, tvec)
+    pose = np.hstack([cv2.Rodrigues(rvec)[0], tvec.reshape(3, 1)])
+    return _rms(project_board(K, dist, fisheye, pose, obj) - img)
+
+
+def log_rejected(rejected: dict, labels) -> None:
+    """One warning line per reason: the views (up to 5 named) not used and why."""
+    by_reason: dict[str, list[str]] = {}
+    for v, why in sorted(rejected.items()):
+        by_reason.setdefault(why, []).append(labels[v])
+    for why, views in by_reason.items():
+        more = f" and {len(views) - 5} more" if len(views) > 5 else ""
+        log.warning("view%s %s%s not used: %s", "s" if len(views) > 1 else "", ", ".join(views[:5]), more, why)
+
+
+def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=()) -> IntrinsicsResult:
     v = len(detections)
+    log_rejected(rejected, labels)
     log.info("intrinsics calibration failed: %s", reason)
     return IntrinsicsResult(np.full((3, 3), np.nan), np.full(4 if fisheye else 5, np.nan), fisheye, wh, np.nan,
                             np.full(v, np.nan), np.zeros(v, bool), rejected, np.full((v, 3, 4), np.nan), 0.0,
-                            tuple(detections), tuple(labels), (), reason)
+                            tuple(detections), tuple(labels), tuple(warnings), reason)
 
 
 def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = None, *, min_views: int = 3
@@ -143,10 +182,16 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
         board: the board.
         conf: the ``[calibrate]`` table (None: its defaults). ``fisheye`` fits the OpenCV fisheye model (4
             coefficients) instead of the 5-coefficient pinhole one; views with fewer than ``min_corners`` detected
-            corners are rejected; a view whose RMS exceeds both ``view_outlier_factor`` times the median view RMS
-            and ``max_view_rms_px`` is rejected and the fit redone; a warning is logged when the used corners
-            cover less of the image than ``min_coverage`` (0..1), or when every board normal lies within
-            ``parallel_deg`` of their mean (parallel boards: focal length and distance are confounded).
+            corners are rejected; when the worst view's RMS exceeds both ``view_outlier_factor`` times the median
+            view RMS and ``max_view_rms_px``, the fit is redone without it, and it is rejected only if it still
+            misses by that much with the other views' intrinsics (else every view is kept); the final fit is
+            checked (``max_rms_px``, ``min_focal_ratio``/``max_focal_ratio``, ``max_focal_std_rel``, distortion
+            monotonic over the image: :mod:`capture.calibration.fit_checks`) and is a failed result when it
+            does not pass; ``fix_principal_point`` keeps the principal point at the image centre. Warnings are
+            logged (and kept in ``warnings``) when the principal point is poorly constrained (``min_span``,
+            ``max_principal_std_px``), the used corners cover less of the image than ``min_coverage`` (0..1),
+            or every board normal lies within ``parallel_deg`` of their mean (focal length and distance are
+            confounded). Every view not used is logged with its reason.
         min_views: fewest usable views for a fit.
 
     Returns:
@@ -165,56 +210,100 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
             rejected[v] = det.reason or "board not found"
         elif len(det) < min_corners:
             rejected[v] = f"too few corners ({len(det)} < {min_corners})"
+    fit = None
     while True:
         used = [v for v in range(len(detections)) if v not in rejected]
         if len(used) < min_views:
             return _failed(detections, labels, fisheye, wh, rejected,
                            f"only {len(used)} usable views of {len(detections)}, need {min_views}")
-        obj = [board.corners[detections[v].ids] for v in used]
-        img = [detections[v].xy for v in used]
-        fit = _fit(obj, img, wh, fisheye)
-        if isinstance(fit, str):
-            return _failed(detections, labels, fisheye, wh, rejected, fit)
-        K, dist, poses = fit
+        if fit is None:
+            fit = _fit(*_views(board, detections, used), wh, fisheye, conf.fix_principal_point)
+            if isinstance(fit, str):
+                return _failed(detections, labels, fisheye, wh, rejected, fit)
+        K, dist, poses, std = fit
+        obj, img = _views(board, detections, used)
         errors = np.array([_rms(project_board(K, dist, fisheye, p, o) - i) for p, o, i in zip(poses, obj, img)])
-        limit = max(conf.view_outlier_factor * np.median(errors), conf.max_view_rms_px)
-        outliers = [v for v, e in zip(used, errors) if e > limit]
-        if not outliers:
+        worst = int(np.argmax(errors))
+        if errors[worst] <= _outlier_limit(errors, conf) or len(used) <= min_views:
             break
-        for v, e in zip(used, errors):
-            if e > limit:
-                rejected[v] = f"outlier view (RMS {e:.2f} px > {limit:.2f} px)"
-    return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, conf.min_coverage,
-                   conf.parallel_deg)
+        verdict = _confirm_outlier(board, detections, used, used[worst], wh, fisheye, conf)
+        if verdict is None:  # the view fits the other views' intrinsics: it is not the outlier, keep every view
+            break
+        rejected[used[worst]], fit = verdict
+    xy = np.concatenate([detections[u].xy for u in used])
+    warnings = _warnings(K, xy, wh, poses, std, conf)
+    reason = fit_failure(K, dist, fisheye, wh, _pooled_rms(errors, detections, used), std, conf)
+    if reason:
+        return _failed(detections, labels, fisheye, wh, rejected, reason, warnings)
+    return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, std, warnings)
+
+
+def _views(board, detections, used) -> tuple[list, list]:
+    return [board.corners[detections[v].ids] for v in used], [detections[v].xy for v in used]
+
+
+def _outlier_limit(errors: np.ndarray, conf: CalibrateConfig) -> float:
+    return max(conf.view_outlier_factor * float(np.median(errors)), conf.max_view_rms_px)
+
+
+def _confirm_outlier(board, detections, used, v, wh, fisheye, conf):
+    """Refit without view ``v``; ``(reason, fit)`` when ``v`` still does not fit those intrinsics, else None.
+
+    A wrong view drags the joint fit so that good views look bad too (the demo: two good views at "43.5 px"
+    while the views calibrate together at 0.27 px); judging the worst view against the others' fit keeps good
+    views and rejects the one that is wrong.
+    """
+    others = [u for u in used if u != v]
+    fit = _fit(*_views(board, detections, others), wh, fisheye, conf.fix_principal_point)
+    if isinstance(fit, str):
+        return None
+    K, dist, poses, _ = fit
+    obj, img = _views(board, detections, others)
+    limit = _outlier_limit(np.array([_rms(project_board(K, dist, fisheye, p, o) - i)
+                                     for p, o, i in zip(poses, obj, img)]), conf)
+    alone = _view_rms_alone(K, dist, fisheye, board.corners[detections[v].ids], detections[v].xy)
+    if alone <= limit:
+        return None
+    return f"outlier view (RMS {alone:.2f} px with the other views' intrinsics > {limit:.2f} px)", fit
+
+
+def _pooled_rms(errors: np.ndarray, detections, used) -> float:
+    counts = np.array([len(detections[u]) for u in used])
+    return float(np.sqrt(np.sum(errors ** 2 * counts) / counts.sum()))
 
 
 def _rms(residuals: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(residuals ** 2, axis=-1))))
 
 
-def _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, min_coverage, parallel_deg):
-    v = len(detections)
-    view_rms, all_poses, mask = np.full(v, np.nan), np.full((v, 3, 4), np.nan), np.zeros(v, bool)
-    view_rms[used], all_poses[used], mask[used] = errors, poses, True
-    counts = np.array([len(detections[u]) for u in used])
-    rms = float(np.sqrt(np.sum(errors ** 2 * counts) / counts.sum()))
-    xy = np.concatenate([detections[u].xy for u in used])
+def _warnings(K, xy, wh, poses, std, conf: CalibrateConfig) -> tuple[str, ...]:
+    """What leaves the fit weakly determined (principal point, coverage, parallel boards); each one logged."""
+    warnings = fit_warnings(K, xy, wh, std, conf)
     coverage = corner_coverage(xy, wh)
-    warnings = []
-    if coverage < min_coverage:
+    if coverage < conf.min_coverage:
         warnings.append(f"corners cover only {100 * coverage:.0f}% of the image: the principal point and "
                         "distortion are weakly determined; move the board to the image edges")
     spread = _normal_spread_deg(poses)
-    if spread < parallel_deg:
+    if spread < conf.parallel_deg:
         warnings.append(f"every board view is within {spread:.1f} deg of the same orientation (fronto-parallel): "
                         "focal length and distance are confounded; tilt the board")
     for w in warnings:
         log.warning(w)
+    return tuple(warnings)
+
+
+def _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, std, warnings):
+    v = len(detections)
+    view_rms, all_poses, mask = np.full(v, np.nan), np.full((v, 3, 4), np.nan), np.zeros(v, bool)
+    view_rms[used], all_poses[used], mask[used] = errors, poses, True
+    rms = _pooled_rms(errors, detections, used)
+    coverage = corner_coverage(np.concatenate([detections[u].xy for u in used]), wh)
+    log_rejected(rejected, labels)
     log.info("intrinsics: RMS %.3f px over %d views, coverage %.0f%%", rms, len(used), 100 * coverage)
     for arr in (view_rms, all_poses, mask):
         arr.setflags(write=False)
     return IntrinsicsResult(K, dist, fisheye, wh, rms, view_rms, mask, rejected, all_poses, coverage,
-                            tuple(detections), tuple(labels), tuple(warnings))
+                            tuple(detections), tuple(labels), warnings, "", std)
 
 
 def corner_coverage(xy: np.ndarray, image_wh) -> float:

@@ -52,6 +52,7 @@ def intrinsics_report(result: IntrinsicsResult) -> dict:
         "K": np.round(result.K, 6).tolist() if result else None,
         "dist": np.round(result.dist, 8).tolist() if result else None,
         "rms_px": round(result.rms_px, 6) if result else None,
+        "std": {k: round(v, 6) for k, v in result.std.items()} if result else None,
         "views_used": int(len(used)), "views_total": int(len(result.used)),
         "corners_used": int(sum(len(result.detections[v]) for v in used)),
         "coverage": round(result.coverage, 4),

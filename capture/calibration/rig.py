@@ -1,4 +1,8 @@
-"""Rig extrinsics from synchronised views of a moving ChArUco board: ``calibrate_rig`` -> ``RigResult``.
+"""Rig extrinsics from synchronised views of a moving board: ``calibrate_rig`` -> ``RigResult``.
+
+The board is a ChArUco board, or a checkerboard whose corner order is physically unique (odd x even inner
+corners, e.g. 4 x 7: see :mod:`capture.calibration.checkerboard_grid`), so that every camera names a corner alike.
+A checkerboard is seen whole or not at all; the steps are the same.
 
 1. Detect the board in every camera's views (view ``v`` of every camera is the same instant).
 2. Intrinsics per camera (given, or calibrated from the same views).
@@ -23,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from base.errors import InputError
 from base.poses import compose, invert
-from capture.calibration.boards import BoardDetection, CharucoBoard
+from capture.calibration.boards import Board, BoardDetection, CharucoBoard
 from capture.calibration.bundle_adjust import Intrinsics, Observations, bundle_adjust
 from capture.calibration.config import CalibrateConfig
 from capture.calibration.intrinsics import calibrate_intrinsics, corner_coverage, detect_views, intrinsics_group
@@ -235,14 +239,15 @@ def _adjust(intr: CameraGroup, cams0, boards0, board, obs, conf: CalibrateConfig
     return second, obs.select(inlier), int((~inlier).sum())
 
 
-def calibrate_rig(views: Mapping, board: CharucoBoard, intrinsics=None, config: CalibrateConfig | None = None,
+def calibrate_rig(views: Mapping, board: Board, intrinsics=None, config: CalibrateConfig | None = None,
                   ) -> RigResult:
-    """Calibrate a rig's extrinsics (and optionally intrinsics) from synchronised views of a ChArUco board.
+    """Calibrate a rig's extrinsics (and optionally intrinsics) from synchronised views of a board.
 
     Args:
         views: camera name -> that camera's ``V`` views (image paths, arrays, a video path, or
             :class:`BoardDetection` objects); view ``v`` of every camera is the same instant.
-        board: the ChArUco board (a checkerboard's corner order is ambiguous between cameras).
+        board: a ChArUco board, or a :class:`Checkerboard` with odd x even inner corners (refused otherwise,
+            before any detection: its corner order would be ambiguous between cameras).
         intrinsics: a :class:`CameraGroup` holding every camera's K and dist (poses ignored), a mapping
             name -> :class:`IntrinsicsResult`, or None to calibrate each camera from its own views.
         config: the ``[calibrate]`` settings (defaults when None).
@@ -251,13 +256,13 @@ def calibrate_rig(views: Mapping, board: CharucoBoard, intrinsics=None, config: 
         :class:`RigResult`.
 
     Raises:
-        InputError: unreadable or mismatched inputs, a camera that never saw the board, cameras sharing no
-            views with the rest, a failed intrinsics fit, or a floor view that no camera saw.
+        InputError: an ambiguous checkerboard, unreadable or mismatched inputs, a camera that never saw the
+            board, cameras sharing no views with the rest, a failed intrinsics fit, or a floor view that no camera saw.
     """
     conf = config or CalibrateConfig()
-    if not isinstance(board, CharucoBoard):
-        raise InputError("rig calibration needs a ChArUco board: a checkerboard's corner order is ambiguous "
-                         "between cameras")
+    if not (isinstance(board, CharucoBoard) or getattr(board, "unambiguous", False)):
+        raise InputError(f"rig calibration needs a ChArUco board or a checkerboard with odd x even inner corners: "
+                         f"the corner order of {board.cols}x{board.rows} inner corners is ambiguous between cameras")
     detections = _detect_all(views, board, conf.every_n_frames)
     names = list(detections)
     _check_seen(detections, conf.min_corners)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from base.errors import InputError
 from capture.calibration.boards import Board, board_from_spec
-from capture.calibration.config import CalibrateConfig
+from capture.calibration.config import CalibrateConfig, check_rig_board
 from capture.calibration.intrinsics import calibrate_intrinsics
 from capture.calibration.report import write_intrinsics_report, write_rig_report
 from capture.calibration.rig import calibrate_rig
@@ -68,15 +68,16 @@ def main_intrinsics(conf: CalibrateConfig, images: list, output: Path, name: str
     """Calibrate one camera from board images; write a one-camera calibration TOML (and a report).
 
     Raises:
-        FileNotFoundError, InputError: unreadable images; a fit that failed (the reason is the message).
+        FileNotFoundError, InputError: unreadable images; a fit that failed (the reason is the message; no
+            calibration is written, the report, when asked for, says the fit failed).
     """
     board = board_from_config(conf)
     result = calibrate_intrinsics(expand_sources(images), board, conf)
-    if not result:
-        raise InputError(f"camera {name}: {result.reason}")
-    result.camera(name).save(output, _metadata(conf, result.rms_px))
-    if report_dir is not None:
+    if report_dir is not None:  # a failed fit's report says so ("ok": false and the reason)
         write_intrinsics_report(result, name, report_dir)
+    if not result:
+        raise InputError(f"camera {name}: intrinsics calibration failed: {result.reason}")
+    result.camera(name).save(output, _metadata(conf, result.rms_px))
     log.info("wrote %s (RMS %.3f px)", output, result.rms_px)
     return Path(output)
 
@@ -85,6 +86,10 @@ def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, repo
              intrinsics: Path | None = None) -> Path:
     """Calibrate a rig from synchronised board images per camera; write the calibration TOML (and a report).
 
+    Raises:
+        ConfigError: a board whose corner ids cameras cannot agree on (before anything is read).
+        FileNotFoundError, InputError: see :func:`~capture.calibration.rig.calibrate_rig`.
+
     Args:
         conf: the ``[calibrate]`` settings.
         cameras: camera name -> its image/video sources (see :func:`expand_sources`), in view order.
@@ -92,6 +97,7 @@ def main_rig(conf: CalibrateConfig, cameras: dict[str, list], output: Path, repo
         report_dir: where to write ``report.json`` and the PNGs (None: no report).
         intrinsics: a calibration TOML whose K and dist to use (None: calibrate them from the same views).
     """
+    check_rig_board(conf)
     views = {name: _views(sources) for name, sources in cameras.items()}
     known = load_calibration(intrinsics) if intrinsics is not None else None
     return _write_rig(calibrate_rig(views, board_from_config(conf), known, conf), conf, output, report_dir)
@@ -128,6 +134,7 @@ def main_rig_detections(conf: CalibrateConfig, detections: dict[str, Path], outp
     """:func:`main_rig` from per-camera detection files written by :func:`main_detect`."""
     from capture.calibration.board_detections import load_detections
 
+    check_rig_board(conf)
     result = calibrate_rig({name: load_detections(path) for name, path in detections.items()},
                            board_from_config(conf), None, conf)
     return _write_rig(result, conf, output, report_dir)

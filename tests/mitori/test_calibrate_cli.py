@@ -111,8 +111,9 @@ def test_bad_board_and_camera_arguments(board_images, tmp_path, capsys):
     assert "--board 'charuco:7by5'" in capsys.readouterr().err
     assert main(["calibrate", "rig", "--camera", "nameless", "-o", str(tmp_path / "x.toml")]) == 2
     assert "NAME=PATH" in capsys.readouterr().err
+    # 8 x 6 squares: 7 x 5 inner corners, the same after a half turn: refused as a config error before reading
     assert main(["calibrate", "rig", "--camera", f"a={board_images}", "--board", "checkerboard:8x6:0.03",
-                 "-o", str(tmp_path / "x.toml")]) == 1
+                 "-o", str(tmp_path / "x.toml")]) == 2
     assert "ChArUco" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()
     assert board_overrides("checkerboard:10x7:0.025") == [
