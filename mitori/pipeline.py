@@ -57,6 +57,8 @@ def build_steps(config: RunConfig, base: Path, out: Path) -> list[Step]:
             run as calibrate_run,  # OpenCV, only when there is board footage to calibrate from
         )
 
+        calibrate_run.check_rig_board(config.calibrate)  # an ambiguous board: refused before any detection
+
         calibration, report = out / "calibration.toml", out / "calibration_report"
         detections = {}
         for cam, paths in inputs.boards.items():  # one step per camera: they run in parallel

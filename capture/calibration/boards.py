@@ -153,8 +153,18 @@ class Checkerboard:
         if gray.max() - gray.min() < 20:
             return BoardDetection.failed(wh, "image has no contrast (blank?)")
         reasons = []
-        for attempt in _ATTEMPTS:  # a fixed order, each grid validated: the result depends on the image alone
-            xy = attempt(gray, (self.cols, self.rows))
+        # A fixed order, each grid validated, so the result depends on the image alone. The sector-based detector
+        # first; when it returns a wrong grid it is asked again (its first call in a process returned a wrong grid
+        # on a demo image where every later call was right), then with other flags. The classic detector last.
+        first = _sector(gray, self.size, cv2.CALIB_CB_EXHAUSTIVE)
+        attempts = [lambda: first]
+        if first is not None:
+            attempts += [lambda: _sector(gray, self.size, cv2.CALIB_CB_EXHAUSTIVE),
+                         lambda: _sector(gray, self.size, cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY),
+                         lambda: _sector(gray, self.size, 0)]
+        attempts.append(lambda: _classic(gray, self.size))
+        for attempt in attempts:
+            xy = attempt()
             if xy is None:
                 continue
             xy = _refine(gray, np.asarray(xy, dtype=np.float64).reshape(-1, 2), self.cols)
@@ -167,27 +177,24 @@ class Checkerboard:
         return BoardDetection.failed(wh, f"no {self.cols}x{self.rows} checkerboard found (partial view or wrong size?)")
 
     @property
+    def size(self) -> tuple[int, int]:
+        """OpenCV's pattern size: inner corners per row and per column."""
+        return self.cols, self.rows
+
+    @property
     def unambiguous(self) -> bool:
         """Whether the corner order is physically unique (odd x even inner corners), so cameras agree on ids."""
         return (self.cols + self.rows) % 2 == 1
 
 
-def _sector(flags: int):
-    def find(gray, size):
-        found, xy = cv2.findChessboardCornersSB(gray, size, flags=flags)
-        return xy if found else None
-    return find
-
-
-def _classic(gray, size):
-    found, xy = cv2.findChessboardCorners(gray, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+def _sector(gray: np.ndarray, size: tuple[int, int], flags: int) -> np.ndarray | None:
+    found, xy = cv2.findChessboardCornersSB(gray, size, flags=flags)
     return xy if found else None
 
 
-# The sector-based detector first; it is tried twice because its first call in a process returned a wrong grid
-# on a demo image where every later call was right; then with other flags, then the classic detector.
-_ATTEMPTS = (_sector(cv2.CALIB_CB_EXHAUSTIVE), _sector(cv2.CALIB_CB_EXHAUSTIVE),
-             _sector(cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY), _sector(0), _classic)
+def _classic(gray: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+    found, xy = cv2.findChessboardCorners(gray, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    return xy if found else None
 
 
 def _refine(gray: np.ndarray, xy: np.ndarray, cols: int) -> np.ndarray:

@@ -132,3 +132,16 @@ def test_failed_fit_and_subprocess_error_is_clean(board_images, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mitori", "calibrate", "intrinsics", str(tmp_path / "x.mp4"),
                            "-o", str(out)], capture_output=True, text=True)
     assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("squares", [(8, 6), (5, 5)])
+def test_ambiguous_checkerboard_refused_by_dry_run(board_images, tmp_path, capsys, squares):
+    # a rig from a board that looks the same after a half turn: refused by --dry-run, before any detection
+    (tmp_path / "s.toml").write_text(
+        f'[run]\nout_dir = "out"\n\n[inputs]\nboards = {{ a = ["{board_images}"], b = ["{board_images}"] }}\n\n'
+        '[[inputs.trials]]\nname = "t"\nkeypoints = "t.npz"\n\n'
+        f'[calibrate]\nboard = "checkerboard"\nsquares_x = {squares[0]}\nsquares_y = {squares[1]}\n')
+    assert main(["run", str(tmp_path / "s.toml"), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "half turn" in err[0] and "calibrate.board" in err[0]
+    assert not (tmp_path / "out").exists()
