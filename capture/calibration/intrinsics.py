@@ -28,6 +28,7 @@ from capture.cameras.projection import project_camera_points
 log = logging.getLogger(__name__)
 
 _CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 200, 1e-12)
+_MAX_RESCUE_VIEWS = 40  # a diverged fit is searched for its one wrong view (one refit per view) up to this many
 COVERAGE_GRID = 10  # coverage = share of the cells of a 10 x 10 grid over the image holding a used corner
 
 
@@ -223,13 +224,19 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
         K, dist, poses, std = fit
         obj, img = _views(board, detections, used)
         errors = np.array([_rms(project_board(K, dist, fisheye, p, o) - i) for p, o, i in zip(poses, obj, img)])
-        worst = int(np.argmax(errors))
-        if errors[worst] <= _outlier_limit(errors, conf) or len(used) <= min_views:
+        if len(used) <= min_views:
             break
-        verdict = _confirm_outlier(board, detections, used, used[worst], wh, fisheye, conf)
+        worst = int(np.argmax(errors))
+        if errors[worst] > _outlier_limit(errors, conf):
+            suspect = used[worst]
+        elif _pooled_rms(errors, detections, used) > conf.max_rms_px and len(used) <= _MAX_RESCUE_VIEWS:
+            suspect = _most_harmful(board, detections, used, wh, fisheye, conf)  # a diverged fit: every view bad
+        else:
+            break
+        verdict = None if suspect is None else _confirm_outlier(board, detections, used, suspect, wh, fisheye, conf)
         if verdict is None:  # the view fits the other views' intrinsics: it is not the outlier, keep every view
             break
-        rejected[used[worst]], fit = verdict
+        rejected[suspect], fit = verdict
     xy = np.concatenate([detections[u].xy for u in used])
     warnings = _warnings(K, xy, wh, poses, std, conf)
     reason = fit_failure(K, dist, fisheye, wh, _pooled_rms(errors, detections, used), std, conf)
@@ -265,6 +272,27 @@ def _confirm_outlier(board, detections, used, v, wh, fisheye, conf):
     if alone <= limit:
         return None
     return f"outlier view (RMS {alone:.2f} px with the other views' intrinsics > {limit:.2f} px)", fit
+
+
+def _most_harmful(board, detections, used, wh, fisheye, conf) -> int | None:
+    """The view without which the others fit best (lowest RMS), or None when no fit without one passes.
+
+    One wrong view can make a fit diverge so that every view misses by as much (the demo's shirt grid among six
+    views: RMS 29 px in every view, fx 18 000 px); the median rule then sees no outlier.
+    """
+    best, best_rms = None, conf.max_rms_px
+    for v in used:
+        others = [u for u in used if u != v]
+        fit = _fit(*_views(board, detections, others), wh, fisheye, conf.fix_principal_point)
+        if isinstance(fit, str):
+            continue
+        K, dist, poses, _ = fit
+        obj, img = _views(board, detections, others)
+        errors = np.array([_rms(project_board(K, dist, fisheye, p, o) - i) for p, o, i in zip(poses, obj, img)])
+        rms = _pooled_rms(errors, detections, others)
+        if rms < best_rms:
+            best, best_rms = v, rms
+    return best
 
 
 def _pooled_rms(errors: np.ndarray, detections, used) -> float:

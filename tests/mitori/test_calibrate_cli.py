@@ -145,3 +145,15 @@ def test_ambiguous_checkerboard_refused_by_dry_run(board_images, tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "half turn" in err[0] and "calibrate.board" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_fit_failing_its_checks_is_failed(board_images, tmp_path, capsys):
+    # the same good views, held to an RMS they cannot meet: exit 1, one error line, no TOML, report says failed
+    out, report = tmp_path / "cam.toml", tmp_path / "report"
+    assert main(["calibrate", "intrinsics", str(board_images), "--board", BOARD_ARG, "-o", str(out), "--report",
+                 str(report), "--set", "calibrate.max_rms_px=0.001"]) == 1
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("mitori: error")]
+    assert len(errors) == 1 and "intrinsics calibration failed" in errors[0] and "max_rms_px" in errors[0]
+    assert not out.exists()
+    numbers = json.loads((report / "report.json").read_text())["cam_0"]
+    assert numbers["ok"] is False and "RMS" in numbers["reason"] and numbers["K"] is None
