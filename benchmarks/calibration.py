@@ -3,7 +3,9 @@
 Run: ``python benchmarks/calibration.py [--views 300] [--skip-scipy] [--demo]``. Scenes: a ring of 4 and of 8
 cameras (3 m radius, 1920 x 1080, f ~1400 px, distorted), a 10 x 7 ChArUco board (0.1 m squares) waved
 through 300 poses, corners projected with 0.5 px Gaussian noise, true intrinsics. Errors are the worst camera,
-in camera 0's frame (the declared world frame, no other alignment). ``--demo`` also times the demo's path:
+in camera 0's frame (the declared world frame, no other alignment). The checkerboard rows use the same poses
+with a 9 x 6 inner-corner checkerboard of the same squares (odd x even: a physical corner order), a view
+counting only where a camera sees every corner. ``--demo`` also times the demo's path:
 rendering 1920 x 1080 images of 6 cameras, detecting, calibrating intrinsics and the rig from them.
 """
 
@@ -14,7 +16,7 @@ import time
 
 import numpy as np
 
-from capture.calibration.boards import CharucoBoard
+from capture.calibration.boards import BoardDetection, CharucoBoard, Checkerboard
 from capture.calibration.bundle_adjust import Intrinsics, bundle_adjust
 from capture.calibration.camera_errors import camera_errors, compare_cameras
 from capture.calibration.config import CalibrateConfig
@@ -23,6 +25,7 @@ from mitori.synthetic.board_views import board_detections, render_charuco_views,
 from mitori.synthetic.camera_rigs import ring_rig
 
 BOARD = CharucoBoard(10, 7, 0.1, 0.075)
+CHECKER = Checkerboard(9, 6, 0.1)  # the same 10 x 7 squares as a checkerboard: 9 x 6 inner corners, order unique
 
 
 def _row(label, cams, truth, seconds, base=None):
@@ -61,6 +64,22 @@ def rig_case(n_cameras: int, n_views: int, scipy: bool) -> list[dict]:
     return rows
 
 
+def checker_case(n_cameras: int, n_views: int) -> list[dict]:
+    """The same scene with the checkerboard: a view counts only when a camera sees every corner."""
+    truth = ring_rig(n_cameras, radius_m=3.0, seed=1)
+    poses = rig_board_poses(truth, CHECKER, n_views, seed=3, radius_m=0.9)
+    detections = {name: [d if len(d) == CHECKER.n_corners else BoardDetection.failed(d.image_wh, "partial")
+                         for d in dets] for name, dets in board_detections(truth, CHECKER, poses, 0.5, seed=4).items()}
+    start = time.perf_counter()
+    result = calibrate_rig(detections, CHECKER, truth)
+    total = time.perf_counter() - start
+    views = int(np.isfinite(result.world_from_board[:, 0, 0]).sum())
+    rows = [_row(f"{n_cameras} cams: checkerboard, chained (no BA)", result.initial, truth, float("nan"))]
+    rows.append(_row(f"{n_cameras} cams: checkerboard, calibrate_rig", result.cameras, truth, total, rows[0]))
+    rows[-1]["note"] = f"{len(result.observations)} corners, {views} views"
+    return rows
+
+
 def demo_case(n_views: int = 60) -> dict:
     truth = ring_rig(6, seed=0)
     board = CharucoBoard(10, 7, 0.15, 0.1125)
@@ -79,6 +98,7 @@ def main() -> None:
     parser.add_argument("--demo", action="store_true")
     args = parser.parse_args()
     rows = rig_case(4, args.views, not args.skip_scipy) + rig_case(8, args.views, not args.skip_scipy)
+    rows += checker_case(4, args.views) + checker_case(8, args.views)
     print(f"{'method':<46} {'rot max (deg)':>13} {'centre max (mm)':>15} {'scale err (%)':>13} {'time (s)':>9}"
           f"  vs chained (rot / centre)")
     for r in rows:
