@@ -26,7 +26,8 @@ class CalibrateConfig(StageConfig):
     every_n_frames: int = Field(10, ge=1, description="use every n-th frame of a calibration video")
     min_corners: int = Field(8, ge=4, description="views with fewer detected corners are not used")
     view_outlier_factor: float = Field(3.0, ge=1.0, description="a view whose RMS exceeds this times the median "
-                                                                "(and max_view_rms_px) is rejected")
+                                                                "(and max_view_rms_px) is rejected if it still does "
+                                                                "with the other views' fit")
     max_view_rms_px: float = Field(1.0, gt=0.0, description="views under this RMS are never rejected as outliers (px)")
     max_rms_px: float = Field(2.0, gt=0.0, description="a fit whose reprojection RMS exceeds this has failed (px)")
     min_focal_ratio: float = Field(0.1, gt=0.0, description="fx or fy below this share of the image's larger side "

@@ -139,7 +139,7 @@ def test_bad_rig_inputs():
     with pytest.raises(InputError, match="same number of synchronised views"):
         calibrate_rig({"cam_0": detections["cam_0"], "cam_1": detections["cam_1"][:5]}, BOARD, rig)
     with pytest.raises(InputError, match="ChArUco"):
-        calibrate_rig(detections, Checkerboard(9, 6, 0.1), rig)
+        calibrate_rig(detections, Checkerboard(8, 6, 0.1), rig)  # 8 x 6 inner corners: ambiguous
     with pytest.raises(InputError, match="not for camera cam_1"):
         calibrate_rig(detections, BOARD, rig.subset([0]))
     with pytest.raises(InputError, match="floor_view 99"):
