@@ -111,8 +111,9 @@ def test_bad_board_and_camera_arguments(board_images, tmp_path, capsys):
     assert "--board 'charuco:7by5'" in capsys.readouterr().err
     assert main(["calibrate", "rig", "--camera", "nameless", "-o", str(tmp_path / "x.toml")]) == 2
     assert "NAME=PATH" in capsys.readouterr().err
+    # 8 x 6 squares: 7 x 5 inner corners, the same after a half turn: refused as a config error before reading
     assert main(["calibrate", "rig", "--camera", f"a={board_images}", "--board", "checkerboard:8x6:0.03",
-                 "-o", str(tmp_path / "x.toml")]) == 1
+                 "-o", str(tmp_path / "x.toml")]) == 2
     assert "ChArUco" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()
     assert board_overrides("checkerboard:10x7:0.025") == [
@@ -131,3 +132,28 @@ def test_failed_fit_and_subprocess_error_is_clean(board_images, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mitori", "calibrate", "intrinsics", str(tmp_path / "x.mp4"),
                            "-o", str(out)], capture_output=True, text=True)
     assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("squares", [(8, 6), (5, 5)])
+def test_ambiguous_checkerboard_refused_by_dry_run(board_images, tmp_path, capsys, squares):
+    # a rig from a board that looks the same after a half turn: refused by --dry-run, before any detection
+    (tmp_path / "s.toml").write_text(
+        f'[run]\nout_dir = "out"\n\n[inputs]\nboards = {{ a = ["{board_images}"], b = ["{board_images}"] }}\n\n'
+        '[[inputs.trials]]\nname = "t"\nkeypoints = "t.npz"\n\n'
+        f'[calibrate]\nboard = "checkerboard"\nsquares_x = {squares[0]}\nsquares_y = {squares[1]}\n')
+    assert main(["run", str(tmp_path / "s.toml"), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "half turn" in err[0] and "calibrate.board" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_fit_failing_its_checks_is_failed(board_images, tmp_path, capsys):
+    # the same good views, held to an RMS they cannot meet: exit 1, one error line, no TOML, report says failed
+    out, report = tmp_path / "cam.toml", tmp_path / "report"
+    assert main(["calibrate", "intrinsics", str(board_images), "--board", BOARD_ARG, "-o", str(out), "--report",
+                 str(report), "--set", "calibrate.max_rms_px=0.001"]) == 1
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("mitori: error")]
+    assert len(errors) == 1 and "intrinsics calibration failed" in errors[0] and "max_rms_px" in errors[0]
+    assert not out.exists()
+    numbers = json.loads((report / "report.json").read_text())["cam_0"]
+    assert numbers["ok"] is False and "RMS" in numbers["reason"] and numbers["K"] is None
