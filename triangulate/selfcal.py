@@ -46,11 +46,11 @@ class SelfCalConfig(StageConfig):
 
     solver: Literal["scipy", "pycolmap"] = Field("scipy", description="bundle adjuster: scipy least_squares "
                                                  "(sparse Jacobian) or pycolmap's (Ceres)")
-    loss: Loss = Field("soft_l1", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
+    robust_loss: Loss = Field("soft_l1", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
                        "cauchy")
-    loss_scale_px: float = Field(4.0, gt=0.0, description="reprojection error where the loss starts to discount "
+    robust_scale_px: float = Field(4.0, gt=0.0, description="reprojection error where the loss starts to discount "
                                  "(px)")
-    min_score: float = Field(0.3, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
+    score_gate: float = Field(0.3, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
     refine_focal: bool = Field(False, description="also refine one focal-length factor per camera")
     min_frames: int = Field(10, ge=2, description="fewest frames with a triangulated joint; fewer is refused")
     min_motion_mm: float = Field(20.0, ge=0.0, description="the joints must move at least this much (median over "
@@ -136,7 +136,7 @@ def _check_inputs(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None
 def gather(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf: SelfCalConfig) -> Observations:
     """The observations a refinement uses, checked for degeneracy.
 
-    Observations with score >= ``conf.min_score`` count; a (frame, joint) seen so by 2+ cameras becomes a point,
+    Observations with score >= ``conf.score_gate`` count; a (frame, joint) seen so by 2+ cameras becomes a point,
     initialised by the plain DLT with ``cameras``.
 
     Raises:
@@ -144,14 +144,14 @@ def gather(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf:
         InputError: too few frames, too little motion, or a camera with too few observations (says which).
     """
     xy, score = _check_inputs(cameras, xy, score)
-    use = np.isfinite(xy).all(-1) & (score >= conf.min_score) & (score > 0)
+    use = np.isfinite(xy).all(-1) & (score >= conf.score_gate) & (score > 0)
     seen = use.sum(0) >= 2
     xyz0 = triangulate(cameras, np.where(use[..., None], xy, np.nan), use.astype(float), PLAIN_DLT)
     seen &= np.isfinite(xyz0).all(-1)
     frames = int(seen.any(1).sum())
     if frames < conf.min_frames:
         raise InputError(f"too few frames to refine the rig: {frames} frames have a joint seen by 2+ cameras with "
-                         f"score >= {conf.min_score}, at least {conf.min_frames} are needed")
+                         f"score >= {conf.score_gate}, at least {conf.min_frames} are needed")
     motion = _motion_m(np.where(seen[..., None], xyz0, np.nan))
     if not motion >= conf.min_motion_m:
         raise InputError(f"too little motion to refine the rig: the joints move {1000 * motion:.1f} mm (median RMS "
@@ -225,7 +225,7 @@ def _solve_scipy(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     cols = np.repeat(np.concatenate([cam_cols, pt_cols], 1), 2, axis=0).ravel()
     sparsity = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(2 * M, nc * C + 3 * P))
     x0 = np.concatenate([np.zeros(nc * C), obs.xyz.ravel()])
-    sol = least_squares(residuals, x0, jac_sparsity=sparsity, loss=conf.loss, f_scale=conf.loss_scale_px,
+    sol = least_squares(residuals, x0, jac_sparsity=sparsity, loss=conf.robust_loss, f_scale=conf.robust_scale_px,
                         x_scale="jac", max_nfev=conf.max_evaluations, method="trf", tr_solver="lsmr")
     log.info("least_squares: %s (%d evaluations, cost %.4g -> %.4g)", sol.message, sol.nfev,
              0.5 * np.sum(residuals(x0) ** 2), sol.cost)
@@ -268,7 +268,7 @@ def refine_rig(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = 
         cameras: the C cameras to refine (their intrinsics are kept, except the focal length with
             ``conf.refine_focal``).
         xy: ``(C, F, J, 2)`` the subject's joints, pixels; NaN where missing.
-        score: ``(C, F, J)`` confidences (weights; those below ``conf.min_score`` are ignored); default 1.
+        score: ``(C, F, J)`` confidences (weights; those below ``conf.score_gate`` are ignored); default 1.
         conf: the settings (default :class:`SelfCalConfig`).
 
     Returns:

@@ -9,7 +9,7 @@ a keypoint, and one 3D point per (frame, joint). Quirks of pycolmap 4.2:
   ``add_image_with_trivial_frame``).
 - Lenses: OpenCV's 5-coefficient pinhole is COLMAP's ``FULL_OPENCV`` (k4..k6 zero), the fisheye ``OPENCV_FISHEYE``.
 - Ceres applies the robust loss to each observation's squared 2D error, scipy to each coordinate's; and COLMAP
-  has no per-observation weight, so the confidences are not used (observations below ``min_score`` are still
+  has no per-observation weight, so the confidences are not used (observations below ``score_gate`` are still
   left out).
 """
 
@@ -77,8 +77,8 @@ def solve_colmap(cameras: CameraGroup, obs, conf):
     options.refine_principal_point = False
     options.refine_extra_params = False
     options.print_summary = False
-    options.ceres.loss_function_type = getattr(pycolmap.LossFunctionType, _LOSSES[conf.loss])
-    options.ceres.loss_function_scale = conf.loss_scale_px
+    options.ceres.loss_function_type = getattr(pycolmap.LossFunctionType, _LOSSES[conf.robust_loss])
+    options.ceres.loss_function_scale = conf.robust_scale_px
     options.ceres.solver_options.max_num_iterations = conf.max_evaluations
     options.ceres.solver_options.num_threads = 1
     with quiet_fd2():  # glog writes its progress straight to fd 2
