@@ -44,13 +44,14 @@ log = logging.getLogger(__name__)
 class SelfCalConfig(StageConfig):
     """How a rig is refined from the subject's 2D joints (``mitori calibrate refine``)."""
 
-    solver: Literal["scipy", "pycolmap"] = Field("scipy", description="bundle adjuster: scipy least_squares "
-                                                 "(sparse Jacobian) or pycolmap's (Ceres)")
-    robust_loss: Loss = Field("soft_l1", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
+    solver: Literal["schur", "scipy", "pycolmap"] = Field(
+        "schur", description="bundle adjuster: schur (Levenberg-Marquardt, points eliminated), scipy "
+        "(least_squares, sparse Jacobian) or pycolmap (Ceres)")
+    robust_loss: Loss = Field("cauchy", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
                        "cauchy")
     robust_scale_px: float = Field(4.0, gt=0.0, description="reprojection error where the loss starts to discount "
                                  "(px)")
-    score_gate: float = Field(0.3, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
+    score_gate: float = Field(0.5, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
     refine_focal: bool = Field(False, description="also refine one focal-length factor per camera")
     min_frames: int = Field(10, ge=2, description="fewest frames with a triangulated joint; fewer is refused")
     min_motion_mm: float = Field(20.0, ge=0.0, description="the joints must move at least this much (median over "
@@ -232,6 +233,39 @@ def _solve_scipy(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     return unpack(sol.x)
 
 
+def _solve_schur(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
+    """The same problem by Levenberg-Marquardt on the reduced camera system (:mod:`capture.calibration.schur`):
+    each point's 3 coordinates are eliminated exactly, so the camera step is solved exactly too. Camera 0 and
+    the largest translation coordinate of the camera farthest from it are held, which fixes the gauge (the
+    result is moved back into the input's gauge afterwards anyway)."""
+    from capture.calibration.schur import levenberg_marquardt
+
+    C = len(cameras)
+    nc = 7 if conf.refine_focal else 6
+    R0, t0 = cameras.R, cameras.t
+    sqrt_w = np.sqrt(obs.weight)[:, None]
+
+    def unpack(cam, pts):
+        R = rotation_exp(cam[:, :3]) @ R0
+        poses = np.concatenate([R, (t0 + cam[:, 3:6])[..., None]], axis=-1)
+        focal = np.repeat(np.exp(cam[:, 6:7]) if conf.refine_focal else np.ones((C, 1)), 2, axis=1)
+        return poses, focal, pts[:, :3]
+
+    def residuals(cam, pts):
+        return (project_observations(cameras, obs, *unpack(cam, pts)) - obs.xy) * sqrt_w
+
+    free = np.ones((C, nc), bool)
+    free[0, :6] = False
+    far = int(np.argmax(np.linalg.norm(cameras.centers - cameras.centers[0], axis=1)))
+    free[far, 3 + int(np.argmax(np.abs(t0[far])))] = False
+    pts0 = np.concatenate([obs.xyz, np.zeros((len(obs.xyz), 3))], 1)   # the solver's blocks are 6 wide
+    cam, pts, _, iterations, message = levenberg_marquardt(
+        residuals, np.zeros((C, nc)), pts0, obs.camera, obs.point, free, loss=conf.robust_loss,
+        scale=conf.robust_scale_px, max_iterations=conf.max_evaluations)
+    log.info("Schur LM: %s after %d iterations", message, iterations)
+    return unpack(cam, pts)
+
+
 def keep_gauge(before: np.ndarray, after: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """The similarity ``X' = s R X + t`` from the input world to the solved one that best keeps the input rig.
 
@@ -284,8 +318,10 @@ def refine_rig(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = 
         from triangulate.selfcal_colmap import solve_colmap
 
         poses, focal, xyz = solve_colmap(cameras, obs, conf)
-    else:
+    elif conf.solver == "scipy":
         poses, focal, xyz = _solve_scipy(cameras, obs, conf)
+    else:
+        poses, focal, xyz = _solve_schur(cameras, obs, conf)
     seconds = time.perf_counter() - start
     poses, xyz = to_input_world(poses, xyz, keep_gauge(cameras.cam_from_world, poses))
     before = errors_px(cameras, obs, cameras.cam_from_world, np.ones((len(cameras), 2)), obs.xyz)

@@ -25,10 +25,10 @@ def scene():
 def refined(scene):
     _, _, tracks, knocked = scene
     return {solver: refine_rig(knocked, tracks.xy, tracks.score, SelfCalConfig(solver=solver))
-            for solver in ("scipy", "pycolmap")}
+            for solver in ("schur", "scipy", "pycolmap")}
 
 
-@pytest.mark.parametrize("solver", ["scipy", "pycolmap"])
+@pytest.mark.parametrize("solver", ["schur", "scipy", "pycolmap"])
 def test_refine_recovers_knocked_cameras(scene, refined, solver):
     rig, _, tracks, knocked = scene
     rot0, moved0, _ = rig_difference(rig, knocked)
@@ -45,7 +45,7 @@ def test_refine_recovers_knocked_cameras(scene, refined, solver):
 
 
 def test_gauge_keeps_the_input_world(scene, refined):
-    knocked, result = scene[3], refined["scipy"]
+    knocked, result = scene[3], refined["schur"]
     # the mean centre and the spread of the centres (metric scale) of the input are kept
     assert np.allclose(result.cameras.centers.mean(0), knocked.centers.mean(0), atol=1e-6)
     spread = [np.linalg.norm(g.centers - g.centers.mean(0), axis=1).sum() for g in (knocked, result.cameras)]
