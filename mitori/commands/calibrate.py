@@ -38,6 +38,9 @@ def add_parser(sub) -> None:
         q.add_argument("--board", default=None, help=_BOARD_HELP)
         add_config_args(q, "calibrate", "calibrate.square_m=0.05")
         q.set_defaults(run=run)
+    from mitori.commands.calibrate_subject import add_subject_parsers  # refine, people: a rig from the subject
+
+    add_subject_parsers(kinds)
 
 
 def board_overrides(spec: str | None) -> list[str]:

@@ -44,9 +44,9 @@ def test_help_loads_only_the_cli():
     project, heavy = _cli("--help")
     assert heavy == set()
     assert project == {"base", "base.errors", "base.files", "mitori", "mitori.cli", "mitori.commands",
-                       *(f"mitori.commands.{c}" for c in ("annotate", "calibrate", "camera_sync", "common", "demo",
-                                                          "detect", "init", "match", "run", "teach", "triangulate",
-                                                          "view"))}
+                       *(f"mitori.commands.{c}" for c in ("annotate", "calibrate", "calibrate_subject", "camera_sync",
+                                                          "common", "demo", "detect", "init", "match", "run", "teach",
+                                                          "triangulate", "view"))}
 
 
 @pytest.mark.parametrize("command", ["annotate", "view"])

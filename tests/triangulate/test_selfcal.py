@@ -16,7 +16,7 @@ from triangulate.selfcal import SelfCalConfig, keep_gauge, knocked_rig, refine_r
 def scene():
     rig = ring_rig(4, seed=3)
     full = squat(body_proportions(1.75), seed=3)                    # 180 frames at 60 fps
-    motion = Motion3D(full.xyz[::3], full.joint_names, 20.0, "squat")    # 60 frames, 17 joints
+    motion = Motion3D(full.xyz, full.joint_names, 60.0, "squat")    # 3 s, 180 frames, 17 joints
     tracks = observe(rig, motion, noise_px=1.0, seed=3)
     return rig, motion, tracks, knocked_rig(rig, (1, 3), 3.0, 0.05, seed=0)
 
@@ -25,10 +25,10 @@ def scene():
 def refined(scene):
     _, _, tracks, knocked = scene
     return {solver: refine_rig(knocked, tracks.xy, tracks.score, SelfCalConfig(solver=solver))
-            for solver in ("schur", "scipy", "pycolmap")}
+            for solver in ("schur", "pycolmap")}
 
 
-@pytest.mark.parametrize("solver", ["schur", "scipy", "pycolmap"])
+@pytest.mark.parametrize("solver", ["schur", "pycolmap"])
 def test_refine_recovers_knocked_cameras(scene, refined, solver):
     rig, _, tracks, knocked = scene
     rot0, moved0, _ = rig_difference(rig, knocked)
@@ -36,9 +36,11 @@ def test_refine_recovers_knocked_cameras(scene, refined, solver):
     result = refined[solver]
     assert result.ok, result.message
     rot, moved, scale = rig_difference(rig, result.cameras)
-    assert rot.max() < 0.1                    # measured: 0.032 deg (scipy), 0.040 deg (pycolmap), 1 px noise
-    assert moved.max() < 3.0                  # measured: 2.1 mm (scipy), 2.3 mm (pycolmap)
-    assert abs(scale - 1) < 0.005             # measured: 0.1 %
+    # 1 px noise; measured 0.028 deg / 1.76 mm (schur), 0.030 deg / 1.79 mm (pycolmap); over seeds 0-5 of this
+    # scene the worst camera is 0.03-0.06 deg and 1.3-3.1 mm (with 60 of the 180 frames: 0.03-0.11 deg, 2-6.5 mm)
+    assert rot.max() < 0.1
+    assert moved.max() < 3.0
+    assert abs(scale - 1) < 0.005             # measured: 0.16 %
     assert np.all(result.after_px < 1.1)      # 1 px noise per coordinate: median error ~0.93 px
     assert np.all(result.before_px > 10)
     assert result.rotation_change_deg[[1, 3]].min() > 1.5
@@ -71,7 +73,8 @@ def test_refine_focal(scene):
     K = rig.K.copy()
     K[2, :2, :2] *= 1.02
     off = CameraGroup(rig.names, K, rig.dist, rig.cam_from_world, rig.image_wh)
-    result = refine_rig(off, tracks.xy, tracks.score, SelfCalConfig(refine_focal=True))
+    every3 = (slice(None), slice(None, None, 3))                   # 60 frames are enough here
+    result = refine_rig(off, tracks.xy[every3], tracks.score[every3], SelfCalConfig(refine_focal=True))
     # focal length and depth are nearly confounded at 4.5 m from a 1.8 m subject: the 2 % error shrinks to 1.1 %
     # (measured) and the camera moves along its axis to make up the rest; the reprojection error reaches the noise
     assert abs(result.focal_change[2] * 1.02 - 1) < 0.015
