@@ -18,11 +18,12 @@ from base.config import StageConfig, validate_table
 from base.errors import ConfigError
 from base.files import read_document, write_text_atomic
 from capture.calibration.config import CalibrateConfig
+from capture.detect.config import DetectConfig
 from match.config import MatchConfig
 from mitori.demo.config import DemoConfig
 from mitori.session_config import InputsConfig, RunTable
 from teaching.config import TeachConfig
-from triangulate.config import TriangulateConfig
+from triangulate.config import SyncConfig, TriangulateConfig
 
 
 class RunConfig(StageConfig):
@@ -32,6 +33,11 @@ class RunConfig(StageConfig):
     inputs: InputsConfig = Field(default_factory=InputsConfig, description="the session's input files")
     calibrate: CalibrateConfig = Field(default_factory=CalibrateConfig, description="board images -> calibrated "
                                                                                     "cameras")
+    detect: DetectConfig = Field(default_factory=DetectConfig, description="footage -> 2D joints, for trial "
+                                                                           "cameras given as videos or image "
+                                                                           "folders")
+    sync: SyncConfig = Field(default_factory=SyncConfig, description="camera time offsets from the motion, for "
+                                                                     "trials with sync = true")
     demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene (mitori demo)")
     triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
     teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")
@@ -115,8 +121,15 @@ _HEADER = ["# mitori run config: one table per stage. Every key is optional; sho
 #: What ``mitori init`` shows in place of the empty ``[inputs]`` lists: a session's files, commented out.
 _INPUT_EXAMPLES = {
     "boards": ['# boards = {cam_0 = ["boards/cam_0/"], cam_1 = ["boards/cam_1/"]}  # or: calibration = "calib.toml"'],
-    "trials": ["# [[inputs.trials]] tables (after this table), one per trial:",
-               '#   [[inputs.trials]]', '#   name = "swing_01"', '#   keypoints = "tracks/swing_01.npz"'],
+    "trials": ["# [[inputs.trials]] tables (after this table), one per trial, with a source per camera (a video,",
+               "# an image folder, an OpenPose folder, a COCO/HALPE .json, a DeepLabCut .csv/.h5, a plain .csv/.npz):",
+               '#   [[inputs.trials]]', '#   name = "swing_01"',
+               "#   fps = 60.0                # unset: each file's own",
+               '#   layout = "BODY_25B"       # of OpenPose/COCO files; unset: told apart by the data',
+               '#   sync = false              # find time offsets between the cameras first ([sync])',
+               '#   cameras = {cam01 = "videos/cam01.mp4", cam02 = "pose/cam02_json/"}',
+               "# or one tracks file of every camera:", '#   keypoints = "tracks/swing_01.npz"',
+               "# (see docs/sessions.md)"],
     "annotations": ['# annotations = ["broadcast/clip_01.json"]'],
 }
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from base.joints import CANONICAL_ORDER, COCO17
 
 _FEET = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
@@ -111,3 +113,59 @@ def layout_for_size(size: int, name: str | KeypointLayout | None = None) -> Keyp
         raise ValueError(f"no known layout has {size} keypoints (known: "
                          f"{', '.join(f'{n} ({known.size})' for n, known in LAYOUTS.items())})")
     return _BY_SIZE[size]
+
+
+#: Layouts with the same keypoint count, which the count cannot tell apart: :func:`tell_apart` decides by the data.
+SAME_SIZE: dict[int, tuple[KeypointLayout, ...]] = {25: (BODY_25, BODY_25B)}
+
+_FACE = ("nose", "left_eye", "right_eye", "left_ear", "right_ear")
+FACE_RATIO_MAX = 0.25    # the right layout's face points spread at most this share of the body's spread
+FACE_RATIO_GAP = 2.0     # ... and at least this many times less than under any other candidate
+
+
+def face_spread_ratio(xy: np.ndarray, layout: KeypointLayout) -> float:
+    """How tightly ``layout``'s face keypoints cluster, relative to the whole body, under that reading.
+
+    Args:
+        xy: ``(N, K, 2)`` raw keypoints in the file's order (N people-frames), NaN where missing.
+        layout: a reading of those K indices.
+
+    Returns:
+        The median over people-frames (with at least 2 face points and 6 in all) of the RMS distance of the face
+        points to their centroid over that of every point to theirs; NaN when no people-frame qualifies.
+        The right reading gives ~0.05 (a head within a body); a wrong one spreads its "face" over the limbs.
+    """
+    face = [layout.joints.index(j) for j in _FACE if j in layout.joints]
+    pts = np.asarray(xy, dtype=float)
+    seen = np.isfinite(pts).all(-1)                                              # (N, K)
+    ok = (seen[:, face].sum(1) >= 2) & (seen.sum(1) >= 6)
+    if not ok.any():
+        return float("nan")
+
+    def rms_spread(p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        centre = np.nansum(np.where(s[..., None], p, 0), 1) / s.sum(1)[:, None]
+        d2 = np.where(s, ((p - centre[:, None]) ** 2).sum(-1), 0)
+        return np.sqrt(d2.sum(1) / s.sum(1))
+
+    ratio = rms_spread(pts[ok][:, face], seen[ok][:, face]) / np.maximum(rms_spread(pts[ok], seen[ok]), 1e-9)
+    return float(np.median(ratio))
+
+
+def tell_apart(xy: np.ndarray, candidates: tuple[KeypointLayout, ...], source) -> KeypointLayout:
+    """The candidate layout whose face keypoints cluster like a head (see :func:`face_spread_ratio`).
+
+    Raises:
+        ValueError: the data cannot tell them apart (too few keypoints seen, or no reading clearly right); the
+            message names ``source`` and every candidate, and says how to choose.
+    """
+    ratios = {layout.name: face_spread_ratio(xy, layout) for layout in candidates}
+    ranked = sorted(ratios.items(), key=lambda kv: (not np.isfinite(kv[1]), kv[1]))
+    best, value = ranked[0]
+    rest = [v for _, v in ranked[1:]]
+    if np.isfinite(value) and value <= FACE_RATIO_MAX and all(v >= FACE_RATIO_GAP * value for v in rest):
+        return get_layout(best)
+    names = " or ".join(layout.name for layout in candidates)
+    shown = ", ".join(f"{k} {v:.2f}" for k, v in ratios.items())
+    raise ValueError(f"{source}: {len(candidates[0].joints)} keypoints per person could be {names}, and the data "
+                     f"does not tell them apart (face spread / body spread: {shown}; the right reading is under "
+                     f"{FACE_RATIO_MAX}); give the layout (layout = \"{candidates[0].name}\" or --layout)")

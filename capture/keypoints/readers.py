@@ -13,7 +13,7 @@ from base.errors import InputError
 from capture.cameras.group import CameraGroup
 from capture.keypoints.coco import read_coco
 from capture.keypoints.deeplabcut import read_deeplabcut
-from capture.keypoints.layouts import KeypointLayout
+from capture.keypoints.layouts import SAME_SIZE, KeypointLayout, tell_apart
 from capture.keypoints.openpose import read_openpose
 from capture.keypoints.person_detections import Detections
 from capture.keypoints.plain import read_plain_csv, read_plain_npz
@@ -71,12 +71,18 @@ def detect_format(path: str | os.PathLike) -> str:
 
 def read_detections(path: str | os.PathLike, fmt: str | None = None, layout: str | KeypointLayout | None = None,
                     joints=None) -> Detections:
-    """One camera's detections from ``path`` in format ``fmt`` (default: :func:`detect_format`)."""
+    """One camera's detections from ``path`` in format ``fmt`` (default: :func:`detect_format`).
+
+    An OpenPose or COCO-style file without ``layout`` is read in the layout of its keypoint count; where two
+    layouts share the count (BODY_25 and BODY_25B) the data decides (:func:`~capture.keypoints.layouts.tell_apart`),
+    or an InputError names the file and both candidates.
+    """
     fmt = fmt or detect_format(path)
-    if fmt == "openpose":
-        return read_openpose(path, layout, joints)
-    if fmt == "coco":
-        return read_coco(path, layout, joints)
+    if fmt in ("openpose", "coco"):
+        read = read_openpose if fmt == "openpose" else read_coco
+        if layout is not None:
+            return read(path, layout, joints)
+        return _by_the_data(read(path, None, None), joints)
     if fmt == "deeplabcut":
         return read_deeplabcut(path, joints)
     if fmt == "csv":
@@ -84,6 +90,38 @@ def read_detections(path: str | os.PathLike, fmt: str | None = None, layout: str
     if fmt == "npz":
         return read_plain_npz(path, joints)
     raise ValueError(f"unknown keypoint format {fmt!r}; expected one of {', '.join(FORMATS)}")
+
+
+def _by_the_data(det: Detections, joints) -> Detections:
+    """``det`` read in the default layout of its keypoint count, re-read in the layout the data shows where
+    several layouts share that count (BODY_25 / BODY_25B: :func:`~capture.keypoints.layouts.tell_apart`).
+
+    Raises:
+        InputError: the data cannot tell the candidates apart (names the file and every candidate).
+    """
+    default = next((c[0] for c in SAME_SIZE.values() if set(det.joint_names) == set(c[0].output_joints())), None)
+    if default is None:                                  # a count only one layout has
+        return _subset(det, joints)
+    raw = np.stack([det.xy[:, :, det.joint_names.index(j)] for j in default.joints], axis=2)   # file order
+    raw_score = np.stack([det.score[:, :, det.joint_names.index(j)] for j in default.joints], axis=2)
+    try:
+        layout = tell_apart(raw.reshape(-1, default.size, 2), SAME_SIZE[default.size], det.source)
+    except ValueError as exc:
+        raise InputError(str(exc).removeprefix(f"{det.source}: "), det.source) from None
+    log.info("%s: keypoint layout %s, told apart by the data", det.source, layout.name)
+    names = layout.output_joints(joints)
+    idx = layout.indices(names)
+    return Detections(raw[:, :, idx], raw_score[:, :, idx], det.frames, names, det.source)
+
+
+def _subset(det: Detections, joints) -> Detections:
+    if joints is None:
+        return det
+    missing = [j for j in joints if j not in det.joint_names]
+    if missing:
+        raise InputError(f"no joints {missing}; the file has {list(det.joint_names)}", det.source)
+    idx = [det.joint_names.index(j) for j in joints]
+    return Detections(det.xy[:, :, idx], det.score[:, :, idx], det.frames, tuple(joints), det.source)
 
 
 def tracks_from_detections(detections: Sequence[Detections], camera_names: Sequence[str], fps: float,
@@ -131,7 +169,8 @@ def read_tracks(sources, *, fps: float = 30.0, layout: str | KeypointLayout | No
             its file or folder), or a mapping ``{camera name: path}``, or one path to a tracks ``.npz`` that
             holds every camera (``xy (C, F, J, 2)``, ``camera_names``; see :mod:`capture.keypoints.tracks2d`).
         fps: frames per second (detector outputs do not record it).
-        layout: keypoint layout for OpenPose and COCO-style files (``BODY_25B``, ...); default by count.
+        layout: keypoint layout for OpenPose and COCO-style files (``BODY_25B``, ...); default: by the keypoint
+            count, and where two layouts share it (BODY_25, BODY_25B) by the data, else an InputError.
         joints: canonical joints to keep (default: all the layout names).
         cameras: the calibrated cameras; names unnamed sources and is handed to ``choose_people``.
         fmt: force a format (see :data:`FORMATS`) instead of detecting it per path.

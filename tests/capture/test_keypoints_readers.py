@@ -50,7 +50,7 @@ def test_openpose_numeric_order_gaps_layout_and_zero_confidence(tmp_path, rng):
     np.testing.assert_allclose(det.xy[1, 0, rw], people[1][0][BODY_25.joints.index("right_wrist"), :2])
     assert np.isnan(det.xy[2, 0, rw]).all() and det.score[2, 0, rw] == 0
     assert np.isnan(det.xy[3]).all()
-    tracks = read_tracks([tmp_path / "cam_0"], fps=50.0)
+    tracks = read_tracks([tmp_path / "cam_0"], fps=50.0, layout="BODY_25")  # random points: no layout by data
     assert tracks.xy.shape == (1, 11, len(det.joint_names), 2) and np.isnan(tracks.xy[0, 3:9]).all()
 
 
