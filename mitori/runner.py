@@ -1,28 +1,38 @@
 """Run steps that hand off through files, skipping a step only when its stamp says nothing changed.
 
 A step's stamp records the hash of its stage's resolved config (and its own parameters), the content hash of
-every input file, the content hash of every output it wrote, and the mitori version. A step reruns when any
-of them changed, when an output is missing or was modified, or when forced; a rerun changes its outputs and
-so the inputs of every step downstream, which then rerun too. The stamp is written only after every output
-is in place (each written atomically), so a run killed mid-step leaves no stamp and the next run redoes it.
+every input (a folder's: its files' names and contents), the content hash of every output it wrote, and the
+mitori version. Paths in a stamp are relative to the session's folders (:class:`Roots`), so a session folder
+copied or moved elsewhere reruns nothing. A step reruns when any of them changed, when an output is missing or
+was modified, or when forced; a rerun changes its outputs and so the inputs of every step downstream, which
+then rerun too. The stamp is written only after every output is in place (each written atomically), so a run
+killed mid-step leaves no stamp and the next run redoes it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 import logging
+import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from pydantic import BaseModel
+from typing import TYPE_CHECKING
 
 from base.files import file_sha256, package_version, write_text_atomic
 
+if TYPE_CHECKING:
+    from pydantic import BaseModel
+
 log = logging.getLogger(__name__)
 
-STAGES = ("detect", "calibrate", "triangulate", "teach", "match")
+#: In order: 2D joints from footage and board corners, the rig, one tracks file per trial, camera time offsets,
+#: 3D motions, the teaching set, match results.
+STAGES = ("detect", "calibrate", "tracks", "sync", "triangulate", "teach", "match")
 
 
 @dataclass(frozen=True)
@@ -54,11 +64,42 @@ class Step:
 
 @dataclass(frozen=True)
 class Decision:
-    """Whether a step runs, and why."""
+    """Whether a step runs, and why; ``seconds`` is how long it ran (wall clock, in its worker), once it has."""
 
     step: Step
     run: bool
     reason: str
+    seconds: float | None = None
+
+
+@dataclass(frozen=True)
+class Roots:
+    """The folders stamp paths are relative to: the session's input folder, then the outputs folder.
+
+    A path under neither is recorded as it is (absolute), so moving such an input reruns the steps reading it.
+    """
+
+    session: Path | None = None
+    out: Path | None = None
+
+    def key(self, path: Path) -> str:
+        """How ``path`` is named in a stamp: ``rel/path`` (session), ``<out>/rel/path`` (outputs), or absolute."""
+        path = Path(os.path.abspath(path))
+        for prefix, root in (("", self.session), ("<out>/", self.out)):
+            if root is not None and path.is_relative_to(os.path.abspath(root)):
+                return prefix + path.relative_to(os.path.abspath(root)).as_posix()
+        return str(path)
+
+
+def content_hash(path: Path) -> str:
+    """SHA-256 of a file's bytes, or of a folder's files (names relative to it, and their hashes, in order)."""
+    path = Path(path)
+    if not path.is_dir():
+        return file_sha256(path)
+    digest = hashlib.sha256()
+    for p in sorted(q for q in path.rglob("*") if q.is_file()):
+        digest.update(f"{p.relative_to(path).as_posix()}\0{file_sha256(p)}\n".encode())
+    return "dir:" + digest.hexdigest()
 
 
 def config_hash(step: Step) -> str:
@@ -68,14 +109,20 @@ def config_hash(step: Step) -> str:
 
 
 def stamp_path(step: Step, stamps_dir: Path) -> Path:
-    return stamps_dir / (step.name.replace(":", "__").replace("/", "_") + ".json")
+    """``stamps_dir/<step name>.json``; ``:`` becomes ``__`` and ``/`` becomes ``+`` (names never hold ``+``)."""
+    return stamps_dir / (step.name.replace(":", "__").replace("/", "+") + ".json")
 
 
-def _hashes(paths: Sequence[Path]) -> dict[str, str]:
-    return {str(p): file_sha256(p) for p in paths}
+def _hashes(paths: Sequence[Path], roots: Roots) -> dict[str, str]:
+    return {roots.key(p): content_hash(p) for p in paths}
 
 
-def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: bool = False) -> Decision:
+def _exists(path: Path) -> bool:
+    return path.is_file() or path.is_dir()
+
+
+def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: bool = False,
+           roots: Roots = Roots()) -> Decision:
     """Whether ``step`` must run: forced, never run, changed config/inputs/version, or outputs missing/changed."""
     path = stamp_path(step, stamps_dir)
     if force:
@@ -97,17 +144,26 @@ def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: b
         return Decision(step, True, "an upstream step reruns")
     for label, paths in (("input", step.inputs), ("output", step.outputs)):
         recorded = stamp.get(f"{label}s", {})
+        if not isinstance(recorded, dict):
+            return Decision(step, True, "its stamp is unreadable")
         for p in paths:
-            if not p.is_file() or recorded.get(str(p)) != file_sha256(p):
+            if not _exists(p) or recorded.get(roots.key(p)) != content_hash(p):
                 return Decision(step, True, f"{label} {p} changed")
     return Decision(step, False, "up to date")
 
 
-def write_stamp(step: Step, stamps_dir: Path) -> None:
-    """Record what ``step`` ran with and what it wrote (after its outputs are in place)."""
+def write_stamp(step: Step, stamps_dir: Path, roots: Roots = Roots(), seconds: float | None = None) -> None:
+    """Record what ``step`` ran with and what it wrote (after its outputs are in place), and how long it took."""
     doc = {"step": step.name, "stage": step.stage, "config": config_hash(step), "mitori_version": package_version(),
-           "inputs": _hashes(step.inputs), "outputs": _hashes(step.outputs)}
+           "inputs": _hashes(step.inputs, roots), "outputs": _hashes(step.outputs, roots), "seconds": seconds}
     write_text_atomic(stamp_path(step, stamps_dir), json.dumps(doc, indent=1, sort_keys=True) + "\n")
+
+
+def timed(action: Callable[[], object]) -> float:
+    """Run ``action``; the wall-clock seconds it took (module level, so a worker process can run it)."""
+    started = time.perf_counter()
+    action()
+    return time.perf_counter() - started
 
 
 def _forced(step: Step, force: bool, from_stage: str | None) -> bool:
@@ -116,13 +172,13 @@ def _forced(step: Step, force: bool, from_stage: str | None) -> bool:
     return force or (from_stage is not None and STAGES.index(step.stage) >= STAGES.index(from_stage))
 
 
-def plan(steps: Sequence[Step], stamps_dir: Path, force: bool = False, from_stage: str | None = None
-         ) -> list[Decision]:
+def plan(steps: Sequence[Step], stamps_dir: Path, force: bool = False, from_stage: str | None = None,
+         roots: Roots = Roots()) -> list[Decision]:
     """What a run would do (for ``--dry-run``): a step reading a file an earlier running step writes runs too."""
     regenerated: set[Path] = set()
     decisions = []
     for step in steps:
-        d = decide(step, stamps_dir, _forced(step, force, from_stage), bool(regenerated & set(step.inputs)))
+        d = decide(step, stamps_dir, _forced(step, force, from_stage), bool(regenerated & set(step.inputs)), roots)
         if d.run:
             regenerated.update(step.outputs)
         decisions.append(d)
@@ -130,7 +186,7 @@ def plan(steps: Sequence[Step], stamps_dir: Path, force: bool = False, from_stag
 
 
 def execute(steps: Sequence[Step], stamps_dir: Path, force: bool = False, from_stage: str | None = None,
-            submit=None) -> list[Decision]:
+            submit=None, roots: Roots = Roots()) -> list[Decision]:
     """Run, stage by stage, the steps whose stamps do not match; a stage's steps may run in parallel.
 
     Each step is decided when its stage comes, after its upstream ran; a step reading a file that a step of
@@ -139,32 +195,34 @@ def execute(steps: Sequence[Step], stamps_dir: Path, force: bool = False, from_s
     Args:
         submit: ``submit(callable) -> future`` (a ``concurrent.futures`` or Dask executor's submit); None runs
             everything in this process.
+        roots: the folders stamp paths are relative to.
 
     Returns:
         The decisions of every step, in order.
     """
     decisions, regenerated = [], set()
     for stage in STAGES:
-        batch = [decide(s, stamps_dir, _forced(s, force, from_stage), bool(regenerated & set(s.inputs)))
+        batch = [decide(s, stamps_dir, _forced(s, force, from_stage), bool(regenerated & set(s.inputs)), roots)
                  for s in steps if s.stage == stage]
         todo = [d.step for d in batch if d.run]
         regenerated.update(p for step in todo for p in step.outputs)
         if todo:
             log.info("%s: running %d step(s)", stage, len(todo))
+        seconds = {}
         if submit is None or len(todo) < 2:
             for step in todo:
-                step.action()
-                write_stamp(step, stamps_dir)
+                seconds[step.name] = timed(step.action)
+                write_stamp(step, stamps_dir, roots, seconds[step.name])
         else:
-            futures = [(step, submit(step.action)) for step in todo]
+            futures = [(step, submit(functools.partial(timed, step.action))) for step in todo]
             errors = []
             for step, future in futures:  # stamp every step that finished, then report the first failure
                 try:
-                    future.result()
-                    write_stamp(step, stamps_dir)
+                    seconds[step.name] = future.result()
+                    write_stamp(step, stamps_dir, roots, seconds[step.name])
                 except Exception as exc:  # noqa: BLE001 - re-raised below, after the others are stamped
                     errors.append(exc)
             if errors:
                 raise errors[0]
-        decisions.extend(batch)
+        decisions.extend(dataclasses.replace(d, seconds=seconds.get(d.step.name)) for d in batch)
     return decisions

@@ -5,15 +5,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+#: mitori.runner.STAGES, spelled out so that --help loads no runner (a test checks they agree).
+STAGES = ("detect", "calibrate", "tracks", "sync", "triangulate", "teach", "match")
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="run a session from its config file, redoing only what changed",
-                       description="Run triangulate -> teach -> match as CONFIG says. A step is skipped when its "
-                                   "stamp (config, input hashes, output hashes, version) matches; a change "
-                                   "reruns it and everything downstream.")
+                       description="Run a session as CONFIG says: detect (joints in each trial camera's video or "
+                                   "image folder; board corners) -> calibrate -> tracks (each trial's cameras "
+                                   "read into one file) -> sync -> triangulate -> teach -> match. A step is "
+                                   "skipped when its stamp (config, input and output content hashes, version) "
+                                   "matches; a change reruns it and everything downstream. Stamps name paths "
+                                   "relative to the session folder, so a copied session reruns nothing.")
     p.add_argument("config_file", type=Path, metavar="CONFIG", help="run config TOML")
-    p.add_argument("--from", dest="from_stage", choices=("detect", "calibrate", "triangulate", "teach", "match"),
-                   help="rerun this stage and every later one")
+    p.add_argument("--from", dest="from_stage", choices=STAGES, help="rerun this stage and every later one")
     p.add_argument("--force", action="store_true", help="rerun every step")
     p.add_argument("--dry-run", action="store_true", help="say what would run and why; change nothing")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
@@ -27,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config_file, args.overrides)
     decisions = run_session(config, args.config_file.resolve().parent, force=args.force,
-                            from_stage=args.from_stage, dry_run=args.dry_run)
+                            from_stage=args.from_stage, dry_run=args.dry_run, source=args.config_file)
     print(describe(decisions))
     if not args.dry_run:
         print(f"{sum(d.run for d in decisions)} of {len(decisions)} steps ran")

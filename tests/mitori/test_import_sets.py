@@ -67,7 +67,8 @@ def test_config_schema_loads_only_the_stages_config_modules():
                              "json.dumps(sorted(sys.modules)))")
     assert heavy <= {"numpy", "pydantic"}                      # numpy: base.losses (the loss names' module)
     stage_modules = {m for m in project if m.split(".")[0] in ("capture", "triangulate", "teaching", "match")}
-    assert stage_modules == {"capture", "capture.calibration", "capture.calibration.config", "triangulate",
+    assert stage_modules == {"capture", "capture.calibration", "capture.calibration.config", "capture.detect",
+                             "capture.detect.config", "triangulate",
                              "triangulate.config", "teaching", "teaching.config", "match", "match.config"}
     assert {m for m in project if m.startswith("base.")} <= {"base.config", "base.errors", "base.files",
                                                              "base.lazy", "base.losses"}

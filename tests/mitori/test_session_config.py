@@ -55,3 +55,10 @@ def test_malformed_session_configs_exit_2_naming_file_and_key(tmp_path, capsys, 
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert err.startswith(f"mitori: error: {cfg}: ") and key in err and problem in err, err
     assert not (tmp_path / "mitori-out").exists()
+
+
+def test_run_command_lists_the_runners_stages():
+    from mitori.commands.run import STAGES
+    from mitori.runner import STAGES as RUNNER_STAGES
+
+    assert STAGES == RUNNER_STAGES
