@@ -62,3 +62,15 @@ def test_run_command_lists_the_runners_stages():
     from mitori.runner import STAGES as RUNNER_STAGES
 
     assert STAGES == RUNNER_STAGES
+
+
+def test_shipped_demo_session_config_validates_and_comments_every_key():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "configs" / "pose2sim_demo_session.toml"
+    conf = load_config(path)
+    trial = conf.inputs.trials[0]
+    assert sorted(trial.cameras) == ["cam01", "cam02", "cam03", "cam04"] and trial.sync
+    assert conf.inputs.calibration.endswith(".qca.txt")
+    keys = [line for line in path.read_text().splitlines() if "=" in line.split("#")[0]]
+    assert keys and all("#" in line for line in keys), [line for line in keys if "#" not in line]
