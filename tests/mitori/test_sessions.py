@@ -3,6 +3,7 @@ layout told apart by the data; a copied session folder reruns nothing; missing i
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -100,3 +101,87 @@ def test_missing_inputs_exit_2_naming_the_key(session, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith(f"mitori: error: {cfg}: {key}: ") and err.count("\n") == 1, err
     assert not (tmp_path / "out").exists()
+
+
+SYNCED = [0.0, 5.0, -3.0, 2.0]     # reference (60 fps) frames each camera started late (+) or early (-)
+
+
+@pytest.fixture(scope="module")
+def filmed_session(tmp_path_factory):
+    """Per-camera plain NPZ files (no fps recorded) of cameras that started at different moments, cam_3 at
+    120 fps; the calibration beside them."""
+    from sync_scene import filmed
+
+    root = tmp_path_factory.mktemp("filmed")
+    rig, tracks, _ = filmed(SYNCED, fps=[60.0, 60.0, 60.0, 120.0], seed=6, noise_px=0.5, duration_s=1.0)
+    rig.save(root / "calib.toml")
+    for c, name in enumerate(rig.names):
+        rows = np.flatnonzero(np.isfinite(tracks.xy[c]).any((-1, -2)))
+        np.savez(root / f"{name}.npz", xy=tracks.xy[c, :rows[-1] + 1], score=tracks.score[c, :rows[-1] + 1],
+                 joint_names=np.array(tracks.joint_names))
+    cameras = ", ".join(f'{n} = "{n}.npz"' for n in rig.names[:3]) + f', {rig.names[3]} = {{path = '
+    cameras += f'"{rig.names[3]}.npz", fps = 120.0}}'
+    text = (f'[run]\nout_dir = "out"\nworkers = 1\n[inputs]\ncalibration = "calib.toml"\n[[inputs.trials]]\n'
+            f'name = "swing"\nfps = 60.0\nsync = true\ncameras = {{{cameras}}}\n[sync]\nmax_offset_frames = 6.0\n')
+    (root / "session.toml").write_text(text)
+    return root, rig
+
+
+def test_sync_step_aligns_cameras_at_different_rates(filmed_session, capsys):
+    root, rig = filmed_session
+    assert main(["run", str(root / "session.toml")]) == 0
+    assert _ran(capsys.readouterr().out) == ["tracks:swing", "sync:swing", "triangulate:swing", "teach"]
+    doc = json.loads((root / "out/sync/swing.json").read_text())
+    assert [c["fps"] for c in doc["cameras"]] == [60.0, 60.0, 60.0, 120.0]
+    # offsets in seconds (cam_3's frames are half as long); measured within 0.01 reference frames
+    np.testing.assert_allclose([60 * c["offset_s"] for c in doc["cameras"]], SYNCED, atol=0.1)
+    report = json.loads((root / "out/motions/swing.json").read_text())
+    assert report["mean_reproj_error_px"] < 1.0                 # measured 0.5 px: synchronised to the noise
+
+
+def test_different_rates_without_sync_is_an_error(filmed_session, tmp_path, capsys):
+    root, _ = filmed_session
+    cfg = tmp_path / "s.toml"
+    cfg.write_text((root / "session.toml").read_text().replace("sync = true", "sync = false")
+                   .replace('[inputs]\n', f'[inputs]\nfolder = "{root}"\n'))
+    assert main(["run", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert "different frame rates (cam_0 60, cam_1 60, cam_2 60, cam_3 120); set sync = true" in err
+    assert err.count("\n") == 1
+
+
+def test_missing_fps_is_a_warning_naming_the_default(filmed_session, tmp_path, caplog):
+    root, rig = filmed_session
+    cfg = tmp_path / "s.toml"
+    cameras = ", ".join(f'{n} = "{n}.npz"' for n in rig.names[:3])
+    cfg.write_text(f'[run]\nout_dir = "out"\nworkers = 1\n[inputs]\nfolder = "{root}"\ncalibration = "calib.toml"\n'
+                   f'[[inputs.trials]]\nname = "swing"\ncameras = {{{cameras}}}\n')
+    with caplog.at_level("WARNING"):
+        assert main(["run", str(cfg)]) == 0
+    warned = [r.getMessage() for r in caplog.records if "no frame rate" in r.getMessage()]
+    assert len(warned) == 3 and "cam_0" in warned[0] and "assuming 30 fps" in warned[0]
+    assert load_motion_npz(tmp_path / "out/motions/swing.npz").fps == 30.0
+
+
+def test_videos_are_detected_then_triangulated(tmp_path, capsys):
+    """A trial of videos: detect (a backend that returns the exact projections of a known swing) -> tracks ->
+    triangulate -> teach; the motion is the swing."""
+    from session_footage import scene, write_videos
+
+    rig, swing = scene()
+    rig.save(tmp_path / "calib.toml")
+    (tmp_path / "videos").mkdir()
+    videos = write_videos(tmp_path / "videos")
+    cameras = ", ".join(f'{v.stem} = "videos/{v.name}"' for v in videos)
+    (tmp_path / "s.toml").write_text(
+        f'[run]\nout_dir = "out"\nworkers = 1\n[inputs]\ncalibration = "calib.toml"\n[[inputs.trials]]\n'
+        f'name = "swing"\ncameras = {{{cameras}}}\n[detect]\nbackend = "session_footage:projected"\n'
+        'contact_sheet = false\n[teach]\ndedup_threshold_mm = 0.0\n')
+    assert main(["run", str(tmp_path / "s.toml")]) == 0
+    ran = _ran(capsys.readouterr().out)
+    assert ran == [f"detect:swing/{n}" for n in rig.names] + ["tracks:swing", "triangulate:swing", "teach"]
+    motion = load_motion_npz(tmp_path / "out/motions/swing.npz")
+    assert motion.fps == 30.0 and motion.n_frames == 12                  # the container's rate: no warning
+    idx = [motion.joint_names.index(j) for j in swing.joint_names]
+    # exact projections stored as float32 pixels: measured 0.0002 mm
+    np.testing.assert_allclose(motion.xyz[:, idx], swing.xyz[:12], atol=1e-3)
