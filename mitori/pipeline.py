@@ -161,13 +161,12 @@ def _trial_steps(config: RunConfig, trial: Trial, key: str, calibration: Path, b
 def _detect_step(config: RunConfig, trial: str, cam: str, footage: Path, fps: float | None, out: Path,
                  steps: list[Step]) -> Path:
     """Joints from a camera's video or image folder (cameras run in parallel): returns the keypoint NPZ."""
-    from capture.detect.run import detect_footage
-
     conf = config.detect if fps is None else config.detect.model_copy(update={"fps": fps})
     npz = out / "detect" / trial / f"{cam}.npz"
     outputs = (npz, npz.with_suffix(".png")) if conf.contact_sheet else (npz,)
     steps.append(Step(f"detect:{trial}/{cam}", "detect", conf, (footage,), outputs,
-                      functools.partial(detect_footage, footage, npz, conf), {"trial": trial, "camera": cam}))
+                      functools.partial(session_tracks.detect_camera, footage, npz, conf, f"detect {trial}/{cam}"),
+                      {"trial": trial, "camera": cam}))
     return npz
 
 

@@ -70,6 +70,18 @@ def source_kind(path: Path, fmt: str = "auto") -> str:
                      f"({', '.join(_KEYPOINT_SUFFIXES)}, an OpenPose folder); set format")
 
 
+def detect_camera(footage: str | os.PathLike, out_npz: str | os.PathLike, conf, label: str) -> dict:
+    """The detect step of one trial camera: :func:`capture.detect.run.detect_footage` with a progress bar named
+    ``label`` (on a terminal; cameras detected in parallel processes each draw their own)."""
+    from tqdm import tqdm
+
+    from capture.detect.batch import probe
+    from capture.detect.run import detect_footage
+
+    with tqdm(total=probe(footage, conf), desc=label, unit="frame", disable=None, leave=False) as bar:
+        return detect_footage(footage, out_npz, conf, progress=bar.update)
+
+
 def gather_tracks(calibration: str | os.PathLike, sources: Mapping[str, Mapping], output: str | os.PathLike, *,
                   trial: str, synced: bool) -> Path:
     """Read every camera's keypoints and write one tracks NPZ (see the module docstring).

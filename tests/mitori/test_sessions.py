@@ -185,3 +185,26 @@ def test_videos_are_detected_then_triangulated(tmp_path, capsys):
     idx = [motion.joint_names.index(j) for j in swing.joint_names]
     # exact projections stored as float32 pixels: measured 0.0002 mm
     np.testing.assert_allclose(motion.xyz[:, idx], swing.xyz[:12], atol=1e-3)
+
+
+def test_cli_triangulate_tells_the_layout_apart_too(tmp_path, capsys):
+    """mitori triangulate without --layout reads the BODY_25B JSON as BODY_25B (it read it as BODY_25 before,
+    naming a wrist "right_knee"); data that cannot tell is one error line naming both layouts, exit 1."""
+    keypoints = [f"cam_0{k}={DATA / 'pose2sim_openpose' / f'cam{k}_json'}" for k in range(1, 5)]
+    calibration = DATA / "pose2sim_qualisys" / "Calib.qca.txt"
+    assert main(["triangulate", "--calibration", str(calibration), "--keypoints", *keypoints, "--fps", "60",
+                 "-o", str(tmp_path / "m.npz")]) == 0
+    motion = load_motion_npz(tmp_path / "m.npz")
+    assert "head_top" in motion.joint_names and "pelvis" not in motion.joint_names
+    noise = tmp_path / "noise"
+    noise.mkdir()
+    rng = np.random.default_rng(3)
+    for k in range(3):
+        values = np.column_stack([rng.uniform(0, 1000, (25, 2)), np.full(25, 0.9)]).ravel().tolist()
+        (noise / f"n_{k:04d}.json").write_text(json.dumps({"people": [{"pose_keypoints_2d": values}]}))
+    capsys.readouterr()
+    assert main(["triangulate", "--calibration", str(calibration), "--keypoints", f"cam_01={noise}",
+                 f"cam_02={noise}", "--fps", "60", "-o", str(tmp_path / "n.npz")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "could be BODY_25 or BODY_25B" in err and str(noise) in err, err
+    assert not (tmp_path / "n.npz").exists()
