@@ -1,8 +1,7 @@
 """Pose algebra on ``b_from_a (..., 3, 4)`` rigid transforms, metres: a point X maps to ``R @ X + t``.
 
 Names read right to left: ``compose(a_from_b, b_from_c)`` is ``a_from_c``. Rotations are proper 3x3 matrices;
-rotation vectors (axis times angle, radians) go through :class:`scipy.spatial.transform.Rotation`, except in
-:func:`rotation_exp`, the closed-form Rodrigues map the Lowe fit steps with (see its docstring for why).
+rotation vectors (axis times angle, radians) go through :class:`scipy.spatial.transform.Rotation`.
 """
 
 from __future__ import annotations
@@ -53,21 +52,3 @@ def skew(v: np.ndarray) -> np.ndarray:
     z = np.zeros_like(v[..., 0])
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
     return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
-
-
-def rotation_exp(phi: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` rotations by Rodrigues' formula, batched.
-
-    The same rotations as ``Rotation.from_rotvec(phi).as_matrix()`` to ~1e-16, but not bit for bit (scipy goes
-    through quaternions). The Lowe fit (:mod:`match.viewpoint`) steps with this one: its choice between teaching
-    frames whose scores tie (a left/right-symmetric pose read both ways, neighbouring frames of a still phase) is
-    decided in the last bits, and scipy's map changes 1-6 of 60 choices per row of
-    ``benchmarks/match_accuracy.py`` (up and down alike) without changing any result beyond the ties.
-    """
-    theta = np.linalg.norm(phi, axis=-1)[:, None, None]
-    K = skew(phi)
-    small = theta < 1e-8
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta ** 2 / 6, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta ** 2 / 24, (1 - np.cos(safe)) / safe ** 2)
-    return np.eye(3) + a * K + b * (K @ K)

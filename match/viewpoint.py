@@ -19,7 +19,7 @@ import numpy as np
 from base.arrays import frozen_array
 from base.errors import ShapeError
 from base.losses import irls_weights, rho
-from base.poses import rotation_angle_deg, rotation_exp
+from base.poses import rotation_angle_deg
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
 from match.perspective import depth_ratio, make_project_perspective, project_weak
@@ -167,7 +167,7 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
         A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = rotation_exp(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
+        R_new, p_new, dq_new = _rotations(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
         c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < cost[idx]
         small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
@@ -176,6 +176,14 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         lam[idx] = np.where(acc, np.maximum(lam[idx] / 10, options.lambda_min), lam[idx] * 10)
         done[idx] = small | (lam[idx] > options.lambda_max)
     return R, p, cost
+
+
+def _rotations(phi: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` matrices (scipy; the fitted cameras agree with the former
+    closed-form Rodrigues map to 3e-15, and ties between teaching frames may fall the other way)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(phi).as_matrix()
 
 
 def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None = None) -> ViewpointFit:

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from base.arrays import Axes, frozen_array
 from base.errors import ShapeError
 from base.losses import LOSSES, irls_weights, rho
-from base.poses import centers, compose, from_rotvec, invert, rotation_angle_deg, rotation_exp, to_rotvec
+from base.poses import centers, compose, from_rotvec, invert, rotation_angle_deg, to_rotvec
 
 
 def test_named_axes_are_bound_once_and_checked_against_each_other():
@@ -87,9 +87,3 @@ def test_every_lazy_export_resolves(package):
     module = importlib.import_module(package)
     for name in module.__all__:
         assert getattr(module, name) is not None, f"{package}.{name}"
-
-
-def test_rotation_exp_is_scipys_map_to_round_off(rng):
-    phi = np.concatenate([rng.normal(scale=1.0, size=(200, 3)), rng.normal(scale=1e-9, size=(20, 3)), np.zeros((1, 3))])
-    # measured max 4e-16: the same rotations, not the same bits (see rotation_exp's docstring)
-    np.testing.assert_allclose(rotation_exp(phi), Rotation.from_rotvec(phi).as_matrix(), rtol=0, atol=1e-14)
