@@ -101,7 +101,8 @@ class IndexConfig(StageConfig):
                                                              "reading")
     views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over "
                                                       "the sphere")
-    cache: bool = Field(True, description="keep the index beside the teaching set as <set>.index.npz")
+    cache: bool = Field(True, description="keep the index in $XDG_CACHE_HOME/mitori/index (else ~/.cache/mitori/"
+                                          "index), keyed by the set's content; nothing is written beside the set")
 
     def use(self, n_frames: int) -> bool:
         """Whether a library of ``n_frames`` is searched through the index."""

@@ -9,9 +9,11 @@ rotation: so a view's roll need not be enumerated, only its direction. Centring 
 numerator blind to f's own centring; when joints are missing the stored norm is not the clicked subset's, so the
 best ``4 x candidates`` are re-ranked with exact subset norms. A frame's similarity is its best view's.
 
-Built once per teaching set and cached beside it (``<set>.index.npz``), keyed by a hash of the library's content
-and the index parameters; a missing, unreadable or stale cache is rebuilt. Deterministic: identical libraries
-give bit-identical features and files.
+Built once per teaching set and cached in a cache directory (``$XDG_CACHE_HOME/mitori/index``, else
+``~/.cache/mitori/index``; never beside the set, so a read-only ``match`` writes nothing there), one file per
+library content: its name is a hash of the library's content and the index parameters. The file also records a
+checksum of its arrays; a missing, unreadable, stale or tampered cache is rebuilt. Deterministic: identical
+libraries give bit-identical features and files.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from teaching.library import Library
 
 log = logging.getLogger(__name__)
 
-INDEX_VERSION = 1
+INDEX_VERSION = 2
 _CHUNK_ROWS = 1 << 19        # feature rows per matrix product: bounds the temporaries (~8 MB each)
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
@@ -180,15 +182,33 @@ def library_key(library: Library, n_views: int) -> str:
     return digest.hexdigest()
 
 
-def cache_path(teaching_path: str | os.PathLike) -> Path:
-    """``<set>.index.npz`` beside the teaching set ``<set>.h5``."""
-    return Path(teaching_path).with_suffix(".index.npz")
+def cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/mitori/index``, else ``~/.cache/mitori/index`` (not created here)."""
+    root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(root) / "mitori" / "index"
+
+
+def cache_path(key: str, directory: str | os.PathLike | None = None) -> Path:
+    """``<directory>/<key[:32]>.npz``: the cache file of the index whose :func:`library_key` is ``key``
+    (``directory`` None: :func:`cache_dir`)."""
+    return Path(cache_dir() if directory is None else directory) / f"{key[:32]}.npz"
+
+
+def _checksum(arrays: dict) -> str:
+    """Hex BLAKE2b of the index's arrays (a tampered or truncated cache is detected on load)."""
+    digest = hashlib.blake2b(digest_size=16)
+    for name in ("key", "joint_names", "rotations", "features", "valid"):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(arrays[name]).tobytes())
+    return digest.hexdigest()
 
 
 def save_index(index: CoarseIndex, path: str | os.PathLike) -> None:
     """Write ``index`` as an ``.npz`` atomically, with fixed zip timestamps (bit-identical files)."""
     arrays = {"key": np.array(index.key), "joint_names": np.array(index.joint_names),
               "rotations": index.rotations, "features": index.features, "valid": index.valid}
+    arrays["checksum"] = np.array(_checksum(arrays))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, arr in arrays.items():
             with zf.open(zipfile.ZipInfo(f"{name}.npy", _ZIP_TIME), "w", force_zip64=True) as fh:
@@ -196,7 +216,8 @@ def save_index(index: CoarseIndex, path: str | os.PathLike) -> None:
 
 
 def load_index(path: str | os.PathLike, key: str) -> CoarseIndex | None:
-    """The cached index at ``path`` if it is readable and built from ``key``; None otherwise (logged)."""
+    """The cached index at ``path`` if it is readable, intact (its checksum) and built from ``key``; None otherwise
+    (logged)."""
     path = Path(path)
     if not path.is_file():
         return None
@@ -205,8 +226,12 @@ def load_index(path: str | os.PathLike, key: str) -> CoarseIndex | None:
             if str(z["key"]) != key:
                 log.info("%s is stale (the teaching set or index parameters changed); rebuilding", path)
                 return None
-            return CoarseIndex(tuple(str(j) for j in z["joint_names"]), z["rotations"], z["features"],
-                               z["valid"], key)
+            arrays = {name: z[name] for name in ("key", "joint_names", "rotations", "features", "valid")}
+            if str(z["checksum"]) != _checksum(arrays):
+                log.warning("%s does not match its checksum (modified or damaged); rebuilding", path)
+                return None
+            return CoarseIndex(tuple(str(j) for j in arrays["joint_names"]), arrays["rotations"],
+                               arrays["features"], arrays["valid"], key)
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         log.warning("%s is unreadable (%s); rebuilding", path, exc)
         return None
@@ -214,12 +239,14 @@ def load_index(path: str | os.PathLike, key: str) -> CoarseIndex | None:
 
 def load_or_build(library: Library, n_views: int | None = None, cache: str | os.PathLike | None = None
                   ) -> CoarseIndex:
-    """The index of ``library``: from ``cache`` when it is valid and current, else built (and written there).
+    """The index of ``library``: from the cache directory ``cache`` when its file there is valid and current, else
+    built (and written there, as :func:`cache_path`); ``cache`` None: neither read nor written.
 
     A cache that cannot be written (a read-only directory) is logged and skipped.
     """
     n_views = IndexConfig.default("views") if n_views is None else n_views
     key = library_key(library, n_views)
+    cache = None if cache is None else cache_path(key, cache)
     if cache is not None:
         found = load_index(cache, key)
         if found is not None and found.features.shape == (len(library) * n_views, 2 * len(found.joint_names)):

@@ -95,6 +95,7 @@ class FrameScores:
             fitted); smoothed: ``(N,)`` after ``conf.smoothing`` (the paper's 3-tap ``e_w``).
         eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
         reasons: ``(N,)`` why a row has no score.
+        index_used: the coarse index chose the fitted rows; rows_scored: how many rows were fitted (any reading).
     """
 
     clicks: Clicks
@@ -106,6 +107,8 @@ class FrameScores:
     smoothed: np.ndarray
     eligible: np.ndarray
     reasons: tuple[str, ...]
+    index_used: bool = False
+    rows_scored: int = 0
 
     @property
     def ranked(self) -> np.ndarray:
@@ -134,7 +137,8 @@ def readings(clicks: Clicks, conf: MatchConfig) -> tuple[Targets, ...]:
                                 tangential_weight=conf.tangential_weight)
 
 
-def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None) -> FrameScores:
+def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None,
+                 proposed_rows: np.ndarray | None = None) -> FrameScores:
     """Fit the teaching frames (all, or the index's candidates and their neighbours) to ``clicks``.
 
     Args:
@@ -142,6 +146,8 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         clicks: one broadcast frame's clicked joints, pixels.
         conf: parts, residual, swap, fit and smoothing.
         index: a :class:`match.index.CoarseIndex` of ``library`` to search through, or None to fit every frame.
+        proposed_rows: with an index, the rows to fit and let win instead of its own candidates (a clip's
+            frames share their candidates, :func:`match.clip.match_clip`).
 
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
@@ -154,12 +160,14 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     n = len(library)
     eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
     fits, e_r, reasons_r, pos_r = [], np.full((len(targets), n), np.inf), [], np.full((len(targets), n), -1)
-    sims = None if index is None else index.similarity([(t.joint_names, t.xy) for t in targets])
+    sims = None if index is None or proposed_rows is not None else index.similarity(
+        [(t.joint_names, t.xy) for t in targets])
     for r, t in enumerate(targets):
         if index is None:
             rows = np.arange(n)
         else:
-            proposed = index.candidates((t,), conf.index.candidates, sims[r:r + 1])
+            proposed = (index.candidates((t,), conf.index.candidates, sims[r:r + 1]) if proposed_rows is None
+                        else np.asarray(proposed_rows, int))
             rows = _with_neighbours(library, proposed, conf.smoothing == "3tap")
             eligible[proposed] = True
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
@@ -178,7 +186,7 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     reasons = np.array(reasons_r, dtype=object)[reading, cols]
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
-                       tuple(reasons.tolist()))
+                       tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))
 
 
 def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np.ndarray:
@@ -192,8 +200,14 @@ def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np
 
 
 def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int | None = None,
-           clip: str = "") -> MatchResult:
-    """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible smoothed scores)."""
+           clip: str = "", rival: tuple[int, float, float] | None = None, smoothing: str | None = None
+           ) -> MatchResult:
+    """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible smoothed scores).
+
+    ``rival``: ``(row, its cost, the choice's cost)`` when the choice was made on other costs than ``scores``
+    (a clip's best path: :func:`match.clip.match_clip`); the runner-up and ``ambiguity`` then compare those.
+    ``smoothing``: the smoothing recorded (default ``conf.smoothing``).
+    """
     ranked = scores.ranked
     if best is None:
         if len(ranked) == 0 or not np.isfinite(ranked).any():
@@ -203,7 +217,9 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
     i = scores.pos[best]
     camera = fit.camera(i)
     xyz = library.xyz[best]
-    rival = runner_up(ranked, library.motion_index, best)
+    if rival is None:
+        row = runner_up(ranked, library.motion_index, best)
+        rival = (row, ranked[row] if row >= 0 else np.inf, ranked[best])
     log.debug("clicks frame %d: library row %d, score %.3g px", scores.clicks.frame, best, ranked[best])
     return MatchResult(
         ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
@@ -213,17 +229,25 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
         part_residuals_px=fit.part_rms_px[i], camera=camera, mirrored=bool(fit.mirrored[i]),
         swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
-        ambiguity=ambiguity(ranked, library.motion_index, best), mirror_ambiguity=fit.mirror_ambiguity(i),
-        runner_up=_runner(library, ranked, best, rival), residual=conf.residual, smoothing=conf.smoothing,
-        query_frame=scores.clicks.frame, clip=clip)
+        ambiguity=_ratio(rival[1], rival[2]), mirror_ambiguity=fit.mirror_ambiguity(i),
+        runner_up=_runner(library, *rival), residual=conf.residual, smoothing=smoothing or conf.smoothing,
+        query_frame=scores.clicks.frame, clip=clip, index_used=scores.index_used, rows_scored=scores.rows_scored)
 
 
-def _runner(library: Library, ranked: np.ndarray, best: int, rival: int) -> RunnerUp | None:
-    if rival < 0:
+def _ratio(rival: float, top: float) -> float:
+    """``rival / top`` (>= 1 when ``top`` is the minimum); inf without a finite rival, 1 when both are 0."""
+    if not np.isfinite(rival):
+        return np.inf
+    if top == 0:
+        return 1.0 if rival == 0 else np.inf
+    return float(rival / top)
+
+
+def _runner(library: Library, row: int, cost: float, top: float) -> RunnerUp | None:
+    if row < 0 or not np.isfinite(cost):
         return None
-    ratio = ranked[rival] / ranked[best] if ranked[best] > 0 else np.inf
-    return RunnerUp(library.motion_names[library.motion_index[rival]], int(library.frame_index[rival]), rival,
-                    float(ranked[rival]), float(ratio))
+    return RunnerUp(library.motion_names[library.motion_index[row]], int(library.frame_index[row]), row,
+                    float(cost), _ratio(cost, top))
 
 
 def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None,
@@ -259,7 +283,8 @@ def _failed(library: Library, scores: FrameScores, conf: MatchConfig, reason: st
         camera=None, mirrored=False, swapped=False, joint_names=library.joint_names,
         joints3d=np.full((j, 3), np.nan), joints2d=np.full((j, 2), np.nan), joints_cam=np.full((j, 3), np.nan),
         ambiguity=np.nan, mirror_ambiguity=np.nan, runner_up=None, residual=conf.residual,
-        smoothing=conf.smoothing, query_frame=scores.clicks.frame, clip=clip)
+        smoothing=conf.smoothing, query_frame=scores.clicks.frame, clip=clip, index_used=scores.index_used,
+        rows_scored=scores.rows_scored)
 
 
 def _failure_summary(reasons: tuple[str, ...]) -> str:

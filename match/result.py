@@ -139,8 +139,10 @@ class MatchResult:
         mirror_ambiguity: the other depth-flip solution's ``error_px`` over the chosen one's at the chosen frame
             (near 1: the depth flip cannot be told apart; inf when both starts reached the same solution).
         runner_up: the best rival, or None.
-        residual, smoothing: the settings used; query_frame: the clicked (broadcast) frame, ``Clicks.frame``;
-            clip: the annotation's clip id.
+        residual, smoothing: the settings used (smoothing as applied: ``"viterbi"`` for a clip matched jointly);
+            query_frame: the clicked (broadcast) frame, ``Clicks.frame``; clip: the annotation's clip id.
+        index_used: True when the coarse index chose which rows were fitted; rows_scored: how many library rows
+            were fitted (all of them without the index).
     """
 
     ok: bool
@@ -168,6 +170,8 @@ class MatchResult:
     smoothing: str
     query_frame: int
     clip: str = ""
+    index_used: bool = False
+    rows_scored: int = 0
 
     def __post_init__(self):
         axes = Axes(N=len(self.frame_reasons), P=len(self.part_names), J=len(self.joint_names))
@@ -203,7 +207,8 @@ class MatchResult:
                  "ambiguity": _json_safe(self.ambiguity), "mirror_ambiguity": _json_safe(self.mirror_ambiguity),
                  "mirrored": self.mirrored, "swapped": self.swapped,
                  "part_residuals_px": dict(zip(self.part_names, _json_safe(self.part_residuals_px))),
-                 "residual": self.residual, "smoothing": self.smoothing}
+                 "residual": self.residual, "smoothing": self.smoothing, "index_used": self.index_used,
+                 "rows_scored": self.rows_scored}
         if curves:
             entry.update(scores=_json_safe(self.scores), smoothed_scores=_json_safe(self.smoothed_scores))
         return entry

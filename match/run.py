@@ -29,7 +29,7 @@ from base.files import write_text_atomic
 from match.annotations import Annotations, load_annotations
 from match.clip import match_clip
 from match.config import MatchConfig, with_preset
-from match.index import cache_path, load_or_build
+from match.index import cache_dir, load_or_build
 from match.result import MatchResult
 from teaching.library import Library
 from teaching.teaching_set import TeachingSet
@@ -41,7 +41,8 @@ RESULTS_VERSION = 2
 
 
 def prepare_index(library: Library, conf: MatchConfig, cache: Path | None = None):
-    """The coarse index when ``conf.index`` asks for one on a library this size (cached at ``cache``), else None."""
+    """The coarse index when ``conf.index`` asks for one on a library this size (cached in the directory
+    ``cache``, see :func:`match.index.load_or_build`), else None."""
     if not conf.index.use(len(library)):
         return None
     return load_or_build(library, conf.index.views, cache)
@@ -53,7 +54,8 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
 
     Args:
         conf: the ``[match]`` table.
-        teaching: the teaching set (.h5); its coarse index is cached beside it when ``conf.index.cache``.
+        teaching: the teaching set (.h5), only read; its coarse index is cached in :func:`match.index.cache_dir`
+            when ``conf.index.cache``.
         annotations: an annotation file, or already loaded annotations.
         library: the set's library when already read (skips reading ``teaching``).
 
@@ -67,7 +69,7 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
         with TeachingSet(teaching) as ts:
             library = ts.library()
     notes = annotations if isinstance(annotations, Annotations) else load_annotations(annotations)
-    index = prepare_index(library, conf, cache_path(teaching) if conf.index.cache else None)
+    index = prepare_index(library, conf, cache_dir() if conf.index.cache else None)
     clips: dict[str, list[int]] = {}
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)

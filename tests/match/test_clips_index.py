@@ -1,12 +1,14 @@
 """Clips matched jointly (Viterbi), the coarse index and its cache."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
 
 from match.clip import best_path, match_clip, transition_cost
 from match.config import DEFAULT, IndexConfig, ViterbiConfig
-from match.index import CoarseIndex, cache_path, load_or_build, save_index
+from match.index import CoarseIndex, cache_dir, cache_path, load_index, load_or_build, save_index
 from match.matcher import match_clicks, readings
 from match.result import Clicks
 from mitori.synthetic.broadcast import held_out_scene, make_query
@@ -94,24 +96,40 @@ def test_index_match_equals_the_full_match_when_the_truth_is_proposed():
     assert "not proposed by the coarse index" in via.frame_reasons
 
 
-def test_cache_is_reused_rebuilt_when_stale_or_broken_and_bit_identical(tmp_path, monkeypatch):
+def test_cache_is_reused_rebuilt_when_stale_broken_or_tampered_and_bit_identical(tmp_path, monkeypatch):
     library = make_library(synthetic_motion())
-    path = cache_path(tmp_path / "set.h5")
-    assert path.name == "set.index.npz"
-    first = load_or_build(library, 16, path)
+    first = load_or_build(library, 16, tmp_path)
+    path = cache_path(first.key, tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]      # one file, named by the content hash
     data = path.read_bytes()
     save_index(CoarseIndex.build(library, 16), tmp_path / "again.npz")
     assert (tmp_path / "again.npz").read_bytes() == data            # deterministic, fixed zip times
+    (tmp_path / "again.npz").unlink()
 
     def no_build(*args, **kwargs):
         raise AssertionError("rebuilt although the cache is current")
 
     monkeypatch.setattr(CoarseIndex, "build", classmethod(no_build))
-    reused = load_or_build(library, 16, path)
+    reused = load_or_build(library, 16, tmp_path)
     assert np.array_equal(reused.features, first.features) and reused.key == first.key
     monkeypatch.undo()
     other = make_library(synthetic_motion()[::-1].copy())
-    stale = load_or_build(other, 16, path)                          # different content: rebuilt and rewritten
-    assert stale.key != first.key and path.read_bytes() != data
+    stale = load_or_build(other, 16, tmp_path)                      # different content: its own file
+    assert stale.key != first.key and cache_path(stale.key, tmp_path).is_file() and path.read_bytes() == data
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["features"][3, 2] += 0.5                                 # edited, key and checksum kept
+    with path.open("wb") as fh:
+        np.savez(fh, **arrays)
+    assert load_index(path, first.key) is None                      # same key, other features: detected
+    assert np.array_equal(load_or_build(library, 16, tmp_path).features, first.features)  # and rebuilt
     path.write_bytes(b"not a zip")
-    assert load_or_build(library, 16, path).key == first.key        # broken: rebuilt
+    assert load_or_build(library, 16, tmp_path).key == first.key    # broken: rebuilt
+    assert path.read_bytes() == data
+
+
+def test_index_cache_lives_in_the_cache_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "mitori" / "index"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache_dir() == Path.home() / ".cache" / "mitori" / "index"

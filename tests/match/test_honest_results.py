@@ -1,0 +1,104 @@
+"""What a result says about how it was found: the index's use and rows scored, ambiguity >= 1 under viterbi, clip
+candidates shared by every frame, and a read-only ``mitori match`` writing nothing beside the set."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
+
+from match.clip import clip_candidates, match_clip, shifted_rows
+from match.config import DEFAULT, IndexConfig
+from match.index import CoarseIndex
+from match.matcher import match_clicks, readings
+from match.result import Clicks
+
+VITERBI = DEFAULT.model_copy(update={"smoothing": "viterbi"})
+
+
+@pytest.fixture(scope="module")
+def clip_scene():
+    motion = synthetic_motion()
+    library = make_library(motion)
+    rng = np.random.default_rng(8)
+    frames = []
+    for i, k in enumerate((10, 12, 14, 16, 18)):
+        _, c = broadcast_view(motion[k], seed=6)
+        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
+    return library, frames
+
+
+def test_ambiguity_is_at_least_one_under_viterbi(clip_scene):
+    library, frames = clip_scene
+    results = match_clip(library, frames, 60.0, VITERBI)
+    # 12 px noise: the path's choice is not each frame's own argmin (that made ambiguity < 1 before); now both
+    # compare whole paths: the best avoiding the choice at that frame over the best.
+    assert all(r.smoothing == "viterbi" for r in results)
+    assert all(r.ambiguity >= 1 and r.runner_up.ratio >= 1 for r in results)
+    assert min(r.ambiguity for r in results) < 1.5            # measured 1.0x-1.2: a noisy clip is ambiguous
+
+
+def test_result_records_the_index_and_the_rows_scored():
+    motion = synthetic_motion()
+    library = make_library(motion)
+    _, clicks = broadcast_view(motion[30], seed=2)
+    full = match_clicks(library, clicks, DEFAULT)
+    assert (full.index_used, full.rows_scored) == (False, len(library))
+    on = DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=4)})
+    via = match_clicks(library, clicks, on, CoarseIndex.build(library, 32))
+    assert via.index_used and 4 <= via.rows_scored < len(library) / 2
+    entry = via.to_entry()
+    assert entry["index_used"] is True and entry["rows_scored"] == via.rows_scored
+
+
+def test_clip_candidates_cover_every_frame_of_the_clip(clip_scene):
+    library, frames = clip_scene
+    index = CoarseIndex.build(library, 32)
+    conf = VITERBI.model_copy(update={"index": IndexConfig(mode="on", candidates=3)})
+    shared = clip_candidates(library, frames, 60.0, conf, index)
+    own = [index.candidates(readings(c, conf), 3) for c in frames]
+    # rows step by 2 teaching frames at 30 fps: 8 clip frames at 60 fps = 4 teaching frames = 2 rows
+    for u in range(len(frames)):
+        for t in range(len(frames)):
+            moved = shifted_rows(library, own[t], np.full(len(own[t]), (frames[u].frame - frames[t].frame) / 2.0))
+            assert np.isin(moved, shared[u]).all()
+    results = match_clip(library, frames, 60.0, conf, index)
+    assert all(r.index_used and r.ambiguity >= 1 for r in results)
+    assert np.all(np.diff([r.library_index for r in results]) >= 0)
+
+
+def test_shifted_rows_moves_within_a_motion():
+    motion = synthetic_motion(10)
+    library = make_library(motion, motion)                    # frame_index 2 f + 5, rows 0-9 and 10-19
+    rows = shifted_rows(library, np.array([2, 12, 9]), np.array([4.0, -100.0, 50.0]))
+    assert rows.tolist() == [4, 10, 9]
+
+
+def test_read_only_match_writes_nothing_beside_the_set_and_a_limb_only_motion_matches(tmp_path, monkeypatch):
+    from base.joints import COCO17, LIMB_JOINTS
+    from match.annotations import AnnotatedFrame, Annotations, save_annotations
+    from mitori.cli import main
+    from teaching.teaching_set import TeachingSet
+    from triangulate.motion import Motion3D
+
+    motion = synthetic_motion(40)
+    data = tmp_path / "data"
+    data.mkdir()
+    with TeachingSet(data / "set.h5", "w") as ts:
+        # only the 12 limb joints: no face, no pelvis or neck
+        ts.add_motion(Motion3D(motion[:, [COCO17.index(j) for j in LIMB_JOINTS]], LIMB_JOINTS, 30.0, "toy"))
+    _, clicks = broadcast_view(motion[20], seed=2)
+    save_annotations(Annotations(IMAGE_WH, 60.0, (AnnotatedFrame(clicks),)), data / "clicks.json")
+    before = {p.name: p.stat().st_mtime_ns for p in data.iterdir()}
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    out = tmp_path / "out" / "r.json"
+    (data / "set.h5").chmod(0o444)
+    assert main(["match", str(data / "set.h5"), str(data / "clicks.json"), "-o", str(out),
+                 "--set", "match.index.mode=on"]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in data.iterdir()} == before
+    assert len(list((tmp_path / "xdg" / "mitori" / "index").glob("*.npz"))) == 1
+    import json
+
+    entry = json.loads(out.read_text())["frames"][0]
+    assert (entry["motion"], entry["teaching_frame"], entry["index_used"]) == ("toy", 20, True)
+    assert set(entry["joints3d"]) == set(LIMB_JOINTS)
