@@ -2,13 +2,14 @@
 
 JSON, pixels in OpenCV's convention (centre of the top-left pixel at (0, 0))::
 
-    {"image_size": [1920, 1080], "fps": 59.94,
+    {"image_size": [1920, 1080], "fps": 59.94, "focal_px": 2400.0,
      "frames": [{"frame": 0, "image": "optional/path.png", "clip": "optional id",
                  "points": {"left_shoulder": [x, y], "right_elbow": [x, y, confidence],
                             "left_knee": {"x": x, "y": y, "confidence": c}, ...}}]}
 
-Any subset of the 12 limb joints may be given per frame. Frames of one clip (default: all one clip) may be
-matched jointly; frames of different clips never influence each other.
+``fps`` and ``focal_px`` are optional. Any subset of the 12 limb joints may be given per frame. Frames that share
+a clip id are matched jointly by default (``[match] smoothing = "auto"``); frames without one, or of different
+clips, never influence each other. Every field: ``docs/annotations.md``.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from base.errors import InputError
 from base.files import read_document, write_text_atomic
 from match.result import Clicks
 
-_TOP_KEYS = {"image_size", "fps", "frames"}
+_TOP_KEYS = {"image_size", "fps", "focal_px", "frames"}
 _FRAME_KEYS = {"frame", "image", "clip", "points"}
 
 
@@ -39,11 +40,13 @@ class AnnotatedFrame:
 
 @dataclass(frozen=True)
 class Annotations:
-    """A whole annotation file: ``image_wh (2,)`` pixels, the clip's ``fps``, and the annotated frames."""
+    """A whole annotation file: ``image_wh (2,)`` pixels, the clip's ``fps`` (None when the file gives none), the
+    annotated frames, and the camera's ``focal_px`` when known (pixels, else None)."""
 
     image_wh: tuple[float, float]
-    fps: float
+    fps: float | None
     frames: tuple[AnnotatedFrame, ...]
+    focal_px: float | None = None
 
 
 def _point(name, value, where):
@@ -60,7 +63,7 @@ def _point(name, value, where):
     return float(x), float(y), float(c[0]) if c else 1.0
 
 
-def _frame(entry, i, image_wh) -> AnnotatedFrame:
+def _frame(entry, i, image_wh, focal_px=None) -> AnnotatedFrame:
     where = f"frames[{i}]"
     if not isinstance(entry, dict):
         raise InputError(f"{where} must be an object with 'frame' and 'points', got {type(entry).__name__}")
@@ -81,7 +84,7 @@ def _frame(entry, i, image_wh) -> AnnotatedFrame:
         raise InputError(f"{where}: 'image' must be a path string, got {image!r}")
     try:
         clicks = Clicks(tuple(parsed), [p[:2] for p in parsed.values()], image_wh,
-                        [p[2] for p in parsed.values()], frame)
+                        [p[2] for p in parsed.values()], frame, focal_px)
     except InputError as exc:
         raise InputError(f"{where} (frame {frame}): {exc.detail.removeprefix('clicks: ')}") from None
     return AnnotatedFrame(clicks, str(clip), image)
@@ -93,24 +96,30 @@ def parse_annotations(doc) -> Annotations:
         raise InputError(f"expected a JSON object with image_size, fps and frames, got {type(doc).__name__}")
     unknown = sorted(set(doc) - _TOP_KEYS)
     if unknown:
-        raise InputError(f"unknown key {unknown[0]!r} (keys: image_size, fps, frames)")
+        raise InputError(f"unknown key {unknown[0]!r} (keys: {', '.join(sorted(_TOP_KEYS))})")
     size = doc.get("image_size")
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, (int, float)) and v > 0 for v in size)):
         raise InputError(f"'image_size' must be [width, height] in pixels, got {size!r}")
-    fps = doc.get("fps")
-    if not (isinstance(fps, (int, float)) and not isinstance(fps, bool) and np.isfinite(fps) and fps > 0):
-        raise InputError(f"'fps' must be a positive number, got {fps!r}")
+    fps, focal = doc.get("fps"), doc.get("focal_px")
+    for key, value in (("fps", fps), ("focal_px", focal)):
+        if value is not None and not _positive(value):
+            raise InputError(f"{key!r} must be a positive number (or left out), got {value!r}")
     frames = doc.get("frames")
     if not isinstance(frames, list) or not frames:
         raise InputError("'frames' must be a non-empty list of annotated frames")
-    parsed = tuple(_frame(entry, i, size) for i, entry in enumerate(frames))
+    parsed = tuple(_frame(entry, i, size, focal) for i, entry in enumerate(frames))
     seen = set()
     for f in parsed:
         key = (f.clip, f.clicks.frame)
         if key in seen:
             raise InputError(f"frame {f.clicks.frame} of clip {f.clip!r} is annotated twice")
         seen.add(key)
-    return Annotations((float(size[0]), float(size[1])), float(fps), parsed)
+    return Annotations((float(size[0]), float(size[1])), None if fps is None else float(fps), parsed,
+                       None if focal is None else float(focal))
+
+
+def _positive(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value)) and value > 0
 
 
 def load_annotations(path: str | os.PathLike) -> Annotations:
@@ -138,5 +147,7 @@ def save_annotations(annotations: Annotations, path: str | os.PathLike) -> None:
         entry = {"frame": c.frame, "points": points}
         entry.update({k: v for k, v in (("clip", f.clip), ("image", f.image)) if v})
         frames.append(entry)
-    doc = {"image_size": list(annotations.image_wh), "fps": annotations.fps, "frames": frames}
+    doc = {"image_size": list(annotations.image_wh)}
+    doc.update({k: v for k, v in (("fps", annotations.fps), ("focal_px", annotations.focal_px)) if v is not None})
+    doc["frames"] = frames
     write_text_atomic(path, json.dumps(doc, indent=2) + "\n")

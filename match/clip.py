@@ -2,7 +2,8 @@
 
 For annotated frames ``q_1 < q_2 < ...`` of one clip (frame numbers at ``clip_fps``), the path picks one library
 row per frame minimising ``sum_t e_t(n_t) + sum_t c(n_{t-1}, n_t)``. A step between rows of one motion expects
-the teaching frame to advance by ``delta = (q_t - q_{t-1}) * fps_motion / clip_fps`` (original frame numbers);
+the teaching frame to advance by ``delta = (q_t - q_{t-1}) * fps_motion / clip_fps`` (original frame numbers;
+``clip_fps`` None, an annotation file without ``fps``: ``delta = q_t - q_{t-1}``, the teaching rate assumed);
 ``c = jump_px * max(0, |advance - delta| - slack)`` with ``slack = slack_frames + speed_tolerance * delta``.
 Going backwards in time and changing motion are not allowed, so a path stays within one motion. Only rows with
 a finite score take part (the coarse index's candidates for large libraries).
@@ -15,7 +16,7 @@ import logging
 import numpy as np
 
 from base.errors import InputError
-from match.config import DEFAULT, MatchConfig, ViterbiConfig
+from match.config import DEFAULT, MatchConfig, ViterbiConfig, applied_smoothing
 from match.matcher import AMBIGUITY_WINDOW, choose, readings, score_frames
 from match.result import Clicks, MatchResult
 from teaching.library import Library
@@ -34,21 +35,21 @@ def _states(e: np.ndarray) -> np.ndarray:
     return rows
 
 
-def transition_cost(library: Library, prev: np.ndarray, rows: np.ndarray, dq: float, clip_fps: float,
+def transition_cost(library: Library, prev: np.ndarray, rows: np.ndarray, dq: float, clip_fps: float | None,
                     options: ViterbiConfig) -> np.ndarray:
     """``(len(prev), len(rows))`` cost of stepping from library rows ``prev`` to ``rows`` over ``dq`` clip frames, px.
 
     inf across motions and for steps back in time.
     """
     m_prev, m_next = library.motion_index[prev], library.motion_index[rows]
-    delta = dq * library.fps[m_next][None, :] / clip_fps
+    delta = dq * library.fps[m_next][None, :] / clip_fps if clip_fps else np.full((1, len(rows)), float(dq))
     advance = (library.frame_index[rows][None, :] - library.frame_index[prev][:, None]).astype(float)
     slack = options.slack_frames + options.speed_tolerance * delta
     cost = options.jump_px * np.maximum(0.0, np.abs(advance - delta) - slack)
     return np.where((m_prev[:, None] == m_next[None, :]) & (advance >= 0), cost, np.inf)
 
 
-def path_costs(library: Library, e: np.ndarray, query_frames, clip_fps: float,
+def path_costs(library: Library, e: np.ndarray, query_frames, clip_fps: float | None,
                options: ViterbiConfig | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Each state's cost of the best path through it, by a forward and a backward pass.
 
@@ -75,7 +76,7 @@ def path_costs(library: Library, e: np.ndarray, query_frames, clip_fps: float,
     return states, [f + b for f, b in zip(forward, backward)]
 
 
-def best_path(library: Library, e: np.ndarray, query_frames, clip_fps: float,
+def best_path(library: Library, e: np.ndarray, query_frames, clip_fps: float | None,
               options: ViterbiConfig | None = None) -> np.ndarray:
     """The library row of each annotated frame on the lowest-cost path.
 
@@ -147,7 +148,7 @@ def _of(clip: str) -> str:
     return f" of clip {clip!r}" if clip else ""
 
 
-def clip_candidates(library: Library, frames: list[Clicks], clip_fps: float, conf: MatchConfig,
+def clip_candidates(library: Library, frames: list[Clicks], clip_fps: float | None, conf: MatchConfig,
                     index, clip: str = "") -> list[np.ndarray]:
     """The rows the index proposes for each frame of a clip, shared: frame u gets its own candidates and every
     other frame t's moved by the expected advance ``(q_u - q_t) * fps_motion / clip_fps`` (and their neighbours),
@@ -167,7 +168,8 @@ def clip_candidates(library: Library, frames: list[Clicks], clip_fps: float, con
         rows = [own[u]]
         for t, ct in enumerate(frames):
             if t != u and len(own[t]):
-                adv = (cu.frame - ct.frame) * library.fps[library.motion_index[own[t]]] / clip_fps
+                adv = (cu.frame - ct.frame) * (library.fps[library.motion_index[own[t]]] / clip_fps if clip_fps
+                                               else np.ones(len(own[t])))
                 moved = shifted_rows(library, own[t], adv)
                 rows += [moved, _neighbour(library, moved, -1), _neighbour(library, moved, 1)]
         out.append(np.unique(np.concatenate(rows)))
@@ -180,14 +182,16 @@ def _neighbour(library: Library, rows: np.ndarray, step: int) -> np.ndarray:
     return np.where(library.motion_index[near] == library.motion_index[rows], near, rows)
 
 
-def match_clip(library: Library, frames: list[Clicks], clip_fps: float, conf: MatchConfig | None = None,
+def match_clip(library: Library, frames: list[Clicks], clip_fps: float | None, conf: MatchConfig | None = None,
                index=None, clip: str = "") -> list[MatchResult]:
-    """Match the annotated frames of one clip; with ``conf.smoothing == "viterbi"`` jointly (best path).
+    """Match the annotated frames of one clip; with ``conf.smoothing == "viterbi"`` (or ``"auto"`` and a clip id
+    ``clip``) jointly (best path).
 
     Args:
         library: N teaching frames.
         frames: the clip's clicked frames (distinct frame numbers, any order).
-        clip_fps: the clip's frame rate (the annotation file's ``fps``).
+        clip_fps: the clip's frame rate (the annotation file's ``fps``); None: the teaching motions' own (the
+            caller warns).
         conf: as for :func:`match.matcher.match_clicks`.
         index: a :class:`match.index.CoarseIndex` of ``library``, or None.
         clip: the clip id recorded in the results.
@@ -199,7 +203,7 @@ def match_clip(library: Library, frames: list[Clicks], clip_fps: float, conf: Ma
     Raises:
         InputError: a frame with fewer than 3 usable parts.
     """
-    conf = DEFAULT if conf is None else conf
+    conf = applied_smoothing(DEFAULT if conf is None else conf, clip, len(frames))
     jointly = conf.smoothing == "viterbi" and len(frames) >= 2
     shared = clip_candidates(library, frames, clip_fps, conf, index, clip) if jointly and index is not None else None
     scores = []

@@ -22,18 +22,30 @@ from pydantic import Field, model_validator
 from base.config import StageConfig
 from base.losses import Loss
 
-CAMERAS = ("weak", "perspective")
+CAMERAS = ("weak", "perspective", "auto")
 RESIDUALS = ("line", "point", "normal_tangential")
 SCORES = ("e_n", "rss")
-SMOOTHING = ("none", "3tap", "viterbi")
+SMOOTHING = ("none", "3tap", "viterbi", "auto")
 INDEX_MODES = ("auto", "on", "off")
 
 
 class FitConfig(StageConfig):
     """The viewpoint fit (Lowe's stabilised Gauss-Newton, :mod:`match.viewpoint`): camera model, priors, loss."""
 
-    camera: Literal["weak", "perspective"] = Field("weak", description="weak: scaled orthographic (6 DOF); "
-                                                                       "perspective: + focal length with a prior")
+    camera: Literal["weak", "perspective", "auto"] = Field("weak", description="weak: scaled orthographic (6 DOF); "
+                                                                               "perspective: + focal length with "
+                                                                               "a prior; auto: perspective when the "
+                                                                               "annotation gives focal_px or the "
+                                                                               "clicks span perspective_share of "
+                                                                               "the image, else weak")
+    perspective_share: float = Field(0.5, gt=0, le=2, allow_inf_nan=False, description="camera = auto: clicks "
+                                                                                     "spanning this share of the "
+                                                                                     "image height (or width) mean "
+                                                                                     "a near camera: perspective")
+    sigma_log_focal_given: float = Field(0.05, gt=0, allow_inf_nan=False, description="camera = auto with the "
+                                                                                      "annotation's focal_px: prior "
+                                                                                      "std of log(focal length) "
+                                                                                      "about it")
     sigma_img_px: float = Field(2.0, gt=0, allow_inf_nan=False, description="expected click error (px): the unit "
                                                                             "every prior is weighed against")
     sigma_rot_deg: float = Field(30.0, gt=0, allow_inf_nan=False, description="prior std of the rotation about the "
@@ -78,7 +90,7 @@ class FitConfig(StageConfig):
 
     @property
     def n_params(self) -> int:
-        """6 (weak perspective) or 7 (perspective)."""
+        """6 (weak perspective) or 7 (perspective; ``auto`` is resolved per frame before fitting)."""
         return 6 if self.camera == "weak" else 7
 
     @property
@@ -128,8 +140,8 @@ class ViterbiConfig(StageConfig):
 PRESET_KEYS = ("parts", "residual", "score", "smoothing", "swap", "fit.loss", "fit.camera", "fit.max_iter",
                "index.mode")
 PRESETS: dict[str, dict] = {
-    "default": {"parts": 8, "residual": "point", "score": "rss", "smoothing": "3tap", "swap": True,
-                "fit.loss": "huber", "fit.camera": "weak", "fit.max_iter": 15, "index.mode": "auto"},
+    "default": {"parts": 8, "residual": "point", "score": "rss", "smoothing": "auto", "swap": True,
+                "fit.loss": "huber", "fit.camera": "auto", "fit.max_iter": 15, "index.mode": "auto"},
     # The paper, exactly (at most 50 Lowe iterations; ours stops at 15, which changed no choice in the benchmark).
     "paper": {"parts": 4, "residual": "line", "score": "e_n", "smoothing": "3tap", "swap": False,
               "fit.loss": "linear", "fit.camera": "weak", "fit.max_iter": 50, "index.mode": "off"},
@@ -200,9 +212,12 @@ class MatchConfig(StageConfig):
     score: Literal["e_n", "rss"] = Field("rss", description="what ranks the teaching frames: e_n, the sum of each "
                                                             "part's RMS residual (paper); rss, the root of the "
                                                             "fit's own objective (px)")
-    smoothing: Literal["none", "3tap", "viterbi"] = Field("3tap", description="3tap: mean score of neighbouring "
-                                                                              "teaching frames (paper); viterbi: a "
-                                                                              "clip's frames jointly; none")
+    smoothing: Literal["none", "3tap", "viterbi", "auto"] = Field("3tap", description="3tap: mean score of "
+                                                                                      "neighbouring teaching frames "
+                                                                                      "(paper); viterbi: a clip's "
+                                                                                      "frames jointly; auto: viterbi "
+                                                                                      "for frames sharing a clip id, "
+                                                                                      "else 3tap; none")
     swap: bool = Field(True, description="also score the left/right-swapped labels and keep the better reading")
     swap_penalty_px: float = Field(2.0, ge=0, description="added to the swapped reading's score (px): prefers the "
                                                           "labels as given where both readings explain the clicks "
@@ -222,6 +237,14 @@ class MatchConfig(StageConfig):
         data = _upgrade(data)
         preset = data.get("preset", "default")
         return _fill_preset(data, PRESETS[preset]) if preset in PRESETS else data
+
+
+def applied_smoothing(conf: MatchConfig, clip: str = "", n_frames: int = 1) -> MatchConfig:
+    """``conf`` with ``smoothing = "auto"`` resolved: ``viterbi`` for ``n_frames >= 2`` frames sharing a clip id
+    ``clip`` (not ""), else ``3tap``; other settings returned as they are."""
+    if conf.smoothing != "auto":
+        return conf
+    return conf.model_copy(update={"smoothing": "viterbi" if clip and n_frames >= 2 else "3tap"})
 
 
 def with_preset(conf: MatchConfig, preset: str) -> MatchConfig:

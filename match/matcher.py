@@ -18,10 +18,10 @@ import numpy as np
 
 from base.errors import InputError
 from base.joints import parts_for
-from match.config import DEFAULT, SMOOTHING, MatchConfig
+from match.config import DEFAULT, SMOOTHING, MatchConfig, applied_smoothing
 from match.residuals import Targets, build_targets
 from match.result import Clicks, MatchResult, RunnerUp
-from match.viewpoint import ViewpointFit, fit_viewpoint
+from match.viewpoint import ViewpointFit, fit_viewpoint, resolve_camera
 from teaching.library import Library
 
 log = logging.getLogger(__name__)
@@ -37,8 +37,9 @@ def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None
     Args:
         e: ``(N,)`` scores, pixels; +inf (or NaN) marks a failed frame.
         motion_index: ``(N,)`` motion of each frame, frames grouped motion after motion.
-        smoothing: ``"3tap"`` (mean of the finite taps among n-1, n, n+1 of the same motion); ``"none"`` and
-            ``"viterbi"`` (which smooths over the clip instead) return ``e``. None: the ``[match]`` default.
+        smoothing: ``"3tap"`` (mean of the finite taps among n-1, n, n+1 of the same motion; ``"auto"`` too,
+            which is 3-tap for a frame matched on its own); ``"none"`` and ``"viterbi"`` (which smooths over the
+            clip instead) return ``e``. None: the ``[match]`` default.
 
     Returns:
         ``(N,)`` smoothed scores; a failed centre stays +inf.
@@ -47,7 +48,7 @@ def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}, got {smoothing!r}")
     e = np.where(np.isfinite(e), e, np.inf)
-    if smoothing != "3tap" or len(e) == 0:
+    if smoothing not in ("3tap", "auto") or len(e) == 0:
         return e.copy()
     motion = np.asarray(motion_index)
     pad_e = np.concatenate([[np.inf], e, [np.inf]])
@@ -152,8 +153,9 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
     """
-    conf = DEFAULT if conf is None else conf
+    conf = applied_smoothing(DEFAULT if conf is None else conf)
     targets = readings(clicks, conf)
+    fit_conf = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
     absent = [j for j in targets[0].joint_names if j not in library.joint_names]
     if absent:
         raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
@@ -171,7 +173,7 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
             rows = _with_neighbours(library, proposed, conf.smoothing == "3tap")
             eligible[proposed] = True
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
-                            conf.fit)
+                            fit_conf)
         fits.append(fit)
         e_r[r, rows] = frame_score(fit, conf.score) + (conf.swap_penalty_px if r == 1 else 0.0)
         pos_r[r, rows] = np.arange(len(rows))
@@ -200,14 +202,13 @@ def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np
 
 
 def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int | None = None,
-           clip: str = "", rival: tuple[int, float, float] | None = None, smoothing: str | None = None
-           ) -> MatchResult:
+           clip: str = "", rival: tuple[int, float, float] | None = None) -> MatchResult:
     """The :class:`MatchResult` for library row ``best`` (default: the argmin of the eligible smoothed scores).
 
     ``rival``: ``(row, its cost, the choice's cost)`` when the choice was made on other costs than ``scores``
     (a clip's best path: :func:`match.clip.match_clip`); the runner-up and ``ambiguity`` then compare those.
-    ``smoothing``: the smoothing recorded (default ``conf.smoothing``).
     """
+    conf = applied_smoothing(conf)
     ranked = scores.ranked
     if best is None:
         if len(ranked) == 0 or not np.isfinite(ranked).any():
@@ -230,7 +231,7 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
         swapped=bool(scores.reading[best] == 1), joint_names=library.joint_names, joints3d=xyz,
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
         ambiguity=_ratio(rival[1], rival[2]), mirror_ambiguity=fit.mirror_ambiguity(i),
-        runner_up=_runner(library, *rival), residual=conf.residual, smoothing=smoothing or conf.smoothing,
+        runner_up=_runner(library, *rival), residual=conf.residual, smoothing=conf.smoothing,
         query_frame=scores.clicks.frame, clip=clip, index_used=scores.index_used, rows_scored=scores.rows_scored)
 
 
@@ -259,7 +260,7 @@ def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         clicks: one broadcast frame's clicked joints, pixels.
         conf: the ``[match]`` table, :data:`match.config.DEFAULT` (ours, when None) or :data:`match.config.PAPER`
             or any other :class:`~match.config.MatchConfig`; ``"viterbi"`` smoothing acts as ``"none"`` on a single
-            frame.
+            frame, ``"auto"`` as ``"3tap"``.
         index: a :class:`match.index.CoarseIndex` of ``library``, or None to fit every frame.
         clip: the clip id to record in the result.
 

@@ -29,9 +29,10 @@ class Clicks:
         image_wh: ``(2,)`` image width and height, pixels.
         confidence: ``(K,)`` positive weights, default 1; a part's weight is the lower of its two joints'.
         frame: the broadcast frame number the clicks belong to.
+        focal_px: the camera's focal length when known (the annotation file's ``focal_px``), pixels; else None.
 
     Raises:
-        InputError: unknown or repeated names, NaN or out-of-image positions, non-positive confidences.
+        InputError: unknown or repeated names, NaN or out-of-image positions, non-positive confidences or focal.
     """
 
     joint_names: tuple[str, ...]
@@ -39,6 +40,7 @@ class Clicks:
     image_wh: np.ndarray
     confidence: np.ndarray | None = None
     frame: int = 0
+    focal_px: float | None = None
 
     def __post_init__(self):
         names = tuple(str(n) for n in self.joint_names)
@@ -49,6 +51,10 @@ class Clicks:
         object.__setattr__(self, "confidence", frozen_array(conf, "Clicks.confidence", (k,)))
         object.__setattr__(self, "image_wh", frozen_array(self.image_wh, "Clicks.image_wh", (2,)))
         object.__setattr__(self, "frame", int(self.frame))
+        if self.focal_px is not None:
+            if not (np.isfinite(self.focal_px) and self.focal_px > 0):
+                raise InputError(f"clicks: focal_px must be a positive number of pixels, got {self.focal_px}")
+            object.__setattr__(self, "focal_px", float(self.focal_px))
         self._validate()
 
     def _validate(self) -> None:
@@ -87,7 +93,7 @@ class Clicks:
     def swapped(self) -> "Clicks":
         """The same clicks with every left/right label exchanged (a mislabelled frame's other reading)."""
         return Clicks(tuple(mirror_name(n) for n in self.joint_names), self.xy, self.image_wh, self.confidence,
-                      self.frame)
+                      self.frame, self.focal_px)
 
 
 @dataclass(frozen=True)

@@ -5,13 +5,15 @@ Results file, format version 2::
     {"format": "mitori.match_results", "format_version": 2,
      "frames": [{"clip": "...", "query_frame": 0, "motion": "...", "teaching_frame": 123, "score": 1.2,
                  "camera": {...}, "joints3d": {"left_shoulder": [x, y, z], ...}, "runner_up": {...},
-                 "scores": [...], "smoothed_scores": [...], ...}, ...],
+                 "scores": [...], "smoothed_scores": [...], "index_used": false, "rows_scored": 461, ...}, ...],
+     "rows": {"motions": [...], "motion_index": [...], "frame_index": [...]},
      "config": {...}, "teaching_set": "...", "annotations": "..."}
 
 ``query_frame`` echoes the annotated (broadcast) frame and ``clip`` its clip; ``teaching_frame`` is the chosen
 frame's original index in ``motion`` (``runner_up`` names its frame ``teaching_frame`` too); ``joints3d`` holds
 every joint of the chosen teaching pose in the teaching set's coordinates, metres; ``scores`` and
-``smoothed_scores`` are every library row's score before and after smoothing. Version 1 (no ``format`` key)
+``smoothed_scores`` are every library row's score before and after smoothing, and ``rows`` says which motion and
+teaching frame row ``i`` of them is. Every field: ``docs/match_results.md``. Version 1 (no ``format`` key)
 named the annotated frame ``frame``, the runner-up's frame ``frame`` and the curves ``e`` and ``e_w``
 (``docs/match_results.md``).
 """
@@ -28,7 +30,7 @@ from base.errors import InputError
 from base.files import write_text_atomic
 from match.annotations import Annotations, load_annotations
 from match.clip import match_clip
-from match.config import MatchConfig, with_preset
+from match.config import MatchConfig, applied_smoothing, with_preset
 from match.index import cache_dir, load_or_build
 from match.result import MatchResult
 from teaching.library import Library
@@ -74,6 +76,12 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)
     out: list[MatchResult | None] = [None] * len(notes.frames)
+    jointly = [c for c, rows in clips.items() if applied_smoothing(conf, c, len(rows)).smoothing == "viterbi"
+               and len(rows) >= 2]
+    if jointly and notes.fps is None:
+        log.warning("%s gives no fps: clip frames are taken to advance at the teaching motions' own frame rate "
+                    "when matched jointly (clips %s); add \"fps\" to the file", _name(annotations),
+                    ", ".join(repr(c) for c in jointly))
     for clip, rows in tqdm(clips.items(), desc="matching clips", unit="clip", disable=None, leave=False):
         try:
             results = match_clip(library, [notes.frames[i].clicks for i in rows], notes.fps, conf, index, clip)
@@ -85,10 +93,23 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
     return out
 
 
-def results_document(conf: MatchConfig, results: list[MatchResult], teaching: Path, annotations: Path) -> dict:
-    """The results file's JSON document (see the module docstring)."""
+def _name(annotations) -> str:
+    return "the annotations" if isinstance(annotations, Annotations) else str(annotations)
+
+
+def library_rows(library: Library) -> dict:
+    """Which motion and original (teaching) frame each score-curve row is: ``{"motions": [name, ...],
+    "motion_index": [m per row], "frame_index": [teaching frame per row]}``."""
+    return {"motions": list(library.motion_names), "motion_index": library.motion_index.tolist(),
+            "frame_index": library.frame_index.tolist()}
+
+
+def results_document(conf: MatchConfig, results: list[MatchResult], teaching: Path, annotations: Path,
+                     library: Library | None = None) -> dict:
+    """The results file's JSON document (see the module docstring); ``rows`` maps the curves' rows to (motion,
+    teaching frame) when ``library`` is given."""
     return {"format": RESULTS_FORMAT, "format_version": RESULTS_VERSION, "frames": [r.to_entry() for r in results],
-            "config": conf.model_dump(mode="json"),
+            "rows": library_rows(library) if library is not None else None, "config": conf.model_dump(mode="json"),
             "teaching_set": str(teaching), "annotations": str(annotations)}
 
 
@@ -105,7 +126,7 @@ def main(conf: MatchConfig, teaching: Path, annotations: Path, output: Path, fig
         from match.figures import save_figures
 
         save_figures(results, library, notes, Path(figures), base=Path(annotations).parent)
-    doc = results_document(conf, results, teaching, annotations)
+    doc = results_document(conf, results, teaching, annotations, library)
     write_text_atomic(output, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     log.info("wrote %s (%d frames)", output, len(results))
     return Path(output)

@@ -178,6 +178,26 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
     return R, p, cost
 
 
+def resolve_camera(options: FitConfig, xy: np.ndarray, image_wh=None, focal_px: float | None = None) -> FitConfig:
+    """``options`` with ``camera = "auto"`` decided for one clicked frame; other cameras returned as they are.
+
+    Perspective when the focal length is known (``focal_px``: the prior's mean, std ``sigma_log_focal_given``) or
+    when the clicks ``xy (K, 2)`` span at least ``perspective_share`` of the image height or width (a near camera:
+    the focal prior is then the image's larger side, a ~53 deg field of view, instead of the telephoto default);
+    else weak perspective.
+    """
+    if options.camera != "auto":
+        return options
+    if focal_px is not None:
+        return options.model_copy(update={"camera": "perspective", "focal_prior_px": float(focal_px),
+                                          "sigma_log_focal": options.sigma_log_focal_given})
+    if image_wh is not None and len(xy):
+        span = np.ptp(np.asarray(xy, float), axis=0) / np.asarray(image_wh, float)
+        if span.max() >= options.perspective_share:
+            return options.model_copy(update={"camera": "perspective", "focal_prior_px": float(max(image_wh))})
+    return options.model_copy(update={"camera": "weak"})
+
+
 def _rotations(phi: np.ndarray) -> np.ndarray:
     """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` matrices (scipy; the fitted cameras agree with the former
     closed-form Rodrigues map to 3e-15, and ties between teaching frames may fall the other way)."""
@@ -194,14 +214,15 @@ def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None =
         xyz: ``(N, K, 3)`` model joints in ``targets.joint_names`` order, metres, uncentred (teaching coordinates).
         targets: from :func:`match.residuals.build_targets` (perspective needs ``targets.image_wh``).
         options: the ``[match.fit]`` table: camera model, priors, robust loss, damping, iteration count and plausible
-            scale bounds (None: its defaults).
+            scale bounds (None: its defaults); ``camera = "auto"`` is decided by :func:`resolve_camera` from the
+            targets (without a known focal length).
 
     Returns:
         A :class:`ViewpointFit`. Frames with NaN joints, degenerate points, a non-finite cost, a scale outside
         ``[min_scale_px_per_m, max_scale_px_per_m]`` or (perspective) points behind the camera are failed: a
         reason, and ``error_px = +inf``.
     """
-    options = FitConfig() if options is None else options
+    options = resolve_camera(FitConfig() if options is None else options, targets.xy, targets.image_wh)
     xyz = np.asarray(xyz, dtype=float)
     if xyz.ndim != 3 or xyz.shape[1:] != (len(targets.joint_names), 3):
         raise ShapeError("xyz", f"(N, {len(targets.joint_names)}, 3)", xyz.shape)

@@ -102,3 +102,47 @@ def test_read_only_match_writes_nothing_beside_the_set_and_a_limb_only_motion_ma
     entry = json.loads(out.read_text())["frames"][0]
     assert (entry["motion"], entry["teaching_frame"], entry["index_used"]) == ("toy", 20, True)
     assert set(entry["joints3d"]) == set(LIMB_JOINTS)
+
+
+def test_frames_sharing_a_clip_id_are_matched_jointly_by_default(clip_scene):
+    library, frames = clip_scene
+    assert DEFAULT.smoothing == "auto"
+    jointly = match_clip(library, frames, 60.0, DEFAULT, clip="c1")
+    alone = match_clip(library, frames, 60.0, DEFAULT)                   # no clip id: each frame on its own
+    assert {r.smoothing for r in jointly} == {"viterbi"} and {r.smoothing for r in alone} == {"3tap"}
+    assert [r.library_index for r in jointly] == [r.library_index for r in match_clip(library, frames, 60.0, VITERBI)]
+
+
+def test_an_annotation_file_without_fps_warns_when_a_clip_is_matched_jointly(clip_scene, tmp_path, caplog):
+    from match.annotations import AnnotatedFrame, Annotations, load_annotations, save_annotations
+    from match.run import match_annotations
+
+    library, frames = clip_scene
+    path = tmp_path / "clicks.json"
+    save_annotations(Annotations(IMAGE_WH, None, tuple(AnnotatedFrame(c, "c1") for c in frames)), path)
+    notes = load_annotations(path)
+    assert notes.fps is None and "fps" not in path.read_text()
+    with caplog.at_level("WARNING"):
+        results = match_annotations(DEFAULT, tmp_path / "unused.h5", path, library)
+    assert "gives no fps" in caplog.text and "'c1'" in caplog.text
+    # without fps the clip frames advance one teaching frame per clip frame; here 8 clip frames = 8 teaching
+    # frames = 4 rows per step, not the 2 rows of the clicked frames: the path still orders them
+    assert np.all(np.diff([r.library_index for r in results]) >= 0)
+
+
+def test_the_camera_is_perspective_when_the_focal_length_is_given_or_the_body_is_large():
+    from match.viewpoint import resolve_camera
+
+    fit = DEFAULT.fit
+    assert fit.camera == "auto"
+    small = np.array([[100.0, 100.0], [150.0, 300.0]])
+    assert resolve_camera(fit, small, (1920, 1080)).camera == "weak"
+    near = resolve_camera(fit, np.array([[100.0, 100.0], [150.0, 700.0]]), (1920, 1080))   # 600 of 1080 px tall
+    assert (near.camera, near.focal_prior_px) == ("perspective", 1920.0)
+    given = resolve_camera(fit, small, (1920, 1080), 2500.0)
+    assert (given.camera, given.focal_prior_px, given.sigma_log_focal) == ("perspective", 2500.0, 0.05)
+    motion = synthetic_motion()
+    _, clicks = broadcast_view(motion[30], seed=2)
+    with_focal = Clicks(clicks.joint_names, clicks.xy, clicks.image_wh, frame=clicks.frame, focal_px=3000.0)
+    r = match_clicks(make_library(motion), with_focal, DEFAULT)
+    assert r.camera.model == "perspective" and r.to_entry()["camera"]["focal_px"] == pytest.approx(3000, rel=0.2)
