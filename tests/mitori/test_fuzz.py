@@ -133,7 +133,7 @@ def _annotation_case(doc: dict, rng: random.Random) -> str:
         text = json.dumps(doc)
         return text[: rng.randrange(0, len(text) - 1)]
     if kind == 1:
-        del doc[rng.choice(["image_size", "fps", "frames"])]
+        del doc[rng.choice(["image_size", "frames"])]         # fps and focal_px are optional
     elif kind == 2:
         frame["points"][joint + rng.choice(["x", "_", "s"])] = frame["points"].pop(joint)
     elif kind == 3:
@@ -143,7 +143,8 @@ def _annotation_case(doc: dict, rng: random.Random) -> str:
     elif kind == 5:
         return json.dumps(doc).replace(json.dumps(frame["points"][joint][0]), "NaN", 1)
     elif kind == 6:
-        doc[rng.choice(["fps", "image_size", "frames"])] = rng.choice([-1, "x", [], [0, 0], None])
+        key = rng.choice(["fps", "focal_px", "image_size", "frames"])
+        doc[key] = rng.choice([-1, "x", [], [0, 0]] + ([] if key in ("fps", "focal_px") else [None]))
     else:
         frame["points"] = {j: v for j, v in list(frame["points"].items())[:rng.randrange(0, 4)]}
     return json.dumps(doc)
