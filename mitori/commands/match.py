@@ -11,10 +11,17 @@ from mitori.commands.common import add_config_args
 def add_parser(sub) -> None:
     p = sub.add_parser("match", help="match clicked broadcast frames against a teaching set",
                        description="Fit the teaching poses to the clicks of each annotated frame and write the "
-                                   "best pose, its fitted camera and the score curves as JSON.")
+                                   "best pose, its fitted camera and the score curves as JSON.",
+                       epilog="Formats: the annotation file (every field, unit and pixel convention) is described "
+                              "in docs/annotations.md; the results file (camera R world-to-camera, joints2d = "
+                              "scale * (R X)[:2] + t, the perspective variant, score-curve rows -> (motion, "
+                              "teaching frame)) in docs/match_results.md. Frames sharing a clip id are matched "
+                              "jointly; the index cache lives in $XDG_CACHE_HOME/mitori/index (nothing is "
+                              "written beside the teaching set).")
     p.add_argument("teaching", type=Path, help="teaching set (.h5)")
-    p.add_argument("annotations", type=Path, help="annotation file (.json) with the clicked joints")
-    p.add_argument("-o", "--output", type=Path, required=True, help="results (.json)")
+    p.add_argument("annotations", type=Path, help="annotation file (.json) with the clicked joints "
+                                                  "(docs/annotations.md)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="results (.json, docs/match_results.md)")
     p.add_argument("--figures", type=Path, metavar="DIR",
                    help="also write PNG pictures (score curve, clicks with fitted axes, 3D pose) into DIR")
     p.add_argument("--preset", choices=("default", "paper"),
