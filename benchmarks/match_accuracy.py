@@ -1,17 +1,22 @@
-"""Accuracy and speed of matching clicks against a teaching set (METHOD.md, "How accuracy is measured").
+"""Accuracy and speed of matching clicks against a teaching set (METHOD.md, "How accuracy is measured"; issue 14's
+floors).
 
-Library: three synthetic motions (batting swing, squat, jumping jack) by the reference body, even frames only.
-Queries at odd frames: "held_out" (the same performances) and "other_body" (another performance by a body with
-segments x0.85-1.15). Random broadcast cameras (azimuth 0-360, elevation -10..30 deg, 50-150 m, body 300-600 px,
-full perspective), Gaussian click noise, 0-2 missing clicks, 5 % left/right-swapped frames. Per mode: right motion,
-frame within +-1 (strict; and "pose", counting a frame whose true pose is as close as the +-1 neighbours', as in
-static phases or poses a motion passes twice); "oracle ±1", how often the best library frame in 3D (the oracle) is
-itself within ±1 frame (where it is not, the true pose is no closer to its own frames than to others, so no method
-that goes by the pose can be expected to pick them) and "±1 where oracle ±1", the strict share over the queries
-where it is; PA-MPJPE of the chosen pose and the oracle, mm; "camera ≤ 15°", the fitted camera's rotation within
-15° of the true one; ms per query. Then clips of 6 frames 2 or 4 apart filmed by one camera: frame by frame vs
-jointly (viterbi). Then speed: 1 000 and 100 000-frame libraries, with a per-frame
-``scipy.optimize.least_squares`` loop as the baseline.
+Scenes, each a library and queries whose frame **is in the library but performed by another body** (every segment
+x U(0.88, 1.12)):
+
+- ``synthetic``: the batting swing, squat and jumping jack of :mod:`mitori.synthetic` by the reference body (even
+  frames at 60 fps); queries: the same performances by another body.
+- ``mocap``: real motion capture (``benchmarks/mocap_data.py``: LAFAN1-shaped clips, Blender rigify, a Biovision
+  and a Mixamo clip; windows of <= 600 frames at 24-30 fps, 2 324 rows); queries: a library frame retargeted to
+  another body (each bone of the joint-centre tree scaled).
+
+Cameras: random azimuth 0-360 deg, elevation -10..30 deg, full perspective, ``far`` 30-100 m (the body 300-600 px of
+1080) or ``near`` 3-10 m (500-950 px); clicks: the 12 limb joints, σ 5 px, 0-2 missing, 5 % left/right swapped.
+Columns: right motion; ±1 frame (strict) and ±1 (pose: a frame whose pose in the query's performance is as close
+as frame k's ±1 neighbours); PA-MPJPE of the chosen pose on the limb joints and the oracle's (the best library frame
+in 3D), mm; camera within 5° (rotation of the fitted camera to the true one); index: the share of queries where
+the exact search's choice is among the index's candidates (recall); ms/query (CPU). Then clips of 6 frames (one
+camera) frame by frame vs jointly, and speed (1 000, 100 000 rows; 100 000 rows of 10 mocap motions x 100 bodies).
 
     python benchmarks/match_accuracy.py [--quick] [--queries N]
 """
@@ -23,39 +28,73 @@ import sys
 import time
 import tracemalloc
 import zlib
+from pathlib import Path
 
 import numpy as np
 
 from base.errors import InputError
-from base.joints import COCO17, parts_for
+from base.joints import LIMB_JOINTS, mirror_name, parts_for
 from base.poses import rotation_angle_deg
-from match.clip import match_clip
 from match.config import DEFAULT, PAPER
-from match.matcher import match_clicks
+from match.index import CoarseIndex
+from match.matcher import match_clicks, readings, score_frames
 from match.residuals import build_targets
 from match.result import Clicks
-from match.run import prepare_index
 from match.viewpoint import closed_form_start, project_centred
-from mitori.synthetic.broadcast import frame_hit, held_out_scene, make_query, performances, random_camera
+from mitori.synthetic import body_proportions, broadcast_camera
+from mitori.synthetic.broadcast import QUERY_SEGMENTS, performances
 from mitori.synthetic.posing import REFERENCE_BODY
 from teaching.library import Library
+from triangulate.motion import Motion3D
 
 MODES = {
     "paper (4 line 3tap)": PAPER,
     "default": DEFAULT,
-    "8 point e_n, no swap penalty": DEFAULT.model_copy(update={"score": "e_n", "swap_penalty_px": 0.0}),
-    "rss none": DEFAULT.model_copy(update={"smoothing": "none"}),
-    "4 point 3tap": DEFAULT.model_copy(update={"parts": 4}),
-    "8 line 3tap": DEFAULT.model_copy(update={"residual": "line"}),
-    "8 point none": DEFAULT.model_copy(update={"smoothing": "none"}),
-    "8 point, no swap/robust": DEFAULT.model_copy(update={"swap": False, "fit.loss": "linear"}),
-    "all point": DEFAULT.model_copy(update={"parts": "all"}),
-    "8 normal_tangential": DEFAULT.model_copy(update={"residual": "normal_tangential"}),
-    "8 point cauchy": DEFAULT.model_copy(update={"fit.loss": "cauchy"}),
-    "8 point perspective": DEFAULT.model_copy(update={"fit.camera": "perspective"}),
+    "default, weak camera": DEFAULT.model_copy(update={"fit.camera": "weak"}),
+    "default, index off": DEFAULT.model_copy(update={"index.mode": "off"}),
 }
-NOISE_ALL = (0.0, 2.0, 5.0, 10.0)
-CAMERA_OK_DEG = 15.0      # a fitted camera this close to the true one (rotation) counts as right
+CAMERA_OK_DEG = 5.0
+DISTANCES = {"far": ((30.0, 100.0), (300.0, 600.0)), "near": ((3.0, 10.0), (500.0, 950.0))}
+SCALE_RANGE = (0.88, 1.12)
+CACHE = Path.home() / ".cache" / "mitori" / "bench"
+MOCAP_WINDOW = 600
+
+#: The joint-centre tree used to retarget a pose: joint -> (parent, the segment whose scale its bone takes).
+TREE = (("left_hip", "pelvis", "hip_width"), ("right_hip", "pelvis", "hip_width"),
+        ("left_knee", "left_hip", "thigh"), ("right_knee", "right_hip", "thigh"),
+        ("left_ankle", "left_knee", "shank"), ("right_ankle", "right_knee", "shank"),
+        ("left_toe", "left_ankle", None), ("right_toe", "right_ankle", None),
+        ("neck", "pelvis", "trunk"), ("head", "neck", None), ("head_top", "head", None),
+        ("left_clavicle", "neck", "shoulder_width"), ("right_clavicle", "neck", "shoulder_width"),
+        ("left_shoulder", "left_clavicle", "shoulder_width"), ("right_shoulder", "right_clavicle", "shoulder_width"),
+        ("left_elbow", "left_shoulder", "upper_arm"), ("right_elbow", "right_shoulder", "upper_arm"),
+        ("left_wrist", "left_elbow", "forearm"), ("right_wrist", "right_elbow", "forearm"))
+
+
+def retarget(xyz: np.ndarray, names, scales: dict) -> np.ndarray:
+    """``(F, J, 3)`` joints (with ``pelvis``; COCO-style sets get pelvis/neck as hip/shoulder midpoints) with each
+    bone of :data:`TREE` scaled by ``scales[segment]``; the pelvis stays where it was."""
+    names = list(names)
+    pos = {n: xyz[:, i] for i, n in enumerate(names)}
+    if "pelvis" not in pos:
+        pos["pelvis"] = (pos["left_hip"] + pos["right_hip"]) / 2
+    if "neck" not in pos:
+        pos["neck"] = (pos["left_shoulder"] + pos["right_shoulder"]) / 2
+    new = {"pelvis": pos["pelvis"]}
+    for joint, parent, seg in TREE:
+        if joint not in pos:
+            continue
+        while parent not in pos:                      # e.g. no clavicle: the shoulder hangs off the neck
+            parent = {"left_clavicle": "neck", "right_clavicle": "neck", "head": "neck"}[parent]
+        new[joint] = new[parent] + scales.get(seg, 1.0) * (pos[joint] - pos[parent])
+    out = xyz.copy()
+    for i, n in enumerate(names):
+        out[:, i] = new.get(n, pos[n])
+    return out
+
+
+def other_scales(rng) -> dict:
+    return dict(zip(QUERY_SEGMENTS, rng.uniform(*SCALE_RANGE, len(QUERY_SEGMENTS))))
 
 
 def batched_pa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -71,103 +110,192 @@ def batched_pa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.linalg.norm(aligned - t, axis=-1).mean(-1)
 
 
-def make_library(lib) -> Library:
-    return Library.from_motions([m for m, _ in lib], [f for _, f in lib])
+def mocap_motions() -> list[Motion3D]:
+    """The mocap windows (<= :data:`MOCAP_WINDOW` frames from frame 300 of each clip), cached as NPZ."""
+    path = CACHE / f"mocap_windows_{MOCAP_WINDOW}.npz"
+    if not path.is_file():
+        from benchmarks.mocap_data import load_clips
+
+        CACHE.mkdir(parents=True, exist_ok=True)
+        clips = load_clips()
+        arrays = {}
+        for name, m in clips.items():
+            start = 300 if m.n_frames > 300 + MOCAP_WINDOW else 0
+            arrays[f"{name}/xyz"] = m.xyz[start:start + MOCAP_WINDOW]
+            arrays[f"{name}/names"] = np.array(m.joint_names)
+            arrays[f"{name}/fps"] = np.array(m.fps)
+        np.savez(path, **arrays)
+    with np.load(path) as z:
+        names = sorted({k.split("/")[0] for k in z.files})
+        return [Motion3D(z[f"{n}/xyz"], tuple(str(j) for j in z[f"{n}/names"]), float(z[f"{n}/fps"]), n)
+                for n in names]
 
 
-def draw_queries(motions, n, noise, seed):
-    rng = np.random.default_rng(seed)
+def scene(name: str):
+    """``(library, motions, performer(m, rng) -> Motion3D of another body, frames(m) -> query frames)``."""
+    if name == "synthetic":
+        teach = performances(REFERENCE_BODY, 0)
+        lib = Library.from_motions([Motion3D(m.xyz[::2], m.joint_names, m.fps, m.name) for m in teach],
+                                   [np.arange(0, m.n_frames, 2) for m in teach])
+
+        def perform(m, rng):
+            return performances(body_proportions(1.75, other_scales(rng)), 0)[m]
+
+        return lib, teach, perform, lambda m: np.arange(0, teach[m].n_frames, 2)
+    motions = mocap_motions()
+    lib = Library.from_motions(motions)
+
+    def perform(m, rng):
+        src = motions[m]
+        return Motion3D(retarget(src.xyz, src.joint_names, other_scales(rng)), src.joint_names, src.fps, src.name)
+
+    return lib, motions, perform, lambda m: np.arange(motions[m].n_frames)
+
+
+def draw_camera(rng, target, distance: str):
+    (d0, d1), (h0, h1) = DISTANCES[distance]
+    return broadcast_camera(azimuth_deg=rng.uniform(0, 360), elevation_deg=rng.uniform(-10, 30),
+                            distance_m=rng.uniform(d0, d1), body_height_px=rng.uniform(h0, h1),
+                            target=target + rng.normal(0, 0.2, 3))
+
+
+def clicks_of(rng, motion: Motion3D, k: int, camera, noise=5.0, max_missing=2, swap_rate=0.05):
+    """``(Clicks, true rotation)`` of frame k's limb joints seen by ``camera``."""
+    idx = [motion.joint_names.index(j) for j in LIMB_JOINTS]
+    xy = camera.project(motion.xyz[k, idx])[0] + rng.normal(0, noise, (len(idx), 2))
+    w, h = camera.image_wh[0]
+    xy = np.clip(xy, -0.5, np.array([w, h]) - 0.51)
+    keep = np.sort(rng.permutation(len(idx))[: len(idx) - rng.integers(0, max_missing + 1)])
+    names = tuple(LIMB_JOINTS[i] for i in keep)
+    if rng.random() < swap_rate:
+        names = tuple(mirror_name(n) for n in names)
+    return Clicks(names, xy[keep], (int(w), int(h)), frame=k), np.asarray(camera.cam_from_world)[0, :, :3]
+
+
+def hips(motion, k):
+    return motion.xyz[k, [motion.joint_names.index("left_hip"), motion.joint_names.index("right_hip")]].mean(0)
+
+
+def frame_hit(motion: Motion3D, k: int, chosen: int) -> tuple[bool, bool]:
+    """``(strict, pose)``: chosen within +-1 of k; or its pose in the query's performance no farther from frame k's
+    than k's neighbours are (a still phase, a pose the motion passes twice)."""
+    if abs(chosen - k) <= 1:
+        return True, True
+    if not 0 <= chosen < motion.n_frames:
+        return False, False
+    d = lambda a: np.nanmean(np.linalg.norm(motion.xyz[a] - motion.xyz[k], axis=-1))  # noqa: E731
+    step = max(d(j) for j in (k - 1, k + 1) if 0 <= j < motion.n_frames)
+    return False, bool(d(chosen) <= step)
+
+
+def draw_queries(scene_name: str, distance: str, n: int):
+    library, motions, perform, frames = scene(scene_name)
+    rng = np.random.default_rng(zlib.crc32(f"{scene_name}:{distance}".encode()))
     out = []
     for _ in range(n):
         m = int(rng.integers(len(motions)))
-        k = int(rng.integers(0, (motions[m].n_frames - 1) // 2)) * 2 + 1
-        out.append((m, make_query(rng, motions[m], k, noise)))
-    return out
+        body = perform(m, rng)
+        k = int(rng.choice(frames(m)))
+        clicks, rotation = clicks_of(rng, body, k, draw_camera(rng, hips(body, k), distance))
+        out.append((m, body, k, clicks, rotation))
+    return library, out
 
 
-def evaluate(library, motions, queries, settings, index=None):
-    """Metrics of one mode over ``queries``. ``oracle_strict``: the share where the best library frame in 3D (the
-    oracle) is itself within +-1 frame: how often the pose alone tells the true frame apart (still phases and
-    poses a motion passes twice are where it does not)."""
-    hits, t0 = [], time.perf_counter()
-    for m, q in queries:
-        pa = batched_pa_mpjpe(library.xyz, q.truth)
-        o = int(np.argmin(pa))
-        oracle = (library.motion_names[library.motion_index[o]] == q.motion
-                  and abs(library.frame_index[o] - q.frame) <= 1)
+def limb_cols(library):
+    return [library.joint_names.index(j) for j in LIMB_JOINTS]
+
+
+def evaluate(library, queries, conf, index):
+    cols, rows = limb_cols(library), []
+    t0 = time.process_time()
+    for m, body, k, clicks, rotation in queries:
+        truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
         try:
-            r = match_clicks(library, Clicks(q.names, q.xy, q.image_wh), settings, index)
-        except InputError:                       # fewer than 3 usable parts for this mode: a miss
-            hits.append((False, False, False, np.nan, pa.min(), oracle, False))
+            r = match_clicks(library, clicks, conf, index if conf.index.use(len(library)) else None)
+        except InputError:
+            rows.append((False, False, False, np.nan, False, np.nan))
             continue
-        right = r.ok and r.motion == q.motion
-        strict, pose = frame_hit(motions[m], q.frame, r.teaching_frame) if right else (False, False)
-        err = batched_pa_mpjpe(r.joints3d[None], q.truth)[0] if r.ok else np.nan
-        turn = rotation_angle_deg(r.camera.R, q.rotation) if r.ok else 180.0
-        hits.append((right, strict, pose, err, pa.min(), oracle, turn <= CAMERA_OK_DEG))
-    ms = 1000 * (time.perf_counter() - t0) / len(queries)
-    h = np.array(hits, float)
-    return {"right": h[:, 0].mean(), "strict": h[:, 1].mean(), "pose": h[:, 2].mean(),
-            "pa": 1000 * np.nanmean(h[:, 3]), "oracle": 1000 * np.nanmean(h[:, 4]), "oracle_strict": h[:, 5].mean(),
-            "camera": h[:, 6].mean(), "identifiable": h[h[:, 5] > 0, 1].mean() if (h[:, 5] > 0).any() else np.nan,
-            "ms": ms}
+        right = r.ok and r.motion == body.name
+        strict, pose = frame_hit(body, k, r.teaching_frame) if right else (False, False)
+        err = batched_pa_mpjpe(r.joints3d[None][:, cols], truth)[0] if r.ok else np.nan
+        turn = rotation_angle_deg(r.camera.R, rotation) if r.ok else 180.0
+        rows.append((right, strict, pose, err, turn <= CAMERA_OK_DEG, turn))
+    ms = 1000 * (time.process_time() - t0) / len(queries)
+    h = np.array(rows, float)
+    return {"right": h[:, 0].mean(), "strict": h[:, 1].mean(), "pose": h[:, 2].mean(), "pa": 1000 * np.nanmean(h[:, 3]),
+            "camera": h[:, 4].mean(), "turn": np.nanmedian(h[:, 5]), "ms": ms}
 
 
-def accuracy_table(n_queries: int, modes: dict) -> list[str]:
-    lib, scenarios = held_out_scene(0)
-    library = make_library(lib)
-    lines = [f"library: {len(library)} frames of {list(library.motion_names)} (even frames); {n_queries} queries "
-             "per row", "",
-             "| scenario | mode | σ px | right motion | ±1 frame | ±1 (pose) | oracle ±1 | ±1 where oracle ±1 "
-             "| PA-MPJPE mm | oracle mm | camera ≤ 15° | ms/query |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for scenario, motions in scenarios.items():
-        for name, settings in modes.items():
-            noises = NOISE_ALL if name in ("paper (4 line 3tap)", "default") else (5.0,)
-            for noise in noises:
-                queries = draw_queries(motions, n_queries, noise, seed=zlib.crc32(f"{scenario}:{noise}".encode()))
-                r = evaluate(library, motions, queries, settings)
-                lines.append(f"| {scenario} | {name} | {noise:g} | {100 * r['right']:.1f} % "
-                             f"| {100 * r['strict']:.1f} % "
-                             f"| {100 * r['pose']:.1f} % | {100 * r['oracle_strict']:.1f} % "
-                             f"| {100 * r['identifiable']:.1f} % | {r['pa']:.1f} "
-                             f"| {r['oracle']:.1f} | {100 * r['camera']:.1f} % | {r['ms']:.1f} |")
+def oracle_and_recall(library, queries, index):
+    """Oracle PA-MPJPE (mm, limb joints) and the index's recall: the exact search's choice among its candidates."""
+    cols, errs, recall = limb_cols(library), [], []
+    for m, body, k, clicks, rotation in queries:
+        truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
+        errs.append(np.nanmin(batched_pa_mpjpe(library.xyz[:, cols], truth)))
+        exact = score_frames(library, clicks, DEFAULT, None)
+        best = int(np.argmin(exact.ranked))
+        cand = index.candidates(readings(clicks, DEFAULT), DEFAULT.index.candidates)
+        recall.append(best in cand)
+    return 1000 * float(np.mean(errs)), float(np.mean(recall))
+
+
+def accuracy_table(n_queries: int) -> list[str]:
+    lines = ["| scene | camera | mode | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | camera ≤ 5° "
+             "| median camera error ° | index recall | ms/query |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for scene_name in ("synthetic", "mocap"):
+        for distance in DISTANCES:
+            library, queries = draw_queries(scene_name, distance, n_queries)
+            index = CoarseIndex.build(library)
+            oracle, recall = oracle_and_recall(library, queries, index)
+            for name, conf in MODES.items():
+                r = evaluate(library, queries, conf, index)
+                used = f"{100 * recall:.1f} %" if conf.index.use(len(library)) else "(off)"
+                lines.append(f"| {scene_name} ({len(library)} rows) | {distance} | {name} | {100 * r['right']:.1f} % "
+                             f"| {100 * r['strict']:.1f} % | {100 * r['pose']:.1f} % | {r['pa']:.1f} | {oracle:.1f} "
+                             f"| {100 * r['camera']:.1f} % | {r['turn']:.1f} | {used} | {r['ms']:.0f} |")
                 print(lines[-1], flush=True)
     return lines
 
 
 def clip_table(n_clips: int) -> list[str]:
-    """Clips of 6 annotated frames 2 or 4 apart, filmed by one camera (σ 5 px, 0-2 missing clicks): frame by frame
-    (3-tap) vs the clip's frames jointly (viterbi), for both scenarios."""
-    lib, scenarios = held_out_scene(0)
-    library = make_library(lib)
-    lines = ["", "| clips (6 frames, one camera, σ 5 px) | frames apart | scenario | right motion | ±1 frame "
-             "| ±1 (pose) |", "|---|---|---|---|---|---|"]
-    modes = (("default 3tap", DEFAULT), ("default viterbi", DEFAULT.model_copy(update={"smoothing": "viterbi"})))
-    for gap in (2, 4):
-        for scenario, motions in scenarios.items():
-            for name, settings in modes:
-                tally, n = np.zeros(3), 0
-                sub = np.random.default_rng(zlib.crc32(f"clips:{scenario}:{gap}".encode()))
+    """Clips of 6 frames 2 apart, one camera, σ 5 px, another body: frame by frame (3-tap) vs jointly (the
+    default for frames sharing a clip id)."""
+    lines = ["", "| clips (6 frames 2 apart, one camera, σ 5 px) | scene | camera | right motion | ±1 frame "
+             "| ±1 (pose) | ms/clip |", "|---|---|---|---|---|---|---|"]
+    modes = (("frame by frame (3tap)", DEFAULT.model_copy(update={"smoothing": "3tap"}), ""),
+             ("jointly (default: a clip id)", DEFAULT, "clip"))
+    from match.clip import match_clip
+
+    for scene_name in ("synthetic", "mocap"):
+        library, motions, perform, frames = scene(scene_name)
+        index = CoarseIndex.build(library)
+        for distance in DISTANCES:
+            for name, conf, clip in modes:
+                rng = np.random.default_rng(zlib.crc32(f"clips:{scene_name}:{distance}".encode()))
+                tally, n, t0 = np.zeros(3), 0, time.process_time()
                 for _ in range(n_clips):
-                    m = int(sub.integers(len(motions)))
-                    start = int(sub.integers(0, (motions[m].n_frames - 6 * gap - 2) // 2)) * 2 + 1
-                    hips = motions[m].xyz[start][[COCO17.index("left_hip"), COCO17.index("right_hip")]].mean(0)
-                    camera = random_camera(sub, hips)
-                    qs = [make_query(sub, motions[m], start + gap * i, 5.0, swap_rate=0.0, camera=camera)
-                          for i in range(6)]
+                    m = int(rng.integers(len(motions)))
+                    body = perform(m, rng)
+                    f = frames(m)
+                    step = int(f[1] - f[0]) * 2
+                    start = int(rng.integers(f[0], f[-1] - 6 * step))
+                    start -= (start - f[0]) % (f[1] - f[0])
+                    camera = draw_camera(rng, hips(body, start), distance)
+                    qs = [clicks_of(rng, body, start + step * i, camera, swap_rate=0.0)[0] for i in range(6)]
                     try:
-                        res = match_clip(library, [Clicks(q.names, q.xy, q.image_wh, frame=q.frame) for q in qs],
-                                         60.0, settings)
+                        res = match_clip(library, qs, body.fps, conf, index if conf.index.use(len(library)) else None,
+                                         clip)
                     except InputError:
-                        res = [None] * len(qs)
+                        res = [None] * 6
                     for q, r in zip(qs, res):
-                        right = r is not None and r.motion == q.motion
-                        s, p = frame_hit(motions[m], q.frame, r.teaching_frame) if right else (False, False)
+                        right = r is not None and r.motion == body.name
+                        s, p = frame_hit(body, q.frame, r.teaching_frame) if right else (False, False)
                         tally += (right, s, p)
                         n += 1
                 t = 100 * tally / n
-                lines.append(f"| {name} | {gap} | {scenario} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % |")
+                ms = 1000 * (time.process_time() - t0) / n_clips
+                lines.append(f"| {name} | {scene_name} | {distance} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % "
+                             f"| {ms:.0f} |")
                 print(lines[-1], flush=True)
     return lines
 
@@ -210,64 +338,131 @@ def scipy_loop(library: Library, clicks: Clicks) -> int:
     return int(np.argmin(costs))
 
 
-def speed_table(n_queries: int, big: int) -> list[str]:
-    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB |",
-             "|---|---|---|---|---|---|"]
-    rng = np.random.default_rng(3)
-    for n_frames in (1000, big):
-        library = big_library(n_frames)
-        t0 = time.perf_counter()
-        tracemalloc.start()
-        index = prepare_index(library, DEFAULT)
-        peak = tracemalloc.get_traced_memory()[1] / 1e6
-        tracemalloc.stop()
-        build_s = time.perf_counter() - t0
-        rows = rng.integers(0, n_frames, n_queries)
-        queries = [make_query(rng, _as_motion(library), int(k), 5.0, swap_rate=0.0) for k in rows]
-        clicks = [Clicks(q.names, q.xy, q.image_wh) for q in queries]
-        match_clicks(library, clicks[0], DEFAULT, index)              # warm-up
-        t0 = time.perf_counter()
-        found = [match_clicks(library, c, DEFAULT, index).library_index for c in clicks]
-        ours = 1000 * (time.perf_counter() - t0) / n_queries
-        # The big library repeats every pose in turned copies, so the queried row itself is one of many right answers:
-        # count the chosen pose when it matches the queried one (PA-MPJPE under 10 mm; copies differ by ~2 mm noise).
-        hit = np.mean([batched_pa_mpjpe(library.xyz[[f]], library.xyz[k])[0] < 0.010 for f, k in zip(found, rows)])
-        lines.append(f"| {n_frames} | default (index, {DEFAULT.index.candidates} candidates; queried pose found in "
-                     f"{100 * hit:.0f} %) | {ours:.1f} | | {build_s:.1f} | {index.nbytes / 1e6:.0f} "
-                     f"(peak build {peak:.0f}) |")
-        print(lines[-1], flush=True)
-        if n_frames == 1000:
-            t0 = time.perf_counter()
-            for c in clicks[:5]:
-                match_clicks(library, c, DEFAULT)
-            full = 1000 * (time.perf_counter() - t0) / 5
-            t0 = time.perf_counter()
-            for c in clicks[:2]:
-                scipy_loop(library, c)
-            base = 1000 * (time.perf_counter() - t0) / 2
-            lines.append(f"| 1000 | default without index (every frame, 2 readings x 2 starts) | {full:.1f} | "
-                         f"{base / full:.0f}x | | |")
-            lines.append(f"| 1000 | scipy least_squares loop (1 reading, 1 start) | {base:.0f} | 1x | | |")
-            lines.append(f"| 1000 | default with index: speed-up over the scipy loop | | {base / ours:.0f}x | | |")
-            print("\n".join(lines[-3:]), flush=True)
-    return lines
-
-
 def _as_motion(library: Library):
     from triangulate.motion import Motion3D
 
     return Motion3D(library.xyz, library.joint_names, 60.0, library.motion_names[0])
 
 
+def bodies_library(n_motions=10, frames=100, bodies=100, seed=0):
+    """``n_motions`` mocap excerpts of ``frames`` frames, each performed by ``bodies`` retargeted bodies (motion
+    ``<excerpt>_b<i>``), limb joints only: every pose recurs ``bodies`` times with small differences."""
+    rng = np.random.default_rng(seed)
+    src = mocap_motions()
+    excerpts = []
+    for m in src:
+        for a in range(0, m.n_frames - frames + 1, frames * 3):
+            excerpts.append(Motion3D(m.xyz[a:a + frames], m.joint_names, m.fps, f"{m.name}@{a}"))
+    excerpts = excerpts[:n_motions]
+    xyz, names = [], []
+    for e in excerpts:
+        cols = [e.joint_names.index(j) for j in LIMB_JOINTS]
+        for b in range(bodies):
+            xyz.append(retarget(e.xyz, e.joint_names, other_scales(rng))[:, cols])
+            names.append(f"{e.name}_b{b:03d}")
+    n = len(names)
+    return (Library(np.concatenate(xyz), LIMB_JOINTS, tuple(names), np.repeat(np.arange(n), frames),
+                    np.tile(np.arange(frames), n), np.full(n, excerpts[0].fps)), excerpts)
+
+
+def _timed(library, clicks, conf, index):
+    t0 = time.process_time()
+    found = [match_clicks(library, c, conf, index) for c in clicks]
+    return found, 1000 * (time.process_time() - t0) / len(clicks)
+
+
+def crossover_lines(n_queries: int) -> list[str]:
+    lines = ["", "| library rows | every row (index off) ms | index ms | off / index | index finds the exact "
+             "choice |", "|---|---|---|---|---|"]
+    library, queries = draw_queries("mocap", "far", n_queries)
+    off, on = DEFAULT.model_copy(update={"index.mode": "off"}), DEFAULT.model_copy(update={"index.mode": "on"})
+    for n in (100, 200, 400, 800, 2324):
+        rows = np.unique(np.linspace(0, len(library) - 1, n).astype(int))
+        sub = Library(library.xyz[rows], library.joint_names, library.motion_names, library.motion_index[rows],
+                      library.frame_index[rows], library.fps)
+        index = CoarseIndex.build(sub)
+        clicks = [q[3] for q in queries]
+        exact, t_off = _timed(sub, clicks, off, None)
+        via, t_on = _timed(sub, clicks, on, index)
+        same = np.mean([a.library_index == b.library_index for a, b in zip(exact, via)])
+        lines.append(f"| {len(sub)} | {t_off:.0f} | {t_on:.0f} | {t_off / t_on:.1f}x | {100 * same:.0f} % |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def speed_table(n_queries: int, big: int) -> list[str]:
+    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB | right answer |",
+             "|---|---|---|---|---|---|---|"]
+    rng = np.random.default_rng(3)
+    for n_frames in (1000, big):
+        library = big_library(n_frames)
+        t0 = time.process_time()
+        tracemalloc.start()
+        index = CoarseIndex.build(library) if DEFAULT.index.use(n_frames) else None
+        peak = tracemalloc.get_traced_memory()[1] / 1e6
+        tracemalloc.stop()
+        build_s = time.process_time() - t0
+        ks = rng.integers(0, n_frames, n_queries)
+        motion = _as_motion(library)
+        clicks = [clicks_of(rng, motion, int(k), draw_camera(rng, hips(motion, int(k)), "far"), swap_rate=0)[0]
+                  for k in ks]
+        match_clicks(library, clicks[0], DEFAULT, index)              # warm-up
+        found, ours = _timed(library, clicks, DEFAULT, index)
+        # every pose recurs in turned copies: the queried pose counts when found (PA-MPJPE < 10 mm)
+        hit = np.mean([batched_pa_mpjpe(library.xyz[[f.library_index]], library.xyz[k])[0] < 0.010
+                       for f, k in zip(found, ks)])
+        mb = f"{index.nbytes / 1e6:.0f} (peak build {peak:.0f})" if index is not None else "-"
+        lines.append(f"| {n_frames} | default ({'index' if index is not None else 'every row'}) | {ours:.1f} | "
+                     f"| {build_s:.1f} | {mb} | {100 * hit:.0f} % |")
+        print(lines[-1], flush=True)
+        if n_frames == 1000:
+            t0 = time.process_time()
+            for c in clicks[:2]:
+                scipy_loop(library, c)
+            base = 1000 * (time.process_time() - t0) / 2
+            lines.append(f"| 1000 | scipy least_squares loop (1 reading, 1 start) | {base:.0f} | {base / ours:.0f}x "
+                         "slower | | | |")
+            print(lines[-1], flush=True)
+    library, excerpts = bodies_library()
+    t0 = time.process_time()
+    index = CoarseIndex.build(library)
+    build_s = time.process_time() - t0
+    qrng = np.random.default_rng(5)
+    queries = []
+    for _ in range(n_queries):
+        e = excerpts[int(qrng.integers(len(excerpts)))]
+        body = Motion3D(retarget(e.xyz, e.joint_names, other_scales(qrng)), e.joint_names, e.fps, e.name)
+        k = int(qrng.integers(1, e.n_frames - 1))
+        queries.append((body, k, clicks_of(qrng, body, k, draw_camera(qrng, hips(body, k), "far"))[0]))
+    match_clicks(library, queries[0][2], DEFAULT, index)
+    found, ours = _timed(library, [q[2] for q in queries], DEFAULT, index)
+    right = np.mean([r.motion.rsplit("_b", 1)[0] == b.name and abs(r.teaching_frame - k) <= 1
+                     for r, (b, k, _) in zip(found, queries)])
+    exact = [int(np.argmin(score_frames(library, q[2], DEFAULT.model_copy(update={"smoothing": "3tap"})).ranked))
+             for q in queries[:3]]
+    recall = np.mean([e in index.candidates(readings(q[2], DEFAULT), DEFAULT.index.candidates)
+                      for e, q in zip(exact, queries)])
+    lines.append(f"| {len(library)} ({len(excerpts)} mocap motions x 100 bodies) | default (index) | {ours:.1f} | "
+                 f"| {build_s:.1f} | {index.nbytes / 1e6:.0f} | {100 * right:.0f} % right motion and ±1 frame; "
+                 f"exact choice among the candidates {100 * recall:.0f} % (of {len(exact)}) |")
+    print(lines[-1], flush=True)
+    return lines
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer queries and a 20 000-frame big library")
     parser.add_argument("--queries", type=int, help="queries per table row (default 60, quick 20)")
+    parser.add_argument("--only", choices=("accuracy", "clips", "crossover", "speed"), help="one table")
     args = parser.parse_args(argv)
     n = args.queries or (20 if args.quick else 60)
-    lines = accuracy_table(n, MODES)
-    lines += clip_table(8 if args.quick else 20)
-    lines += speed_table(5 if args.quick else 10, 20_000 if args.quick else 100_000)
+    tables = {"accuracy": lambda: accuracy_table(n), "clips": lambda: clip_table(8 if args.quick else 20),
+              "crossover": lambda: crossover_lines(5 if args.quick else 10),
+              "speed": lambda: speed_table(5 if args.quick else 10, 20_000 if args.quick else 100_000)}
+    lines = []
+    for name, table in tables.items():
+        if args.only in (None, name):
+            lines += table()
     print("\n".join(lines))
     return 0
 

@@ -244,9 +244,10 @@ def test_click_save_reload_match(page, tmp_path):
     assert driver.execute_script("return mitori.view.s") > 1.0      # the whole frame is 0.55
     shoot(driver, tmp_path, "annotate_matched")
 
-    # The default 3-tap smoothing: the curve minimised is the score's 3-tap mean, drawn over the grey score,
-    # and the chosen row is its minimum (where the score's own minimum need not be).
-    server.app.match_config = MatchConfig()
+    # 3-tap smoothing (the default for frames without a clip id; these share one, which by default matches them
+    # jointly): the curve minimised is the score's 3-tap mean, drawn over the grey score, and the chosen row is
+    # its minimum (where the score's own minimum need not be).
+    server.app.match_config = MatchConfig(smoothing="3tap")
     key(driver, "m")
     wait(driver, "mitori.matches === 2", timeout=30)
     wait(driver, "mitoriResults.drawn && mitoriResults.drawn.curves.length === 2")
