@@ -47,3 +47,39 @@ class ShapeError(ValueError):
 
     def __init__(self, name: str, expected: str, got: tuple[int, ...]):
         super().__init__(f"{name}: expected shape {expected}, got {tuple(got)}")
+
+
+_NO_SPACE, _TOO_LARGE = "no space left on device", "file too large (the file-size limit, ulimit -f?)"
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line (HDF5 and some parsers put newlines in their messages)."""
+    return " ".join(str(text).split())
+
+
+def os_failure(exc: BaseException) -> str | None:
+    """One line for a failure of the file system or of HDF5 (which raises RuntimeError or OSError carrying the
+    C library's errno in its text), naming the file where known; None for a RuntimeError that is not one."""
+    reason = os_reason(exc)
+    where = f"{exc.filename}: " if isinstance(exc, OSError) and exc.filename else ""
+    return None if reason is None else where + reason
+
+
+def os_reason(exc: BaseException) -> str | None:
+    """:func:`os_failure` without the file name."""
+    text = str(exc)
+    errno_ = getattr(exc, "errno", None)
+    if errno_ == 28 or "errno = 28" in text or "No space left" in text:
+        return _NO_SPACE
+    if errno_ == 27 or "errno = 27" in text or "File too large" in text:
+        return _TOO_LARGE
+    if isinstance(exc, OSError):
+        return exc.strerror if exc.strerror else one_line(text)[:300]
+    if "HDF5" in text or "errno =" in text or "H5" in text or "Unable to" in text:
+        return f"HDF5 error: {one_line(text)[:300]}"
+    return None
+
+
+def disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` says the disk is full or the file-size limit was reached."""
+    return os_reason(exc) in (_NO_SPACE, _TOO_LARGE)

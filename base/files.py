@@ -10,7 +10,7 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from base.errors import InputError
+from base.errors import InputError, os_reason
 
 
 class AtomicFile:
@@ -18,10 +18,13 @@ class AtomicFile:
 
     The rename is atomic on POSIX, so a reader (or an interrupted run) sees either the old file or the new
     one, never a half-written file; readers that already opened the old file keep reading it undisturbed.
+    ``path`` is resolved first (:func:`base.outputs.resolve_output`): a symlink's target is replaced, the link kept.
     """
 
     def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
+        from base.outputs import resolve_output
+
+        self.path = resolve_output(path)          # through symlinks; refuses devices, folders, hard-linked files
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
@@ -40,13 +43,25 @@ class AtomicFile:
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; on success rename it over ``path``, on failure delete it."""
+    """Yield a temporary path beside ``path``; on success rename it over ``path``, on failure delete it.
+
+    Raises:
+        InputError: the write failed in the file system (no space left, the file-size limit), naming ``path``.
+    """
     atomic = AtomicFile(path)
     try:
         yield atomic.tmp
         atomic.commit()
+    except (OSError, RuntimeError) as exc:  # a full disk, a size limit (h5py raises RuntimeError): name the file
+        raise write_failure(exc, atomic.path) from exc
     finally:
         atomic.abort()
+
+
+def write_failure(exc: BaseException, path: Path) -> BaseException:
+    """An InputError naming ``path`` for a failed write (``exc`` itself when it is not a file-system failure)."""
+    reason = os_reason(exc)
+    return exc if reason is None else InputError(f"could not write it: {reason} (nothing was changed)", path)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

@@ -2,18 +2,23 @@
 
 Each command is a module of :mod:`mitori.commands` with ``add_parser(subparsers)`` and ``run(args) -> int``,
 so later commands slot in by adding a module to ``COMMANDS``. Errors become one line on stderr and an exit
-code: 2 for usage and config errors, 1 for input and processing errors. A traceback is a bug.
+code: 2 for usage and config errors, 1 for input and processing errors (a full disk, a file-size limit,
+memory, nesting too deep, numbers too large); 130 after Ctrl+C and 143 after SIGTERM, both of which unwind
+through the clean-up of temporary files. An unanticipated exception is an "internal error" line with a hint to
+rerun with -v, which logs its traceback. A traceback on stderr is a bug.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import signal
 import sys
 import threading
 
-from base.errors import MitoriError
+from base import interrupts
+from base.errors import EXIT_INPUT, MitoriError, one_line, os_failure
 from mitori import __version__
 from mitori.commands import COMMANDS
 
@@ -37,32 +42,76 @@ def _configure_logging(verbosity: int) -> None:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
 
-def _fail(exc: Exception, code: int) -> int:
+def _fail(exc: BaseException, code: int, text: str | None = None) -> int:
     logging.getLogger("mitori").debug("details of the error below", exc_info=exc)
-    text = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc)
-    print(f"mitori: error: {text}", file=sys.stderr)
+    text = text or (f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc))
+    print(f"mitori: error: {one_line(text)}", file=sys.stderr)
     return code
 
 
-def _interruptible() -> None:
-    """Make Ctrl+C (SIGINT) raise KeyboardInterrupt even when the process inherited it ignored: a shell starts
-    background jobs with SIGINT ignored, and Python then leaves it so, which made `mitori annotate` unstoppable."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+def _internal(exc: BaseException) -> int:
+    """An exception nobody anticipated: a bug, said as one line; the traceback with -v."""
+    logging.getLogger("mitori").info("traceback of the internal error", exc_info=exc)
+    where = f" ({exc.filename})" if isinstance(exc, OSError) and exc.filename else ""
+    text = f"internal error: {type(exc).__name__}: {exc}{where}"
+    return _fail(exc, EXIT_INPUT, f"{text[:300]} (a bug in mitori; rerun with -v for the traceback and report it)")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code."""
-    _interruptible()
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _configure_logging(args.verbose)
+def _on_signal(signum, frame):
+    """Ctrl+C and SIGTERM alike: record it (:mod:`base.interrupts`), then unwind through every ``finally``, so
+    temporary files go and a teaching set stays as it was."""
+    interrupts.note(signum)
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interruptible():
+    """SIGINT and SIGTERM raise KeyboardInterrupt for the duration (the previous handlers restored after).
+
+    Even when the process inherited SIGINT ignored: a shell starts background jobs with SIGINT ignored, and
+    Python then leaves it so, which made `mitori annotate` unstoppable. SIGTERM (``kill``, a scheduler ending a
+    job) would otherwise end the process at once, skipping the clean-up of temporary files and workers."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+
+
+def _dispatch(args) -> int:
+    """Run the command; every failure becomes one line on stderr and an exit code."""
     try:
         return int(args.run(args) or 0)
     except MitoriError as exc:
         return _fail(exc, exc.exit_code)
-    except (OSError, ValueError) as exc:  # bad input (stages raise ValueError) or the file system: exit 1
-        return _fail(exc, 1)
+    except MemoryError as exc:
+        return _fail(exc, EXIT_INPUT, "out of memory: an input asks for more than this machine has (a huge frame "
+                                      "number, array or file?)")
+    except RecursionError as exc:
+        return _fail(exc, EXIT_INPUT, "an input is nested too deeply to read")
+    except OverflowError as exc:
+        return _fail(exc, EXIT_INPUT, f"a number in the input is too large ({exc})")
+    except (OSError, RuntimeError) as exc:  # the file system, or h5py/HDF5 (RuntimeError on a full disk)
+        text = os_failure(exc)
+        return _internal(exc) if text is None else _fail(exc, EXIT_INPUT, text)
+    except ValueError as exc:  # bad input: stages raise ValueError
+        return _fail(exc, EXIT_INPUT)
     except KeyboardInterrupt:
-        print("mitori: interrupted", file=sys.stderr)
-        return 130
+        signum = interrupts.last_signal()
+        print("mitori: interrupted" + (" (SIGTERM)" if signum == signal.SIGTERM else ""), file=sys.stderr)
+        return 128 + int(signum)
+    except Exception as exc:  # noqa: BLE001 - the one place every unanticipated failure is turned into a line
+        return _internal(exc)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code."""
+    with _interruptible():
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        _configure_logging(args.verbose)
+        return _dispatch(args)

@@ -32,10 +32,13 @@ import h5py
 import numpy as np
 from filelock import FileLock, Timeout
 
+from base import interrupts
 from base.config import NAME_PATTERN
-from base.errors import InputError, NotFoundError
-from base.files import AtomicFile, package_version
+from base.errors import InputError, NotFoundError, disk_full
+from base.files import AtomicFile, package_version, write_failure
+from base.outputs import resolve_output
 from teaching.library import Library, union_joints
+from teaching.structure import check_structure
 from triangulate.motion import Motion3D
 
 log = logging.getLogger(__name__)
@@ -67,42 +70,71 @@ def check_motion_name(name: str) -> str:
     return name
 
 
-def open_existing(path: Path) -> h5py.File:
-    """Open and validate an existing teaching set for reading.
+def open_existing(path: Path, shown: Path | None = None) -> h5py.File:
+    """Open and validate an existing teaching set for reading (``shown``: the name for messages, default ``path``).
 
     Raises:
         FileNotFoundError: no such file.
         InputError: not HDF5, truncated or corrupt, not a teaching set, or another schema version.
     """
+    shown = path if shown is None else shown
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: teaching set not found")
+        raise FileNotFoundError(f"{shown}: teaching set not found")
     try:
         h5 = h5py.File(path, "r")
-    except OSError as exc:
-        raise InputError(f"not a readable HDF5 file (truncated or corrupt?): {exc}", path) from None
-    schema, version = h5.attrs.get("schema"), h5.attrs.get("schema_version")
-    problem = ("not a mitori teaching set (no 'schema' attribute or /motions group)"
-               if schema != SCHEMA or "motions" not in h5 else
-               f"schema version {version} is not supported (this mitori reads versions "
-               f"{', '.join(map(str, READABLE_VERSIONS))})" if version not in READABLE_VERSIONS else None)
-    if problem:
+    except (OSError, RuntimeError) as exc:
+        raise InputError(f"not a readable HDF5 file (truncated or corrupt?): {exc}", shown) from None
+    try:
+        problem = _schema_problem(h5)
+        if problem:
+            raise InputError(problem, shown)
+        check_structure(h5, shown)
+    except BaseException:
         h5.close()
-        raise InputError(problem, path)
+        raise
     return h5
 
 
-class _WriterLock:
-    """An exclusive lock file beside ``path`` (``filelock``: flock on POSIX, msvcrt on Windows, released by the OS
-    when a writer dies); taking it also clears the temporary files a killed writer left."""
+def _schema_problem(h5: h5py.File) -> str | None:
+    """Why the root of ``h5`` is not a teaching set of a readable version, or None."""
+    try:
+        schema, version = h5.attrs.get("schema"), np.asarray(h5.attrs.get("schema_version"))
+    except (OSError, RuntimeError, TypeError) as exc:
+        return f"unreadable root attributes ({exc})"
+    if isinstance(schema, bytes):
+        schema = schema.decode("utf-8", "replace")
+    if schema != SCHEMA or "motions" not in h5:
+        return "not a mitori teaching set (no 'schema' attribute or /motions group)"
+    if version.shape != () or version.dtype.kind not in "iu" or int(version) not in READABLE_VERSIONS:
+        return (f"schema version {version.tolist()} is not supported (this mitori reads versions "
+                f"{', '.join(map(str, READABLE_VERSIONS))})")
+    return None
 
-    def __init__(self, path: Path):
+
+#: How long a writer waits for another writer of the same set to finish before giving up, seconds.
+LOCK_WAIT_S = 30.0
+
+
+class _WriterLock:
+    """An exclusive lock file beside the resolved ``path`` (``filelock``: flock on POSIX, msvcrt on Windows,
+    released by the OS when a writer dies), so a writer through a symlink and one through the real name exclude
+    each other. A second writer waits up to :data:`LOCK_WAIT_S` for the first; taking the lock also clears the
+    temporary files a killed writer left, saying so."""
+
+    def __init__(self, path: Path, shown: Path):
         self.lock = FileLock(path.parent / f".{path.name}.lock", timeout=0)
         try:
-            self.lock.acquire()
+            self.lock.acquire(timeout=0)
         except Timeout:
-            raise InputError("another process is writing this teaching set; try again when it is done",
-                             path) from None
-        for stale in path.parent.glob(f".{path.name}.*.tmp"):
+            log.warning("%s: another process is writing this teaching set; waiting up to %g s", shown, LOCK_WAIT_S)
+            try:
+                self.lock.acquire(timeout=LOCK_WAIT_S)
+            except Timeout:
+                raise InputError(f"another process has been writing this teaching set for over {LOCK_WAIT_S:g} s; "
+                                 "try again when it is done", shown) from None
+        for stale in sorted(path.parent.glob(f".{path.name}.*.tmp")):
+            log.warning("%s: an earlier writer was interrupted (killed?); removed its temporary file %s (the set "
+                        "itself is the last complete version)", shown, stale.name)
             stale.unlink(missing_ok=True)  # we hold the lock, so no live writer owns it
 
     def release(self) -> None:
@@ -132,23 +164,25 @@ class TeachingSet:
         if mode == "r":
             self._h5 = open_existing(self.path)
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = _WriterLock(self.path)
+        real = resolve_output(self.path)        # the real file behind a symlink; devices and hard links refused
+        real.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = _WriterLock(real, self.path)
+        self._interrupts = interrupts.count()
         try:
-            self._atomic = AtomicFile(self.path)
-            self._h5 = self._start_write(self.path if mode == "a" else None, self._atomic.tmp)
+            self._atomic = AtomicFile(real)
+            self._h5 = self._start_write(real if mode == "a" else None, self._atomic.tmp, self.path)
         except BaseException:
             self._abort()
             raise
 
     @staticmethod
-    def _start_write(path: Path | None, tmp: Path) -> h5py.File:
+    def _start_write(path: Path | None, tmp: Path, shown: Path) -> h5py.File:
         """A new set at ``tmp`` holding a copy of every motion of ``path`` (when given and present)."""
         h5 = h5py.File(tmp, "w")
         h5.attrs.update(schema=SCHEMA, schema_version=SCHEMA_VERSION, mitori_version=package_version())
         h5.create_group("motions")
         if path is not None and path.exists():
-            with open_existing(path) as src:
+            with open_existing(path, shown) as src:
                 for name in src["motions"]:
                     src.copy(src["motions"][name], h5["motions"], name=name)
         return h5
@@ -157,12 +191,21 @@ class TeachingSet:
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        self.close(commit=exc_type is None)
+        try:
+            self.close(commit=exc_type is None)
+        except (OSError, RuntimeError) as failure:   # a full disk while committing: the old file stays
+            raise write_failure(failure, self.path) from failure
+        if isinstance(exc, (OSError, RuntimeError)) and self.mode != "r" and disk_full(exc):
+            raise write_failure(exc, self.path) from exc
 
     def _abort(self) -> None:
-        if self._h5 is not None:
-            self._h5.close()
-            self._h5 = None
+        h5, self._h5 = self._h5, None
+        if h5 is not None:
+            try:
+                h5.close()
+            except (OSError, RuntimeError):  # a full disk fails the close too; the temporary file goes anyway
+                if self._atomic is None:
+                    raise
         if self._atomic is not None:
             self._atomic.abort()
         if self._lock is not None:
@@ -173,20 +216,28 @@ class TeachingSet:
         """Close the file; when writing, ``commit`` renames the new file over the old one."""
         if self._h5 is None:
             return
-        if self._atomic is not None and commit:
-            if self._removed:
-                self._repack()
-            self._h5.close()
-            self._h5 = None
-            self._atomic.commit()
-        self._abort()
+        try:
+            if self._atomic is not None and commit:
+                if interrupts.since(self._interrupts):  # an interrupt lost in library code must not commit
+                    raise KeyboardInterrupt
+                if self._removed:
+                    self._repack()
+                h5, self._h5 = self._h5, None
+                h5.close()                           # may fail on a full disk: nothing is committed then
+                self._atomic.commit()
+        finally:
+            self._abort()
 
     def _repack(self) -> None:
         """Copy the working file into a fresh one: HDF5 never gives back the space of deleted groups."""
-        fresh = AtomicFile(self.path)
-        with h5py.File(fresh.tmp, "w") as out:
-            out.attrs.update(self._h5.attrs)
-            self._h5.copy(self._h5["motions"], out, name="motions")
+        fresh = AtomicFile(self._atomic.path)
+        try:
+            with h5py.File(fresh.tmp, "w") as out:
+                out.attrs.update(self._h5.attrs)
+                self._h5.copy(self._h5["motions"], out, name="motions")
+        except BaseException:
+            fresh.abort()
+            raise
         self._h5.close()
         os.replace(fresh.tmp, self._atomic.tmp)
         self._h5 = h5py.File(self._atomic.tmp, "r+")

@@ -61,8 +61,11 @@ def run(args: argparse.Namespace) -> int:
         from mitori.web.proposals import Proposer
 
         proposer = Proposer()
-    clip = open_clip(args.clip, args.fps)
+    from base.outputs import check_outputs
+
     output = args.output or default_output(args.clip)
+    check_outputs([args.clip, args.teaching, args.config], [output])   # the annotation file is edited in place
+    clip = open_clip(args.clip, args.fps)
     store = AnnotationStore(output, clip.size_wh, clip.frame_count, clip.fps,
                             clip.image_path if clip.kind != "video" else None)
     library = load_library(args.teaching) if args.teaching else None

@@ -72,9 +72,13 @@ def parse_cameras(items: list[str]) -> dict[str, list[str]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from base.outputs import check_outputs
     from capture.calibration import run as calibrate_run
     from mitori.config import load_config
 
+    sources = args.images if args.kind == "intrinsics" else [
+        p for paths in parse_cameras(args.cameras).values() for p in paths] + [args.intrinsics]
+    check_outputs([args.config, *sources], [args.output], folders=[args.report])
     config = load_config(args.config, board_overrides(args.board) + args.overrides)
     if args.kind == "intrinsics":
         path = calibrate_run.main_intrinsics(config.calibrate, args.images, args.output, args.name, args.report)

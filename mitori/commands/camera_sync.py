@@ -54,10 +54,13 @@ def frame_rates(values: list[str] | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from base.outputs import check_outputs
+    from mitori.commands.common import source_paths
     from triangulate.config import SyncConfig
     from triangulate.sync_run import main
 
     sources, layout = checked_inputs(args)
+    check_outputs([args.calibration, *source_paths(sources)], [args.output])
     fps = frame_rates(args.fps)
     if fps is None:
         if not (isinstance(sources, Path) and sources.suffix.lower() == ".npz"):

@@ -38,6 +38,13 @@ def checked_inputs(args: argparse.Namespace):
     return keypoint_sources(args.keypoints), layout
 
 
+def source_paths(sources) -> list[Path]:
+    """The paths of :func:`keypoint_sources`' result (one path, a list, or ``{name: path}``)."""
+    if isinstance(sources, dict):
+        return list(sources.values())
+    return list(sources) if isinstance(sources, list) else [sources]
+
+
 def keypoint_sources(values: list[str]):
     """``[NAME=]PATH`` arguments -> one path, a list of paths, or ``{name: path}``; ConfigError if mixed."""
     from base.errors import ConfigError

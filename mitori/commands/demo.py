@@ -19,9 +19,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from base.outputs import check_outputs
     from mitori.config import load_config
     from mitori.demo import run_demo, summary_table
 
+    check_outputs([args.config], [], folders=[args.out])
     config = load_config(args.config, args.overrides)
     summary = run_demo(args.out, config)
     print(summary_table(summary))

@@ -60,8 +60,10 @@ def settings(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    from base.outputs import check_outputs
     from capture.detect.batch import detect_all
 
+    check_outputs(args.inputs, [], folders=[args.output])
     conf = settings(args)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:

@@ -17,9 +17,11 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from base.files import write_text_atomic
+    from base.outputs import check_outputs
     from mitori.config import commented_template
 
     path = args.folder / "session.toml"
+    check_outputs([], [path], folders=[args.folder])
     if path.exists() and not args.force:
         raise FileExistsError(f"{path}: already exists (use --force to replace it)")
     write_text_atomic(path, commented_template(examples=True) + "\n")

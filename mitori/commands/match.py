@@ -24,9 +24,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from base.outputs import check_outputs
     from match.run import main
     from mitori.config import load_config
 
+    check_outputs([args.teaching, args.annotations, args.config], [args.output], folders=[args.figures])
     overrides = ([f"match.preset={args.preset}"] if args.preset else []) + list(args.overrides)
     config = load_config(args.config, overrides)
     path = main(config.match, args.teaching, args.annotations, args.output, args.figures)

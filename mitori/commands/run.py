@@ -26,9 +26,35 @@ def run(args: argparse.Namespace) -> int:
     from mitori.pipeline import describe, run_session
 
     config = load_config(args.config_file, args.overrides)
+    check_steps(config, args.config_file)
     decisions = run_session(config, args.config_file.resolve().parent, force=args.force,
                             from_stage=args.from_stage, dry_run=args.dry_run)
     print(describe(decisions))
     if not args.dry_run:
         print(f"{sum(d.run for d in decisions)} of {len(decisions)} steps ran")
     return 0
+
+
+def check_steps(config, config_file: Path) -> None:
+    """Refuse a session whose step writes over a file that it, or a step of its stage or an earlier one, reads
+    (``out_dir = "."`` beside the inputs; the stamp would then call the damage up to date), or over the config
+    (``config.resolved.toml`` aside: it is read before it is rewritten, and running it reproduces it).
+
+    Raises:
+        ConfigError: naming the output, the input and the step.
+    """
+    from base.errors import ConfigError
+    from base.outputs import check_outputs
+    from mitori.pipeline import build_steps, with_absolute_paths
+    from mitori.runner import STAGES
+
+    base = config_file.resolve().parent
+    config = with_absolute_paths(config, base)
+    out = Path(config.run.out_dir)
+    steps = build_steps(config, base, out)
+    for step in steps:
+        reads = [p for s in steps if STAGES.index(s.stage) <= STAGES.index(step.stage) for p in s.inputs]
+        try:
+            check_outputs([config_file, *reads], step.outputs)
+        except ConfigError as exc:
+            raise ConfigError(f"step {step.name}: {exc.detail}", exc.path) from None

@@ -61,25 +61,29 @@ def _add_parsers(ops) -> None:
     q = ops.add_parser("remove", help="remove motions")
     q.add_argument("teaching", type=Path)
     q.add_argument("names", nargs="+")
-    q.set_defaults(run=lambda a: _ops().remove(a.teaching, a.names) or print(f"removed {', '.join(a.names)}"))
+    q.set_defaults(run=lambda a: _checked([], [a.teaching]) or _ops().remove(a.teaching, a.names)
+                   or print(f"removed {', '.join(a.names)}"))
 
     q = ops.add_parser("rename", help="rename a motion")
     q.add_argument("teaching", type=Path)
     q.add_argument("old")
     q.add_argument("new")
-    q.set_defaults(run=lambda a: _ops().rename(a.teaching, a.old, a.new) or print(f"renamed {a.old} to {a.new}"))
+    q.set_defaults(run=lambda a: _checked([], [a.teaching]) or _ops().rename(a.teaching, a.old, a.new)
+                   or print(f"renamed {a.old} to {a.new}"))
 
     q = ops.add_parser("export", help="write a motion's kept frames to TRC, CSV, C3D, HDF5 or NPZ")
     q.add_argument("teaching", type=Path)
     q.add_argument("name")
     q.add_argument("-o", "--output", type=Path, required=True)
     q.add_argument("--raw-axes", action="store_true", help="TRC only: keep z up (default: OpenSim y up)")
-    q.set_defaults(run=lambda a: print(f"wrote {_ops().export(a.teaching, a.name, a.output, y_up=not a.raw_axes)}"))
+    q.set_defaults(run=lambda a: _checked([a.teaching], [a.output]) or print(
+        f"wrote {_ops().export(a.teaching, a.name, a.output, y_up=not a.raw_axes)}"))
 
     q = ops.add_parser("merge", help="copy the motions of several teaching sets into one")
     q.add_argument("inputs", type=Path, nargs="+")
     q.add_argument("-o", "--output", type=Path, required=True)
-    q.set_defaults(run=lambda a: print(f"merged {len(_ops().merge(a.inputs, a.output))} motions into {a.output}"))
+    q.set_defaults(run=lambda a: _checked(a.inputs, [a.output]) or print(
+        f"merged {len(_ops().merge(a.inputs, a.output))} motions into {a.output}"))
 
     q = ops.add_parser("validate", help="check every motion of a teaching set: structure and content",
                        description="Check each motion: needed joints present and rarely missing, bone lengths "
@@ -110,6 +114,14 @@ def _ops():
     return ops
 
 
+def _checked(inputs, outputs) -> None:
+    """Refuse outputs that are inputs, devices, folders or hard-linked files (:func:`base.outputs.check_outputs`);
+    a set changed in place is its own output and only has to be a safe one."""
+    from base.outputs import check_outputs
+
+    check_outputs(inputs, outputs)
+
+
 def _pairs(items: list[str], flag: str) -> dict[str, str]:
     out = {}
     for item in items:
@@ -121,6 +133,7 @@ def _pairs(items: list[str], flag: str) -> dict[str, str]:
 
 
 def _create(args) -> int:
+    _checked([], [args.teaching])
     print(f"created {_ops().create(args.teaching, overwrite=args.overwrite)}")
     return 0
 
@@ -155,6 +168,7 @@ def _joint_map(args):
 
 
 def _add(args) -> int:
+    _checked([args.motion, args.joint_map], [args.teaching])
     if args.raw_axes and args.up not in (None, "z"):
         raise ConfigError(f"--raw-axes says z up, --up says {args.up}: give one")
     row = _ops().add(args.teaching, args.motion, name=args.name, mapping=_joint_map(args), dedup=_dedup_config(args),
@@ -229,12 +243,14 @@ def _validate(args) -> int:
 
 
 def _migrate(args) -> int:
+    _checked([], [args.teaching])
     old, new = _ops().migrate(args.teaching)
     print(f"{args.teaching}: schema version {old}" + (f" -> {new}" if old != new else " is current, unchanged"))
     return 0
 
 
 def _dedup(args) -> int:
+    _checked([], [args.teaching])
     for name, kept in _ops().dedup(args.teaching, _dedup_config(args), args.names).items():
         print(f"{name}: {kept} frames kept")
     return 0

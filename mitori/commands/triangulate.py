@@ -34,6 +34,8 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from base.errors import ConfigError
+    from base.outputs import check_outputs
+    from mitori.commands.common import source_paths
     from mitori.config import load_config
     from triangulate.run import main
 
@@ -41,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     update = {k: v for k, v in (("robust", args.robust), ("smooth", args.smooth)) if v is not None}
     conf = config.triangulate.model_copy(update=update)
     sources, layout = checked_inputs(args)
+    check_outputs([args.calibration, args.offsets, args.config, *source_paths(sources)],
+                  [args.output, args.output.with_suffix(".json")])     # the motion and its quality report
     if not args.fps > 0:
         raise ConfigError(f"--fps: expected a positive frame rate, got {args.fps}")
     main(conf, args.calibration, sources, args.output, args.name or args.output.stem, layout=layout, fps=args.fps,

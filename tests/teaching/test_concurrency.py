@@ -68,12 +68,15 @@ def test_reader_during_append(tmp_path, rng):
         assert ts.motion_names == ("old", "new")
 
 
-def test_one_writer_at_a_time(tmp_path, rng):
+def test_one_writer_at_a_time(tmp_path, rng, monkeypatch):
+    from teaching import teaching_set
+
+    monkeypatch.setattr(teaching_set, "LOCK_WAIT_S", 0.2)      # the second writer waits this long, then gives up
     path = tmp_path / "t.h5"
     _base_set(path, rng)
     proc = _start_writer(path, 30)
     try:
-        with pytest.raises(InputError, match="another process is writing"):
+        with pytest.raises(InputError, match="another process has been writing"):
             ops.add(path, Motion3D(np.ones((3, 17, 3)), COCO17, 60.0, "clash"))
     finally:
         proc.kill()
