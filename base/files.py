@@ -106,12 +106,83 @@ def read_document(path: str | os.PathLike, what: str, fmt: str, error: type | No
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: {what} not found")
-    is_toml = fmt == "toml"
     try:
         text = path.read_text(encoding="utf-8")
-        return tomllib.loads(text) if is_toml else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"not a valid {'TOML' if is_toml else 'JSON'} file ({exc})", path) from None
+    except UnicodeDecodeError as exc:
+        raise error(f"not a valid {fmt.upper()} file ({exc})", path) from None
+    return parse_document(text, fmt, path, error)
+
+
+#: Documents nest at most this deep: deeper ones are refused (a parser's or a reader's recursion would fail).
+MAX_DEPTH = 64
+#: Integers in documents must fit in 64 bits: a larger one cannot become a float or an array value.
+_INT_LIMIT = 2 ** 63
+
+
+def parse_document(text: str, fmt: str, source, error: type | None = None):
+    """Parse TOML or JSON text from ``source`` (named in messages), trusting nothing in it.
+
+    Refused, as ``error`` (default InputError) naming ``source``: invalid syntax, nesting deeper than
+    :data:`MAX_DEPTH`, integers beyond 64 bits (``10**400`` parses in Python but overflows every float), JSON
+    numbers that overflow to infinity (``1e400``), and duplicate JSON keys (which would silently take the last).
+    """
+    error = error or InputError
+    is_toml = fmt == "toml"
+    try:
+        doc = tomllib.loads(text) if is_toml else json.loads(
+            text, object_pairs_hook=_unique_keys, parse_int=_bounded_int, parse_float=_finite_float)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise error(f"not a valid {'TOML' if is_toml else 'JSON'} file ({exc})", source) from None
+    except RecursionError:
+        raise error(f"nested too deeply (more than {MAX_DEPTH} levels are refused)", source) from None
+    except _Refused as exc:
+        raise error(str(exc), source) from None
+    problem = _tree_problem(doc)
+    if problem:
+        raise error(problem, source)
+    return doc
+
+
+class _Refused(ValueError):
+    """A value the JSON hooks refuse (turned into the caller's error naming the file)."""
+
+
+def _unique_keys(pairs):
+    doc = {}
+    for key, value in pairs:
+        if key in doc:
+            raise _Refused(f"key {key!r} appears twice in one object (which one is meant?)")
+        doc[key] = value
+    return doc
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > 19 or abs(int(text)) >= _INT_LIMIT:
+        raise _Refused(f"integer {text[:24]}{'...' if len(text) > 24 else ''} is too large (64 bits at most)")
+    return int(text)
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if value in (float("inf"), float("-inf")):
+        raise _Refused(f"number {text[:24]} is too large for a float")
+    return value
+
+
+def _tree_problem(doc) -> str | None:
+    """Too deep, or an integer beyond 64 bits (TOML's), walked without recursion."""
+    stack = [(doc, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            return f"nested too deeply (more than {MAX_DEPTH} levels are refused)"
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) >= _INT_LIMIT:
+            return f"integer {str(value)[:24]}... is too large (64 bits at most)"
+    return None
 
 
 @contextlib.contextmanager

@@ -22,7 +22,7 @@ import numpy as np
 
 from base.errors import InputError
 from base.joints import CANONICAL_ORDER, canonical_name
-from capture.keypoints.person_detections import Detections, frame_number
+from capture.keypoints.person_detections import Detections, check_frames, frame_number
 
 
 def read_deeplabcut(path: str | os.PathLike, joints=None) -> Detections:
@@ -40,11 +40,17 @@ def read_deeplabcut(path: str | os.PathLike, joints=None) -> Detections:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: keypoint file not found")
-    if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
-        columns, index, values = _read_h5(path)
-    else:
-        columns, index, values = _read_csv(path)
-    return _to_detections(columns, index, values, joints, path)
+    try:
+        if path.suffix.lower() in (".h5", ".hdf5", ".hdf"):
+            columns, index, values = _read_h5(path)
+        else:
+            columns, index, values = _read_csv(path)
+        return _to_detections(columns, index, values, joints, path)
+    except (KeyError, IndexError, TypeError, ValueError, OverflowError, RuntimeError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"not a DeepLabCut table this reader understands ({type(exc).__name__}: {exc}); export "
+                         "it again from DeepLabCut as CSV", path) from None
 
 
 def _read_csv(path: Path):
@@ -164,7 +170,9 @@ def _to_detections(columns, index, values, joints, path) -> Detections:
     missing = ~np.isfinite(xy).all(-1) | (has_score & ~(score > 0))
     score = np.where(missing, 0.0, score if has_score else 1.0)
     xy[missing] = np.nan
-    frames = np.array([_index_number(v, r, path) for r, v in enumerate(index)], dtype=int)
+    if len(index) != len(values):
+        raise InputError(f"{len(index)} frame numbers for {len(values)} rows", path)
+    frames = check_frames([_index_number(v, r, path) for r, v in enumerate(index)] or np.zeros(0, np.int64), path)
     return Detections(xy, np.clip(score, 0.0, 1.0), frames, names, str(path))
 
 
@@ -172,4 +180,6 @@ def _index_number(value, row: int, path) -> int:
     if isinstance(value, (bytes, str)):
         text = value.decode("utf-8") if isinstance(value, bytes) else value
         return frame_number(text, path) if any(ch.isdigit() for ch in text) else row
+    if not np.isfinite(value) or value != int(value):
+        raise InputError(f"row {row}: frame number {value!r} is not a whole number", path)
     return int(value)

@@ -8,11 +8,11 @@ keypoints as ``0, 0, 0``, so a confidence of 0 marks a missing keypoint.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 from base.errors import InputError
+from base.files import read_document
 from capture.keypoints.layouts import KeypointLayout, get_layout
 from capture.keypoints.person_detections import Detections, frame_number, json_files, keypoint_rows, pack
 
@@ -52,10 +52,7 @@ def read_openpose(folder: str | os.PathLike, layout: str | KeypointLayout | None
 
 
 def _read_frame(path: Path, layout):
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not a valid JSON file, truncated? ({exc})", path) from None
+    doc = read_document(path, "keypoint file", "json")
     if not isinstance(doc, dict) or not isinstance(doc.get("people"), list):
         raise InputError("expected an OpenPose object with a 'people' list", path)
     rows = []

@@ -11,6 +11,45 @@ import numpy as np
 from base.errors import InputError
 from capture.keypoints.layouts import KeypointLayout, layout_for_size
 
+#: Frame numbers must be below this: ten million frames is 46 hours at 60 fps. Readers turn frame numbers into
+#: rows of dense arrays, so an unchecked number (one frame numbered 3 000 000) sized an array of gigabytes.
+MAX_FRAME_NUMBER = 10_000_000
+#: A file's frames may spread over at most this many times as many rows as it has frames, plus
+#: :data:`SPAN_SLACK` (a detector run on every 64th frame still fits; one stray number does not).
+MAX_SPREAD, SPAN_SLACK = 64, 100_000
+
+
+def check_frames(frames, source) -> np.ndarray:
+    """``frames`` as int64 if they are finite whole numbers in ``[0, MAX_FRAME_NUMBER)`` that do not spread over
+    far more rows than there are frames; InputError naming ``source`` and the first bad number otherwise."""
+    values = np.asarray(frames) if not isinstance(frames, list) else np.array(frames, dtype=object)
+    if values.dtype == object:   # Python ints, possibly beyond int64 (an image id of 10**400)
+        big = [v for v in values if not isinstance(v, (int, np.integer)) or not 0 <= v < MAX_FRAME_NUMBER]
+        if big:
+            raise InputError(f"frame number {str(big[0])[:20]} is not a whole number in [0, {MAX_FRAME_NUMBER:,}) "
+                             "(the limit of mitori's readers)", source)
+        values = values.astype(np.int64)
+    if values.dtype.kind not in "iuf" or values.ndim != 1:
+        raise InputError(f"frame numbers must be a list of integers, got {values.dtype} of shape {values.shape}",
+                         source)
+    if values.size == 0:
+        return values.astype(np.int64)
+    as_float = values.astype(float)
+    bad = ~np.isfinite(as_float) | (as_float < 0) | (as_float >= MAX_FRAME_NUMBER) | (as_float != np.round(as_float))
+    if bad.any():
+        raise InputError(f"frame number {values[bad.argmax()]!r} is not a whole number in [0, {MAX_FRAME_NUMBER:,}) "
+                         "(the limit of mitori's readers)", source)
+    out = values.astype(np.int64)
+    check_span(int(out.min()), int(out.max()), out.size, source)
+    return out
+
+
+def check_span(first: int, last: int, count: int, source) -> None:
+    """Refuse frames ``first..last`` (``count`` of them) that would size a mostly empty array."""
+    if last - first + 1 > MAX_SPREAD * count + SPAN_SLACK:
+        raise InputError(f"frame numbers run from {first} to {last} but there are only {count} frames: a stray "
+                         f"frame number? (at most {MAX_SPREAD} rows per frame plus {SPAN_SLACK:,} are allowed)", source)
+
 
 @dataclass(frozen=True, eq=False)
 class Detections:
@@ -35,6 +74,7 @@ class Detections:
         f, p, j = self.score.shape
         if self.xy.shape != (f, p, j, 2) or self.frames.shape != (f,) or len(self.joint_names) != j:
             raise ValueError(f"{self.source}: inconsistent detection arrays {self.xy.shape}, {self.score.shape}")
+        check_frames(self.frames, self.source)
         if f and np.any(np.diff(self.frames) <= 0):
             raise InputError("frame numbers are not strictly increasing (a frame appears twice?)", self.source)
 
@@ -44,6 +84,9 @@ def frame_number(text: str, source) -> int:
     found = re.findall(r"\d+", str(text))
     if not found:
         raise InputError(f"cannot find a frame number in {str(text)!r}", source)
+    if len(found[-1]) > 12 or int(found[-1]) >= MAX_FRAME_NUMBER:
+        raise InputError(f"frame number {found[-1][:20]} in {str(text)[:60]!r} is not below {MAX_FRAME_NUMBER:,} "
+                         "(the limit of mitori's readers)", source)
     return int(found[-1])
 
 
@@ -55,7 +98,7 @@ def keypoint_rows(values, layout: KeypointLayout | str | None, where: str, sourc
     """
     try:
         arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: keypoints must be a list of numbers", source) from None
     if arr.ndim != 1 or arr.size % 3:
         raise InputError(f"{where}: expected a flat list of (x, y, confidence) triples, got {arr.size} values "
@@ -76,7 +119,7 @@ def pack(people: dict[int, list[np.ndarray]], layout: KeypointLayout, joints, so
     """
     names = layout.output_joints(joints)
     idx = layout.indices(names)
-    frames = np.array(sorted(people), dtype=int)
+    frames = check_frames(sorted(people) if people else np.zeros(0, np.int64), source)
     n_people = max((len(v) for v in people.values()), default=0)
     xy = np.full((len(frames), max(n_people, 1), len(names), 2), np.nan)
     score = np.zeros(xy.shape[:3])

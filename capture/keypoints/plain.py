@@ -18,7 +18,7 @@ import numpy as np
 from base.errors import InputError
 from base.joints import canonical_name
 from base.npz import names_of, read_npz
-from capture.keypoints.person_detections import Detections
+from capture.keypoints.person_detections import Detections, check_frames
 
 
 def read_plain_csv(path: str | os.PathLike, joints=None) -> Detections:
@@ -69,6 +69,7 @@ def _numbers(rows, width: int, path) -> np.ndarray:
             raise InputError(f"row {r + 1} (frame {row[0]!r}): a value is not a number", path) from None
     if np.isnan(out[:, 0]).any() or np.any(out[:, 0] != np.round(out[:, 0])):
         raise InputError("every row needs an integer frame number", path)
+    check_frames(out[:, 0], path)                 # before the numbers become array rows
     return out
 
 
@@ -92,6 +93,7 @@ def read_plain_npz(path: str | os.PathLike, joints=None) -> Detections:
     frames = data.get("frames", np.arange(xy.shape[0]))
     if frames.shape != (xy.shape[0],) or frames.dtype.kind not in "iu":
         raise InputError(f"'frames' must be {xy.shape[0]} integers, got {frames.dtype} {frames.shape}", path)
+    frames = check_frames(frames, path)
     unknown = [j for j in joints or () if j not in names]
     if unknown:
         raise InputError(f"no joints {unknown}; the file has {list(names)}", path)

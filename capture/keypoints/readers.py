@@ -15,7 +15,7 @@ from capture.keypoints.coco import read_coco
 from capture.keypoints.deeplabcut import read_deeplabcut
 from capture.keypoints.layouts import KeypointLayout
 from capture.keypoints.openpose import read_openpose
-from capture.keypoints.person_detections import Detections
+from capture.keypoints.person_detections import Detections, check_span
 from capture.keypoints.plain import read_plain_csv, read_plain_npz
 from capture.keypoints.tracks2d import Tracks2D, load_tracks_npz
 
@@ -105,6 +105,8 @@ def tracks_from_detections(detections: Sequence[Detections], camera_names: Seque
                              f"{first.source}; pass the same layout (or joints=) for every camera", det.source)
     numbers = [d.frames for d in detections if d.frames.size]
     start = min(int(n[0]) for n in numbers) if numbers else 0
+    if numbers:  # the cameras' frames together must not size a mostly empty array either
+        check_span(start, max(int(n[-1]) for n in numbers), max(n.size for n in numbers), detections[0].source)
     n_frames = (max(int(n[-1]) for n in numbers) - start + 1) if numbers else 0
     n_people = max(d.xy.shape[1] for d in detections)
     j = len(first.joint_names)

@@ -43,7 +43,8 @@ def _cli(*argv: str):
 def test_help_loads_only_the_cli():
     project, heavy = _cli("--help")
     assert heavy == set()
-    assert project == {"base", "base.errors", "base.files", "base.interrupts", "mitori", "mitori.cli", "mitori.commands",
+    assert project == {"base", "base.errors", "base.files", "base.interrupts", "mitori", "mitori.cli",
+                       "mitori.commands",
                        *(f"mitori.commands.{c}" for c in ("annotate", "calibrate", "camera_sync", "common", "demo",
                                                           "detect", "init", "match", "run", "teach", "triangulate",
                                                           "view"))}
