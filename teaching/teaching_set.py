@@ -34,8 +34,8 @@ from filelock import FileLock, Timeout
 
 from base import interrupts
 from base.config import NAME_PATTERN
-from base.errors import InputError, NotFoundError, disk_full
-from base.files import AtomicFile, package_version, write_failure
+from base.errors import InputError, NotFoundError, disk_full, one_line
+from base.files import AtomicFile, package_version, parse_document, write_failure
 from base.outputs import resolve_output
 from teaching.library import Library, union_joints
 from teaching.structure import check_structure
@@ -61,6 +61,15 @@ class StoredMotion:
     provenance: dict = field(default_factory=dict)
     metadata: dict = field(default_factory=dict)
     quality: dict = field(default_factory=dict)   # key -> (K, J) array
+
+
+def _text(value) -> str:
+    """An HDF5 string attribute as text (h5py gives bytes or str); TypeError for anything else."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if not isinstance(value, str):
+        raise TypeError(f"expected a JSON string attribute, got {type(value).__name__}")
+    return value
 
 
 def check_motion_name(name: str) -> str:
@@ -382,12 +391,19 @@ class TeachingSet:
             motion = Motion3D(g["xyz"][()], self._joint_names(name), float(g.attrs["fps"]), name)
             frame_index = g["frame_index"][()]
             quality = {k: v[()] for k, v in g["quality"].items()} if "quality" in g else {}
-            extras = {k: json.loads(g.attrs.get(k, "{}")) for k in ("provenance", "metadata")}
-        except (ValueError, OSError) as exc:
-            raise InputError(f"motion {name!r} is damaged: {exc}", self.path) from None
+            extras = {k: parse_document(_text(g.attrs.get(k, "{}")), "json", self.path) for k in ("provenance",
+                                                                                                 "metadata")}
+        except (ValueError, OSError, RuntimeError, TypeError, KeyError) as exc:
+            raise InputError(f"motion {name!r} is damaged: {one_line(exc)}", self.path) from None
         if frame_index.shape != (motion.n_frames,):
             raise InputError(f"motion {name!r}: frame_index has shape {frame_index.shape}, "
                              f"expected ({motion.n_frames},)", self.path)
+        bad = [k for k, v in quality.items() if v.shape != motion.xyz.shape[:2]]
+        if bad:
+            raise InputError(f"motion {name!r}: quality {bad[0]!r} has shape {quality[bad[0]].shape}, expected "
+                             f"{motion.xyz.shape[:2]}", self.path)
+        if not all(isinstance(extras[k], dict) for k in extras):
+            raise InputError(f"motion {name!r}: provenance and metadata must be JSON objects", self.path)
         original = int(g.attrs.get("original_frames", frame_index[-1] + 1 if len(frame_index) else 0))
         return StoredMotion(motion, frame_index, original, extras["provenance"], extras["metadata"], quality)
 

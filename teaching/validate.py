@@ -190,7 +190,8 @@ def validate(path: str | os.PathLike, needs=LIMB_JOINTS, conf: ValidateConfig | 
             if not np.isfinite(s.motion.xyz).any():
                 problems.append(f"motion {name!r}: no finite joints")
                 continue
-            if np.any(np.diff(s.frame_index) <= 0) or (len(s.frame_index) and s.frame_index[-1] >= s.original_frames):
+            if np.any(np.diff(s.frame_index) <= 0) or (len(s.frame_index) and (
+                    s.frame_index[0] < 0 or s.frame_index[-1] >= s.original_frames)):
                 problems.append(f"motion {name!r}: frame_index is not increasing within 0..{s.original_frames - 1}")
                 continue
             problems += [f"motion {name!r}: {f}" for f in check_motion(s, needs, conf)]

@@ -211,7 +211,8 @@ def read_trc(path: str | os.PathLike, y_up: bool = True) -> Motion3D:
 def read_trc_units(path: str | os.PathLike) -> tuple[Motion3D, str | None]:
     """A TRC file's markers in the file's axes, in metres when its header states ``Units`` (else as written), and
     those units (None when not stated)."""
-    lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
+    text = Path(path).read_text(encoding="utf-8", errors="replace")
+    lines = text.splitlines()
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise InputError("not a TRC file (no PathFileType header)", path)
     keys, values = lines[1].split("\t"), lines[2].split("\t")
@@ -226,6 +227,7 @@ def read_trc_units(path: str | os.PathLike) -> tuple[Motion3D, str | None]:
     if len(names) != n_markers:
         raise InputError(f"TRC header names {len(names)} markers but NumMarkers is {n_markers}", path)
     rows = [ln for ln in lines[5:] if ln.strip()]
+    _check_complete(rows, header.get("NumFrames"), text, path)
     data = np.full((len(rows), n_markers * 3), np.nan)
     for i, line in enumerate(rows):
         cells = line.split("\t")[2:]
@@ -236,6 +238,15 @@ def read_trc_units(path: str | os.PathLike) -> tuple[Motion3D, str | None]:
         data[i, :len(values)] = values
     xyz = data.reshape(len(rows), n_markers, 3) * scale
     return _motion(xyz, names, fps, Path(path).stem, path), stated
+
+
+def _check_complete(rows: list[str], stated: str | None, text: str, path) -> None:
+    """Refuse a TRC cut short: fewer rows than its ``NumFrames``, or a last row cut mid-way (shorter than the one
+    before it, with no line end after it). Short rows elsewhere are trailing missing markers, as writers do."""
+    if stated is not None and stated.isdigit() and len(rows) < int(stated):
+        raise InputError(f"TRC header says {int(stated)} frames but the file has {len(rows)} (cut short?)", path)
+    if len(rows) >= 2 and not text.endswith(("\n", "\r")) and len(rows[-1].split("\t")) < len(rows[-2].split("\t")):
+        raise InputError(f"the last frame row ({len(rows)}) is cut mid-row (a truncated file?)", path)
 
 
 def csv_text(motion: Motion3D) -> str:

@@ -74,6 +74,10 @@ def _read_camera(path, table: str, entry: dict):
     size = _numbers(path, table, "size", entry["size"], (2,))
     if np.any(size <= 0) or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise ConfigError(f"[{table}]: image size and focal lengths must be positive", path)
+    if np.abs(K[2] - (0.0, 0.0, 1.0)).max() > 1e-9 or K[1, 0] != 0:   # a pinhole K, invertible
+        raise ConfigError(f"[{table}].matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got rows "
+                          f"{K[1].tolist()} and {K[2].tolist()} (K[2, 2] = 2 scales every ray; a singular K has no "
+                          "inverse)", path)
     rvec = _numbers(path, table, "rotation", entry["rotation"], (3,))
     tvec = _numbers(path, table, "translation", entry["translation"], (3,))
     pose = from_rotvec(rvec[None], tvec[None])[0]
