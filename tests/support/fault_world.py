@@ -1,0 +1,112 @@
+"""The fault suite's world (tests/faults) and its one check.
+
+``world`` (built once per session) holds small, valid inputs of every kind the CLI reads: a teaching set, an
+annotation file, a calibration, keypoints in each format, motion files. Each case copies it into its own folder,
+breaks one thing, runs ``mitori`` in this process, and :func:`attack` asserts what every case must hold: the
+exit code, one line on stderr naming the file, no traceback, every input byte-identical, no output left half
+written (absent, or as it was), no temporary file left, and no child process left running.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from pathlib import Path
+
+import numpy as np
+from cli import mitori
+
+from base.joints import COCO17, LIMB_JOINTS
+
+CAMERAS = ("cam_0", "cam_1", "cam_2")
+
+
+def write_world(root: Path) -> None:
+    from capture.keypoints.tracks2d import save_tracks_npz
+    from match.annotations import AnnotatedFrame, Annotations, save_annotations
+    from match.result import Clicks
+    from mitori.synthetic import batting_swing, body_proportions, broadcast_camera, observe, ring_rig, squat
+    from teaching.teaching_set import TeachingSet
+    from triangulate.formats import write_motion
+    from triangulate.motion import Motion3D
+
+    body = body_proportions(1.75)
+    swing = batting_swing(body, seed=0, name="swing")
+    swing = Motion3D(swing.xyz[60:90], swing.joint_names, swing.fps, "swing")
+    crouch = squat(body, seed=0, name="squat")
+    crouch = Motion3D(crouch.xyz[:30], crouch.joint_names, crouch.fps, "squat")
+    with TeachingSet(root / "T.h5", "w") as ts:
+        ts.add_motion(swing)
+        ts.add_motion(crouch)
+    with TeachingSet(root / "B.h5", "w") as ts:
+        ts.add_motion(Motion3D(swing.xyz, swing.joint_names, swing.fps, "other"))
+    camera = broadcast_camera()
+    rows = [COCO17.index(j) for j in LIMB_JOINTS]
+    frames = tuple(AnnotatedFrame(Clicks(LIMB_JOINTS, camera.project(swing.xyz[k, rows])[0], camera.image_wh[0],
+                                         frame=k), clip="c1") for k in (5, 9))
+    save_annotations(Annotations(tuple(camera.image_wh[0]), 60.0, frames), root / "A.json")
+    rig = ring_rig(3, seed=0)
+    rig.save(root / "calib.toml")
+    tracks = observe(rig, swing, noise_px=0.5, seed=1)
+    save_tracks_npz(tracks, root / "k.npz")
+    for c, name in enumerate(CAMERAS):            # COCO results lists, one per camera (named as the cameras)
+        entries = []
+        for f in range(tracks.n_frames):
+            kp = []
+            for j in range(len(tracks.joint_names)):
+                x, y = tracks.xy[c, f, j]
+                kp += [0.0, 0.0, 0.0] if np.isnan(x) else [float(x), float(y), float(tracks.score[c, f, j])]
+            entries.append({"image_id": f, "keypoints": kp, "score": 1.0})
+        import json
+
+        (root / f"{name}.json").write_text(json.dumps(entries))
+    write_motion(swing, root / "m.trc")
+    write_motion(swing, root / "m.npz")
+    (root / "session.toml").write_text(
+        '[run]\nfigures = false\nworkers = 1\n[inputs]\ncalibration = "calib.toml"\nannotations = ["A.json"]\n'
+        '[[inputs.trials]]\nname = "swing"\nkeypoints = "k.npz"\n')
+
+
+def snapshot(root: Path) -> dict[str, bytes | str]:
+    """Every file under ``root``: bytes of regular files, the target of symlinks (not followed)."""
+    out: dict[str, bytes | str] = {}
+    for p in sorted(root.rglob("*")):
+        rel = str(p.relative_to(root))
+        if p.is_symlink():
+            out[rel] = "-> " + str(p.readlink())
+        elif p.is_file():
+            out[rel] = p.read_bytes()
+    return out
+
+
+def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=()):
+    """Run ``mitori ARGV`` and check what every fault case must hold (see the module docstring).
+
+    Args:
+        root: the case's folder; every file in it is an input unless listed in ``outputs`` or ``changed``.
+        code: the expected exit code.
+        needles: strings the one error line must contain (the file's name among them).
+        outputs: files (relative to ``root``) the command may create; on failure they must not exist.
+        changed: files the command may legitimately rewrite (a successful case).
+    """
+    before = snapshot(root)
+    children = set(multiprocessing.active_children())
+    proc = mitori(*[str(a) for a in argv])
+    assert proc.returncode == code, (proc.returncode, proc.stderr, proc.stdout)
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
+    if code != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if not ln.startswith("WARNING")]
+        assert len(lines) == 1 and lines[0].startswith("mitori: "), proc.stderr
+        for needle in needles:
+            assert needle in lines[0], (needle, lines[0])
+    after = snapshot(root)
+    allowed = {str(o) for o in (*outputs, *changed)}
+    for rel, content in before.items():
+        if rel not in allowed:
+            assert after.get(rel) == content, f"{rel} changed or vanished"
+    new = set(after) - set(before)
+    assert not [n for n in new if n.endswith(".tmp") or "/." in "/" + n and n.endswith(".tmp")], new
+    assert not [n for n in after if n.endswith(".tmp")], sorted(after)
+    if code != 0:
+        assert not (new - {n for n in new if n.endswith(".lock")}), f"failed, yet wrote {sorted(new)}"
+    assert set(multiprocessing.active_children()) <= children, "child processes left running"
+    return proc
