@@ -17,6 +17,7 @@ Every refusal is a :class:`~base.errors.ConfigError` (exit 2) naming the path an
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 from collections.abc import Iterable
@@ -33,7 +34,9 @@ def _identity(path: Path) -> tuple[int, int] | None:
         st = os.stat(path)
     except (FileNotFoundError, NotADirectoryError):
         return None
-    except OSError as exc:  # permission, loop: say so rather than guess
+    except OSError as exc:  # a link loop is no input; permission and the rest: say so rather than guess
+        if exc.errno == errno.ELOOP:
+            return None
         raise ConfigError(f"cannot inspect it ({exc.strerror})", path) from None
     return st.st_dev, st.st_ino
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
+import io
 import logging
 import signal
 import sys
@@ -46,7 +48,23 @@ def _fail(exc: BaseException, code: int, text: str | None = None) -> int:
     logging.getLogger("mitori").debug("details of the error below", exc_info=exc)
     text = text or (f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc))
     print(f"mitori: error: {one_line(text)}", file=sys.stderr)
+    _release(exc)
     return code
+
+
+def _release(exc: BaseException) -> None:
+    """Free what the failed command's frames still hold, now, with stderr going to the -vv log: after a write
+    failed on a full disk, HDF5 retries closing the file when h5py's objects die, fails again and h5py prints
+    that traceback from a destructor, where nothing can catch it. The failure was already said in one line."""
+    seen, buffer = set(), io.StringIO()
+    with contextlib.redirect_stderr(buffer):
+        while exc is not None and id(exc) not in seen:
+            seen.add(id(exc))
+            exc.__traceback__ = None          # the frames go, and h5py's objects in them
+            exc = exc.__cause__ or exc.__context__
+        gc.collect()
+    if buffer.getvalue():
+        logging.getLogger("mitori").debug("while freeing the failed command's objects: %s", buffer.getvalue())
 
 
 def _internal(exc: BaseException) -> int:
@@ -108,9 +126,42 @@ def _dispatch(args) -> int:
         return _internal(exc)
 
 
+@contextlib.contextmanager
+def _quiet_library_finalizers():
+    """Keep h5py's "Exception ignored in ObjectID._dealloc" tracebacks off stderr: after a write failed on a full
+    disk, every later attempt of HDF5 to close that file fails the same way, from a destructor, where nothing
+    can catch it. The failure was already reported as one line; the details go to the -vv log. Other
+    unraisable exceptions are shown as Python shows them."""
+    previous, previous_excepthook = sys.unraisablehook, sys.excepthook
+
+    def hook(unraisable):
+        where = f"{getattr(unraisable.object, '__qualname__', '')} {unraisable.object!r}"
+        if isinstance(unraisable.exc_value, (OSError, RuntimeError)) and ("h5py" in where or "_dealloc" in where):
+            logging.getLogger("mitori").debug("ignored in %s: %s", where, unraisable.exc_value)
+            return
+        previous(unraisable)
+
+    def excepthook(kind, value, tb):     # Cython prints a destructor's exception through sys.excepthook
+        last = tb
+        while last is not None and last.tb_next is not None:
+            last = last.tb_next
+        if last is not None and "h5py" in last.tb_frame.f_code.co_filename and issubclass(
+                kind, (OSError, RuntimeError)):
+            logging.getLogger("mitori").debug("ignored in h5py's destructor: %s", value)
+            return
+        previous_excepthook(kind, value, tb)
+
+    sys.unraisablehook, sys.excepthook = hook, excepthook
+    try:
+        yield
+    finally:
+        gc.collect()             # the failed file's objects go now, while the hooks are in place
+        sys.unraisablehook, sys.excepthook = previous, previous_excepthook
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
-    with _interruptible():
+    with _interruptible(), _quiet_library_finalizers():
         parser = build_parser()
         args = parser.parse_args(argv)
         _configure_logging(args.verbose)

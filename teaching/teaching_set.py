@@ -180,8 +180,10 @@ class TeachingSet:
         try:
             self._atomic = AtomicFile(real)
             self._h5 = self._start_write(real if mode == "a" else None, self._atomic.tmp, self.path)
-        except BaseException:
+        except BaseException as exc:
             self._abort()
+            if isinstance(exc, (OSError, RuntimeError)) and disk_full(exc):
+                raise write_failure(exc, self.path) from exc
             raise
 
     @staticmethod
