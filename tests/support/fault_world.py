@@ -78,7 +78,7 @@ def snapshot(root: Path) -> dict[str, bytes | str]:
     return out
 
 
-def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=()):
+def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=(), stdout_report=False):
     """Run ``mitori ARGV`` and check what every fault case must hold (see the module docstring).
 
     Args:
@@ -87,15 +87,20 @@ def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=()):
         needles: strings the one error line must contain (the file's name among them).
         outputs: files (relative to ``root``) the command may create; on failure they must not exist.
         changed: files the command may legitimately rewrite (a successful case).
+        stdout_report: the command reports its findings on stdout and exits ``code`` with nothing on stderr
+            (``teach validate``), or fails with one line on stderr.
     """
     before = snapshot(root)
     children = set(multiprocessing.active_children())
     proc = mitori(*[str(a) for a in argv])
     assert proc.returncode == code, (proc.returncode, proc.stderr, proc.stdout)
     assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
-    if code != 0:
-        lines = [ln for ln in proc.stderr.strip().splitlines() if not ln.startswith("WARNING")]
+    lines = [ln for ln in proc.stderr.strip().splitlines() if not ln.startswith("WARNING")]
+    if stdout_report and not lines:
+        lines = [proc.stdout.strip().splitlines()[0]]      # the first finding names the file
+    elif code != 0:
         assert len(lines) == 1 and lines[0].startswith("mitori: "), proc.stderr
+    if code != 0:
         for needle in needles:
             assert needle in lines[0], (needle, lines[0])
     after = snapshot(root)
