@@ -32,7 +32,7 @@ from pydantic import Field
 from base.config import StageConfig
 from base.errors import InputError, ShapeError
 from base.losses import Loss
-from base.poses import centers, compose, from_rotvec, rotation_angle_deg, rotation_exp
+from base.poses import centers, compose, from_rotvec, rotation_angle_deg
 from capture.cameras.group import CameraGroup
 from capture.cameras.projection import to_pixels
 from triangulate.config import PLAIN_DLT
@@ -203,6 +203,7 @@ def _solve_scipy(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     """Free-gauge bundle adjustment: ``(C, 3, 4)`` poses, ``(C, 2)`` focal factors, ``(P, 3)`` points."""
     from scipy.optimize import least_squares
     from scipy.sparse import coo_matrix
+    from scipy.spatial.transform import Rotation
 
     C, P, M = len(cameras), len(obs.xyz), len(obs.camera)
     nc = 7 if conf.refine_focal else 6
@@ -211,7 +212,7 @@ def _solve_scipy(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
 
     def unpack(x):
         cam = x[:nc * C].reshape(C, nc)
-        R = rotation_exp(cam[:, :3]) @ R0
+        R = Rotation.from_rotvec(cam[:, :3]).as_matrix() @ R0
         poses = np.concatenate([R, (t0 + cam[:, 3:6])[..., None]], axis=-1)
         focal = np.repeat(np.exp(cam[:, 6:7]) if conf.refine_focal else np.ones((C, 1)), 2, axis=1)
         return poses, focal, x[nc * C:].reshape(P, 3)
@@ -238,6 +239,8 @@ def _solve_schur(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     each point's 3 coordinates are eliminated exactly, so the camera step is solved exactly too. Camera 0 and
     the largest translation coordinate of the camera farthest from it are held, which fixes the gauge (the
     result is moved back into the input's gauge afterwards anyway)."""
+    from scipy.spatial.transform import Rotation
+
     from capture.calibration.schur import levenberg_marquardt
 
     C = len(cameras)
@@ -246,7 +249,7 @@ def _solve_schur(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     sqrt_w = np.sqrt(obs.weight)[:, None]
 
     def unpack(cam, pts):
-        R = rotation_exp(cam[:, :3]) @ R0
+        R = Rotation.from_rotvec(cam[:, :3]).as_matrix() @ R0
         poses = np.concatenate([R, (t0 + cam[:, 3:6])[..., None]], axis=-1)
         focal = np.repeat(np.exp(cam[:, 6:7]) if conf.refine_focal else np.ones((C, 1)), 2, axis=1)
         return poses, focal, pts[:, :3]
