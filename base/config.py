@@ -51,8 +51,13 @@ class StageConfig(BaseModel):
 
     def _as_given(self) -> dict[str, Any]:
         """``{field: value}`` with nested tables as dicts (so dotted updates can reach into them)."""
-        return {name: value._as_given() if isinstance(value, StageConfig) else value
+        return {name: value._as_given() if isinstance(value, StageConfig) else _copied(value)
                 for name, value in ((n, getattr(self, n)) for n in type(self).model_fields)}
+
+
+def _copied(value):
+    """``value`` with its dicts copied (recursively), so that merging an update never changes the original."""
+    return {k: _copied(v) for k, v in value.items()} if isinstance(value, dict) else value
 
 
 def _merge(data: dict, path: list[str], value) -> None:

@@ -134,6 +134,16 @@ def test_valid_replacement_keeps_the_other_values():
     assert DEFAULT.fit.loss == "huber"                                    # the original is untouched
 
 
+def test_replacing_a_dict_field_leaves_the_original_dict_alone():
+    """A dict value merged into a dict field (a trial's cameras) used to be written into the original's dict."""
+    from mitori.session_config import Trial
+
+    trial = Trial(name="t", cameras={"cam01": "a.mp4"})
+    copy = trial.model_copy(update={"cameras": {"cam01": {"path": "/abs/a.mp4"}}})
+    assert copy.cameras["cam01"].path == "/abs/a.mp4"
+    assert trial.cameras["cam01"].path == "a.mp4" and type(trial.cameras["cam01"]).__name__ == "CameraInput"
+
+
 def test_cli_flags_validate(tmp_path, capsys):
     from mitori.cli import main
 
