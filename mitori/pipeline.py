@@ -228,4 +228,5 @@ def describe(decisions: Sequence[Decision]) -> str:
     """One line per step: ``run`` or ``skip``, its name, why, and how long it took."""
     width = max((len(d.step.name) for d in decisions), default=0)
     return "\n".join(f"{'run ' if d.run else 'skip'}  {d.step.name:<{width}}  {d.reason}"
-                     + (f" ({d.seconds:.1f} s)" if d.seconds is not None else "") for d in decisions)
+                     + (f" ({d.seconds:.{1 if d.seconds >= 1 else 2}f} s)" if d.seconds is not None else "")
+                     for d in decisions)
