@@ -62,6 +62,8 @@ def build_steps(config: RunConfig, base: Path, out: Path, source: str | os.PathL
             of no known kind, or two steps that would write one file (names the key).
     """
     inputs = config.inputs
+    if not Path(base).is_dir():
+        raise ConfigError(f"inputs.folder: the session folder {base} is not a folder", source)
     if not inputs.calibration and not inputs.boards:
         raise ConfigError("[inputs] needs calibration (a calibration TOML or .qca) or boards (board footage per "
                           "camera)", source)

@@ -100,6 +100,9 @@ def test_missing_inputs_exit_2_naming_the_key(session, tmp_path, capsys):
         assert main(["run", str(cfg)]) == 2
         err = capsys.readouterr().err
         assert err.startswith(f"mitori: error: {cfg}: {key}: ") and err.count("\n") == 1, err
+    cfg.write_text(SESSION.replace("[inputs]\n", f'[inputs]\nfolder = "{tmp_path / "nowhere"}"\n'))
+    assert main(["run", str(cfg)]) == 2
+    assert "inputs.folder: the session folder" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
