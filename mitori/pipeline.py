@@ -62,6 +62,8 @@ def build_steps(config: RunConfig, base: Path, out: Path, source: str | os.PathL
             of no known kind, or two steps that would write one file (names the key).
     """
     inputs = config.inputs
+    if not Path(base).is_dir():
+        raise ConfigError(f"inputs.folder: the session folder {base} is not a folder", source)
     if not inputs.calibration and not inputs.boards:
         raise ConfigError("[inputs] needs calibration (a calibration TOML or .qca) or boards (board footage per "
                           "camera)", source)
@@ -229,4 +231,5 @@ def describe(decisions: Sequence[Decision]) -> str:
     """One line per step: ``run`` or ``skip``, its name, why, and how long it took."""
     width = max((len(d.step.name) for d in decisions), default=0)
     return "\n".join(f"{'run ' if d.run else 'skip'}  {d.step.name:<{width}}  {d.reason}"
-                     + (f" ({d.seconds:.1f} s)" if d.seconds is not None else "") for d in decisions)
+                     + (f" ({d.seconds:.{1 if d.seconds >= 1 else 2}f} s)" if d.seconds is not None else "")
+                     for d in decisions)
