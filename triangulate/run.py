@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from base.errors import InputError
 from base.files import write_text_atomic
 from capture.cameras.group import CameraGroup
 from capture.keypoints import read_tracks
@@ -30,6 +31,15 @@ def _quality_arrays(quality: dict) -> dict[str, np.ndarray]:
     return {"cameras_used": quality["cameras_used"],
             "reproj_error_px": np.where(quality["used"], quality["reproj_error_px"], np.nan).astype(np.float32),
             "uncertainty_mm": quality["uncertainty_mm"].astype(np.float32)}
+
+
+def _sources(tracks: KeypointSources) -> str:
+    if isinstance(tracks, Mapping):
+        tracks = list(tracks.values())
+    if isinstance(tracks, (str, os.PathLike)):
+        return str(tracks)
+    paths = [str(p) for p in tracks]
+    return paths[0] if len(paths) == 1 else f"{paths[0]} and {len(paths) - 1} more"
 
 
 def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, output: Path, name: str = "motion",
@@ -54,7 +64,8 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
             reference camera's timeline first, at the frame rates recorded in it.
 
     Raises:
-        FileNotFoundError, ConfigError, InputError: unreadable or inconsistent inputs (names the file).
+        FileNotFoundError, ConfigError, InputError: unreadable or inconsistent inputs, or nothing that can be
+            triangulated (names the file).
     """
     cameras = CameraGroup.load(calibration)
     timing = load_offsets(offsets) if offsets is not None else None
@@ -62,7 +73,10 @@ def main(conf: TriangulateConfig, calibration: Path, tracks: KeypointSources, ou
     if timing is not None:
         tr = apply_offsets(tr, timing, source=offsets)
         log.info("resampled the cameras onto the timeline of %s (%s)", timing.reference, offsets)
-    motion, quality = triangulate_tracks(cameras, tr, name=name, conf=conf)
+    try:
+        motion, quality = triangulate_tracks(cameras, tr, name=name, conf=conf)
+    except InputError as exc:
+        raise InputError(f"triangulating {name!r} ({_sources(tracks)} with {calibration}): {exc}") from None
     output = Path(output)
     report = dict(quality["summary"], camera_names=list(tr.camera_names), config=conf.model_dump(mode="json"))
     if output.suffix.lower() == ".npz":

@@ -100,7 +100,7 @@ def test_cli_exits_1_with_one_line(scene, tmp_path):
     out = tmp_path / "m.npz"
     proc = mitori("triangulate", "--calibration", tmp_path / "calib.toml", "--keypoints", tmp_path / "zero.npz",
                   "-o", out)
-    one_clean_error_line(proc, 1, "zero score")
+    one_clean_error_line(proc, 1, "zero score", "zero.npz", "calib.toml")
     assert not out.exists() and not out.with_suffix(".json").exists()
     _one_pose(rig).save(tmp_path / "same.toml")
     save_tracks_npz(tracks, tmp_path / "tracks.npz")
