@@ -17,7 +17,7 @@ import numpy as np
 _NEWTON_STEPS = 20  # at most; the iteration stops once converged
 _TOLERANCE = 1e-14  # normalised units: far below 1e-9 px for any focal length
 _QUADRATIC_STOP = 1e-7  # a converging Newton step this small leaves an error of ~its square
-_BLOCK = 16384  # points per block of the pinhole inversion: its ~20 temporaries (128 kB each) stay in cache
+_BLOCK = 32768  # most points per block of the pinhole inversion: its ~20 temporaries (256 kB each) stay in cache
 
 
 def distort_pinhole(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -58,7 +58,7 @@ def undistort_pinhole(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     error is of the order of that step squared (< 1e-14, about 1e-11 px). A typical lens needs 3 steps over
     the whole image; at most ``_NEWTON_STEPS`` are taken.
 
-    One lens is solved in blocks of ``_BLOCK`` points, each block with its own stopping test: the cost is then
+    Points are solved in equal blocks of at most ``_BLOCK``, each block with its own stopping test: the cost is then
     linear in the number of points (the temporaries stay in cache, and one slow-converging point far out in a
     corner no longer costs every other point extra steps).
     """
@@ -69,8 +69,10 @@ def undistort_pinhole(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     lenses = 1 if dist.ndim == 1 else len(dist)
     flat = xy_d.reshape((lenses, -1, 2) if dist.ndim > 1 else (-1, 2))
     out = np.empty_like(flat)
-    step = max(_BLOCK // lenses, 1)
-    for start in range(0, flat.shape[-2], step):
+    n = flat.shape[-2]
+    blocks = max(-(-n * lenses // _BLOCK), 1)
+    step = max(-(-n // blocks), 1)          # equal blocks: no tiny remainder paying a block's fixed cost
+    for start in range(0, n, step):
         block = np.s_[..., start:start + step, :]
         out[block] = _undistort_pinhole_block(flat[block], dist)
     return out.reshape(xy_d.shape)
