@@ -164,9 +164,11 @@ def log_rejected(rejected: dict, labels) -> None:
         log.warning("view%s %s%s not used: %s", "s" if len(views) > 1 else "", ", ".join(views[:5]), more, why)
 
 
-def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=()) -> IntrinsicsResult:
+def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=(), logged=None) -> IntrinsicsResult:
+    """A failed result; ``rejected`` views are logged here, ``logged`` ones (already logged) only kept."""
     v = len(detections)
     log_rejected(rejected, labels)
+    rejected = {**(logged or {}), **rejected}
     log.info("intrinsics calibration failed: %s", reason)
     return IntrinsicsResult(np.full((3, 3), np.nan), np.full(4 if fisheye else 5, np.nan), fisheye, wh, np.nan,
                             np.full(v, np.nan), np.zeros(v, bool), rejected, np.full((v, 3, 4), np.nan), 0.0,
@@ -237,11 +239,12 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
         if verdict is None:  # the view fits the other views' intrinsics: it is not the outlier, keep every view
             break
         rejected[suspect], fit = verdict
+    log_rejected(rejected, labels)
     xy = np.concatenate([detections[u].xy for u in used])
     warnings = _warnings(K, xy, wh, poses, std, conf)
     reason = fit_failure(K, dist, fisheye, wh, _pooled_rms(errors, detections, used), std, conf)
     if reason:
-        return _failed(detections, labels, fisheye, wh, rejected, reason, warnings)
+        return _failed(detections, labels, fisheye, wh, {}, reason, warnings, rejected)
     return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, std, warnings)
 
 
@@ -326,7 +329,6 @@ def _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, err
     view_rms[used], all_poses[used], mask[used] = errors, poses, True
     rms = _pooled_rms(errors, detections, used)
     coverage = corner_coverage(np.concatenate([detections[u].xy for u in used]), wh)
-    log_rejected(rejected, labels)
     log.info("intrinsics: RMS %.3f px over %d views, coverage %.0f%%", rms, len(used), 100 * coverage)
     for arr in (view_rms, all_poses, mask):
         arr.setflags(write=False)
