@@ -20,7 +20,11 @@ def add_parser(sub) -> None:
                        description="Calibrate one camera's intrinsics, or a whole rig (intrinsics, extrinsics "
                                    "with bundle adjustment), from images or videos of a checkerboard or ChArUco "
                                    "board. Writes an Anipose/Pose2Sim calibration TOML and, with --report, "
-                                   "report.json and PNG pictures.")
+                                   "report.json and PNG pictures. Views not used are listed with the reason; a "
+                                   "fit that fails its checks (RMS, focal length, distortion) writes no "
+                                   "calibration and exits 1. A rig needs a ChArUco board or a checkerboard with "
+                                   "odd x even inner corners (e.g. checkerboard:5x8:0.06 for 4x7). See "
+                                   "docs/calibration.md.")
     kinds = p.add_subparsers(dest="kind", metavar="KIND")
     kinds.required = True
     one = kinds.add_parser("intrinsics", help="one camera's intrinsics from board images or a video")
