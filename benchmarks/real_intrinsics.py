@@ -12,7 +12,9 @@ Run: ``python benchmarks/real_intrinsics.py`` (downloads the pose2sim 0.10.49 wh
 
 The reference is the Qualisys calibration (``capture.cameras.load_calibration`` of ``Calib.qca.txt``); its
 principal point is itself uncertain (every demo view is in the central half of the image height). A row for
-cam01's 6-view subset (views 01, 03-07; it diverged to fx = 196 800 px before) closes the table. Times are CPU
+cam01's 6-view subset (views 01, 03-07; it diverged to fx = 196 800 px before) closes the table, also with
+view 05 replaced by the wrong grid OpenCV once returned for it (``6+shirt``: mitori's fit vs plain
+``calibrateCamera`` on the same corners). Times are CPU
 seconds of the whole camera (detection and fit).
 """
 
@@ -64,6 +66,22 @@ def _opencv(images: list[Path], classic: bool) -> dict:
             "notes": [f"{len(images) - len(obj)} views without a grid"] if len(obj) < len(images) else []}
 
 
+def _shirt_grid():
+    """The wrong grid ``findChessboardCornersSB`` once returned for cam01_05 (corners on the shirt; vendored)."""
+    from capture.calibration.board_detections import load_detections
+
+    return load_detections(Path(__file__).parents[1] / "tests/data/pose2sim_checkerboard/cam01_05_bad_grid.npz")[0]
+
+
+def _plain_fit(detections) -> dict:
+    """``calibrateCamera`` on the given corners, nothing validated or rejected."""
+    start = time.process_time()
+    rms, K, _, _, _ = cv2.calibrateCamera([BOARD.corners.astype(np.float32)] * len(detections),
+                                          [d.xy.astype(np.float32) for d in detections], (1088, 1920), None, None)
+    return {"views": f"{len(detections)}/{len(detections)}", "K": K, "rms": rms,
+            "seconds": time.process_time() - start, "notes": []}
+
+
 def _mitori(detections, labels, conf, seconds_detect: float) -> dict:
     start = time.process_time()
     result = calibrate_intrinsics(detections, BOARD, conf)
@@ -107,6 +125,9 @@ def main() -> None:
             subset = [images[i] for i in SUBSET]
             rows["mitori 6 views"] = _mitori([detections[i] for i in SUBSET], [labels[i] for i in SUBSET], CONF, 0)
             rows["OpenCV SB 6"] = _opencv(subset, classic=False)
+            shirt = [detections[i] if i != 4 else _shirt_grid() for i in SUBSET]
+            rows["mitori 6+shirt"] = _mitori(shirt, [labels[i] for i in SUBSET], CONF, 0)
+            rows["OpenCV 6+shirt"] = _plain_fit(shirt)
         for method, row in rows.items():
             lines.append(_line(camera, method, row, K_ref))
             notes += [f"  {camera} {method}: {n}" for n in row["notes"]]
