@@ -185,12 +185,15 @@ def project_observations(cameras: CameraGroup, obs: Observations, cam_from_world
                          xyz: np.ndarray) -> np.ndarray:
     """``(M, 2)`` projections of the observations' points with poses ``(C, 3, 4)`` and focal factors ``(C, 2)``
     (fx, fy)."""
-    c = obs.camera
-    xc = np.einsum("mij,mj->mi", cam_from_world[c, :, :3], xyz[obs.point]) + cam_from_world[c, :, 3]
-    z = np.maximum(xc[:, 2:3], 1e-6)  # a point behind a camera gets a huge residual, not a NaN
-    K = cameras.K[c].copy()
-    K[:, :2, :2] *= focal[c, :, None]
-    return to_pixels(xc[:, :2] / z, K, cameras.dist[c], cameras.fisheye)
+    out = np.empty((len(obs.camera), 2))
+    for c in range(len(cameras)):               # per camera: one matrix product, one lens
+        mine = obs.camera == c
+        xc = xyz[obs.point[mine]] @ cam_from_world[c, :, :3].T + cam_from_world[c, :, 3]
+        z = np.maximum(xc[:, 2:3], 1e-6)        # a point behind a camera gets a huge residual, not a NaN
+        K = cameras.K[c].copy()
+        K[:2, :2] *= focal[c, :, None]
+        out[mine] = to_pixels(xc[:, :2] / z, K, cameras.dist[c], cameras.fisheye)
+    return out
 
 
 def errors_px(cameras: CameraGroup, obs: Observations, cam_from_world, focal, xyz) -> np.ndarray:
