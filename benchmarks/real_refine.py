@@ -136,6 +136,9 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
             got = anipose_refine(start, xy, score)
             if got is not None:
                 row(f"{start_label} + aniposelib", *got)
+    t = time.process_time()
+    inside = refine_rig(qualisys, tracks.xy, tracks.score).cameras
+    row("Qualisys + refine on 0-99 (bound)", inside, time.process_time() - t)
     gate = score >= 0.3
     xyz = triangulate(qualisys, np.where(gate[..., None], xy, np.nan), gate.astype(float), PLAIN_DLT)
     height = estimate_stature(xyz, tracks.joint_names)
@@ -143,6 +146,8 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
     people = build_people_rig(qualisys, xy, score, tracks.joint_names, height)
     row(f"people only (height {height:.3f} m)", people.cameras, time.process_time() - t)
     rigs["people_only"] = people.cameras
+    lines.append("  (bound: refined on the frames it is measured on too, not the protocol: how low a refinement of "
+                 "the poses can take this detector's error)")
     lines.append("  (scale: the rig's camera spread / Qualisys's after a similarity fit; bones: median limb length "
                  "triangulated with the rig / with Qualisys, frames 50-99; people only: floor at z = 0 under the "
                  f"feet; its camera heights {np.round(people.cameras.centers[:, 2], 2).tolist()} m vs Qualisys "

@@ -127,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"keypoints of at least 2 cameras are needed, got {list(tracks.camera_names)}")
     missing = [n for n in cameras.names if n not in tracks.camera_names]
     if missing:
-        log.warning("no keypoints for cameras %s: written unchanged", missing)
+        log.warning("no keypoints for cameras %s: %s", missing,
+                    "written unchanged" if args.kind == "refine" else "left out of the rig")
     group = cameras.subset(tracks.camera_names)
     if args.kind == "refine":
         return _run_refine(args, cameras, group, xy, score, conf)
