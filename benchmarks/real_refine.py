@@ -124,9 +124,9 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
     row("Qualisys, as is (baseline)", qualisys, 0.0)
     rigs = {}
     knocked = knocked_rig(qualisys, (1, 3), 3.0, 0.05, seed=0)
-    for start_label, start in (("Qualisys", qualisys), ("knocked (2 cams 3 deg 5 cm)", knocked)):
+    for start_label, start in (("Qualisys", qualisys), ("knocked", knocked)):
         if start is knocked:
-            row("knocked, as is", knocked, 0.0)
+            row("knocked (cams 2, 4: 3 deg, 5 cm)", knocked, 0.0)
         for solver in SOLVERS:
             t = time.process_time()
             result = refine_rig(start, xy, score, SelfCalConfig(solver=solver))
