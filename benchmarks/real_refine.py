@@ -124,9 +124,9 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
     row("Qualisys, as is (baseline)", qualisys, 0.0)
     rigs = {}
     knocked = knocked_rig(qualisys, (1, 3), 3.0, 0.05, seed=0)
-    for start_label, start in (("Qualisys", qualisys), ("knocked (2 cams 3 deg 5 cm)", knocked)):
+    for start_label, start in (("Qualisys", qualisys), ("knocked", knocked)):
         if start is knocked:
-            row("knocked, as is", knocked, 0.0)
+            row("knocked (cams 2, 4: 3 deg, 5 cm)", knocked, 0.0)
         for solver in SOLVERS:
             t = time.process_time()
             result = refine_rig(start, xy, score, SelfCalConfig(solver=solver))
@@ -136,6 +136,9 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
             got = anipose_refine(start, xy, score)
             if got is not None:
                 row(f"{start_label} + aniposelib", *got)
+    t = time.process_time()
+    inside = refine_rig(qualisys, tracks.xy, tracks.score).cameras
+    row("Qualisys + refine on 0-99 (bound)", inside, time.process_time() - t)
     gate = score >= 0.3
     xyz = triangulate(qualisys, np.where(gate[..., None], xy, np.nan), gate.astype(float), PLAIN_DLT)
     height = estimate_stature(xyz, tracks.joint_names)
@@ -143,6 +146,8 @@ def real_rows(qualisys: CameraGroup, tracks, anipose: bool) -> list[str]:
     people = build_people_rig(qualisys, xy, score, tracks.joint_names, height)
     row(f"people only (height {height:.3f} m)", people.cameras, time.process_time() - t)
     rigs["people_only"] = people.cameras
+    lines.append("  (bound: refined on the frames it is measured on too, not the protocol: how low a refinement of "
+                 "the poses can take this detector's error)")
     lines.append("  (scale: the rig's camera spread / Qualisys's after a similarity fit; bones: median limb length "
                  "triangulated with the rig / with Qualisys, frames 50-99; people only: floor at z = 0 under the "
                  f"feet; its camera heights {np.round(people.cameras.centers[:, 2], 2).tolist()} m vs Qualisys "
