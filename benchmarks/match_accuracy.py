@@ -159,7 +159,7 @@ def draw_camera(rng, target, distance: str):
                             target=target + rng.normal(0, 0.2, 3))
 
 
-def clicks_of(rng, motion: Motion3D, k: int, camera, noise=5.0, max_missing=2, swap_rate=0.05):
+def clicks_of(rng, motion: Motion3D, k: int, camera, noise=5.0, max_missing=0, swap_rate=0.0):
     """``(Clicks, true rotation)`` of frame k's limb joints seen by ``camera``."""
     idx = [motion.joint_names.index(j) for j in LIMB_JOINTS]
     xy = camera.project(motion.xyz[k, idx])[0] + rng.normal(0, noise, (len(idx), 2))

@@ -17,7 +17,7 @@ import numpy as np
 
 from base.errors import InputError
 from match.config import DEFAULT, MatchConfig, ViterbiConfig, applied_smoothing
-from match.matcher import AMBIGUITY_WINDOW, choose, readings, score_frames
+from match.matcher import AMBIGUITY_WINDOW, choose, readings, rerank, score_frames
 from match.result import Clicks, MatchResult
 from teaching.library import Library
 
@@ -213,7 +213,7 @@ def match_clip(library: Library, frames: list[Clicks], clip_fps: float | None, c
         except InputError as exc:
             raise InputError(f"frame {c.frame}{_of(clip)}: {exc.detail}") from None
     if not jointly:
-        return [choose(library, s, conf, clip=clip) for s in scores]
+        return [choose(library, rerank(library, s, conf), conf, clip=clip) for s in scores]
     order = np.argsort([c.frame for c in frames], kind="stable")
     path = best_path(library, np.stack([scores[i].ranked for i in order]), [frames[i].frame for i in order],
                      clip_fps, conf.viterbi)

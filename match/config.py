@@ -108,7 +108,10 @@ class IndexConfig(StageConfig):
 
     mode: Literal["auto", "on", "off"] = Field("auto", description="auto: use it from min_frames on; on; off: fit "
                                                                    "every teaching frame")
-    min_frames: int = Field(400, ge=0, description="auto: libraries with at least this many frames use the index")
+    min_frames: int = Field(2000, ge=0, description="auto: libraries with at least this many frames use the index "
+                                                    "(below, every row is fitted: the index is faster from ~200 "
+                                                    "rows but misses the exact choice in 3-30 % of queries, "
+                                                    "benchmarks/match_accuracy.py)")
     candidates: int = Field(32, ge=1, le=100000, description="frames the index proposes per clicked frame and label "
                                                              "reading")
     views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over "
@@ -137,13 +140,13 @@ class ViterbiConfig(StageConfig):
 
 
 #: The keys a preset decides (dotted for the sub-tables), and each preset's values for them.
-PRESET_KEYS = ("parts", "residual", "score", "smoothing", "swap", "fit.loss", "fit.camera", "fit.max_iter",
-               "index.mode")
+PRESET_KEYS = ("parts", "residual", "score", "smoothing", "swap", "rerank", "fit.loss", "fit.camera",
+               "fit.max_iter", "index.mode")
 PRESETS: dict[str, dict] = {
-    "default": {"parts": 8, "residual": "point", "score": "rss", "smoothing": "auto", "swap": True,
+    "default": {"parts": 8, "residual": "point", "score": "rss", "smoothing": "auto", "swap": True, "rerank": 0,
                 "fit.loss": "huber", "fit.camera": "auto", "fit.max_iter": 15, "index.mode": "auto"},
     # The paper, exactly (at most 50 Lowe iterations; ours stops at 15, which changed no choice in the benchmark).
-    "paper": {"parts": 4, "residual": "line", "score": "e_n", "smoothing": "3tap", "swap": False,
+    "paper": {"parts": 4, "residual": "line", "score": "e_n", "smoothing": "3tap", "swap": False, "rerank": 0,
               "fit.loss": "linear", "fit.camera": "weak", "fit.max_iter": 50, "index.mode": "off"},
 }
 
@@ -222,6 +225,13 @@ class MatchConfig(StageConfig):
     swap_penalty_px: float = Field(2.0, ge=0, description="added to the swapped reading's score (px): prefers the "
                                                           "labels as given where both readings explain the clicks "
                                                           "alike")
+    rerank: int = Field(0, ge=0, le=1000, description="re-rank this many best rows (and their neighbours) with "
+                                                      "per-segment length scales that absorb another "
+                                                      "performer's proportions; 0: off (measured no better at "
+                                                      "5 px; viterbi clips: off)")
+    rerank_sigma_log_length: float = Field(0.08, gt=0, allow_inf_nan=False, description="re-ranking: prior std "
+                                                                                        "of log(segment length "
+                                                                                        "scale) (~ x/÷ 1.08)")
     fit: FitConfig = Field(default_factory=FitConfig, description="the viewpoint fit: camera model, priors, robust "
                                                                   "loss, iterations")
     index: IndexConfig = Field(default_factory=IndexConfig, description="the coarse index for large libraries")

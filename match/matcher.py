@@ -11,14 +11,16 @@ candidates may win.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 from dataclasses import dataclass
 
 import numpy as np
 
 from base.errors import InputError
-from base.joints import parts_for
+from base.joints import LIMB_JOINTS, parts_for
 from match.config import DEFAULT, SMOOTHING, MatchConfig, applied_smoothing
+from match.rerank import SEGMENTS
 from match.residuals import Targets, build_targets
 from match.result import Clicks, MatchResult, RunnerUp
 from match.viewpoint import ViewpointFit, fit_viewpoint, resolve_camera
@@ -97,6 +99,8 @@ class FrameScores:
         eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
         reasons: ``(N,)`` why a row has no score.
         index_used: the coarse index chose the fitted rows; rows_scored: how many rows were fitted (any reading).
+        reranked: :class:`match.rerank.Reranked` per reading when the best rows were re-ranked (:func:`rerank`);
+            reranked_scores: ``(N,)`` their scores, px (inf elsewhere), or None.
     """
 
     clicks: Clicks
@@ -110,11 +114,15 @@ class FrameScores:
     reasons: tuple[str, ...]
     index_used: bool = False
     rows_scored: int = 0
+    reranked: tuple = ()
+    reranked_scores: np.ndarray | None = None
 
     @property
     def ranked(self) -> np.ndarray:
-        """``(N,)`` ``smoothed`` where eligible, else inf: what the argmin runs over."""
-        return np.where(self.eligible, self.smoothed, np.inf)
+        """``(N,)`` ``smoothed`` (the re-ranked scores after :func:`rerank`) where eligible, else inf: what the
+        argmin runs over."""
+        return np.where(self.eligible, self.smoothed if self.reranked_scores is None else self.reranked_scores,
+                        np.inf)
 
 
 def frame_score(fit: ViewpointFit, score: str) -> np.ndarray:
@@ -170,8 +178,9 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         else:
             proposed = (index.candidates((t,), conf.index.candidates, sims[r:r + 1]) if proposed_rows is None
                         else np.asarray(proposed_rows, int))
-            rows = _with_neighbours(library, proposed, conf.smoothing == "3tap")
-            eligible[proposed] = True
+            rows = _with_neighbours(library, proposed, conf.smoothing in ("3tap", "auto"))
+            eligible[proposed] = True           # a neighbour's 3-tap mean lacks its own unfitted neighbour
+
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
                             fit_conf)
         fits.append(fit)
@@ -189,6 +198,29 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
                        tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))
+
+
+def rerank(library: Library, scores: FrameScores, conf: MatchConfig) -> FrameScores:
+    """``scores`` with the ``conf.rerank`` best rows and their neighbours rescored by :mod:`match.rerank` (segment
+    length scales), and only those eligible; unchanged when off, or when the set lacks a limb joint."""
+    from match.rerank import rerank_rows
+
+    ranked = scores.ranked
+    best = np.argsort(ranked, kind="stable")[:conf.rerank]
+    best = best[np.isfinite(ranked[best])]
+    if conf.rerank == 0 or len(best) == 0 or not set(LIMB_JOINTS) <= set(library.joint_names):
+        return scores
+    rows = _with_neighbours(library, best, True)
+    rows = rows[np.isfinite(scores.scores[rows])]
+    cols = [library.joint_names.index(j) for j in LIMB_JOINTS]
+    again, out = np.full(len(ranked), np.inf), []
+    for r, t in enumerate(scores.targets):
+        mine = rows[scores.reading[rows] == r]
+        if len(mine):
+            done = rerank_rows(library.xyz[mine][:, cols], mine, t, conf, scores.clicks.focal_px)
+            again[mine] = done.scores + (conf.swap_penalty_px if r == 1 else 0.0)
+            out.append(done)
+    return dataclasses.replace(scores, eligible=np.isfinite(again), reranked=tuple(out), reranked_scores=again)
 
 
 def _with_neighbours(library: Library, rows: np.ndarray, neighbours: bool) -> np.ndarray:
@@ -214,8 +246,11 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
         if len(ranked) == 0 or not np.isfinite(ranked).any():
             return _failed(library, scores, conf, _failure_summary(scores.reasons), clip)
         best = int(np.argmin(ranked))
-    fit = scores.fits[scores.reading[best]]
-    i = scores.pos[best]
+    fit, i, scales = scores.fits[scores.reading[best]], scores.pos[best], None
+    for done in scores.reranked:
+        if best in done.rows:
+            k = int(np.flatnonzero(done.rows == best)[0])
+            fit, i, scales = done.fit, k, dict(zip(SEGMENTS, done.scales[k].tolist()))
     camera = fit.camera(i)
     xyz = library.xyz[best]
     if rival is None:
@@ -224,7 +259,7 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
     log.debug("clicks frame %d: library row %d, score %.3g px", scores.clicks.frame, best, ranked[best])
     return MatchResult(
         ok=True, reason="", motion=library.motion_names[library.motion_index[best]],
-        teaching_frame=int(library.frame_index[best]), library_index=best, score=float(scores.smoothed[best]),
+        teaching_frame=int(library.frame_index[best]), library_index=best, score=float(ranked[best]),
         scores=scores.scores, smoothed_scores=scores.smoothed, frame_reasons=scores.reasons,
         part_names=scores.targets[0].part_names,
         part_residuals_px=fit.part_rms_px[i], camera=camera, mirrored=bool(fit.mirrored[i]),
@@ -232,7 +267,8 @@ def choose(library: Library, scores: FrameScores, conf: MatchConfig, best: int |
         joints2d=camera.project(xyz), joints_cam=camera.to_camera(xyz),
         ambiguity=_ratio(rival[1], rival[2]), mirror_ambiguity=fit.mirror_ambiguity(i),
         runner_up=_runner(library, *rival), residual=conf.residual, smoothing=conf.smoothing,
-        query_frame=scores.clicks.frame, clip=clip, index_used=scores.index_used, rows_scored=scores.rows_scored)
+        query_frame=scores.clicks.frame, clip=clip, index_used=scores.index_used, rows_scored=scores.rows_scored,
+        segment_scales=scales)
 
 
 def _ratio(rival: float, top: float) -> float:
@@ -271,7 +307,7 @@ def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
     """
     conf = DEFAULT if conf is None else conf
-    return choose(library, score_frames(library, clicks, conf, index), conf, clip=clip)
+    return choose(library, rerank(library, score_frames(library, clicks, conf, index), conf), conf, clip=clip)
 
 
 def _failed(library: Library, scores: FrameScores, conf: MatchConfig, reason: str, clip: str) -> MatchResult:

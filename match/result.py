@@ -149,6 +149,9 @@ class MatchResult:
             query_frame: the clicked (broadcast) frame, ``Clicks.frame``; clip: the annotation's clip id.
         index_used: True when the coarse index chose which rows were fitted; rows_scored: how many library rows
             were fitted (all of them without the index).
+        segment_scales: when the choice was re-ranked (``[match] rerank``), the length scale of each limb segment
+            that fitted the clicked person best (``{"thigh": 1.06, ...}``; ``score`` is then the re-ranked fit's);
+            else None.
     """
 
     ok: bool
@@ -178,6 +181,7 @@ class MatchResult:
     clip: str = ""
     index_used: bool = False
     rows_scored: int = 0
+    segment_scales: dict | None = None
 
     def __post_init__(self):
         axes = Axes(N=len(self.frame_reasons), P=len(self.part_names), J=len(self.joint_names))
@@ -214,7 +218,7 @@ class MatchResult:
                  "mirrored": self.mirrored, "swapped": self.swapped,
                  "part_residuals_px": dict(zip(self.part_names, _json_safe(self.part_residuals_px))),
                  "residual": self.residual, "smoothing": self.smoothing, "index_used": self.index_used,
-                 "rows_scored": self.rows_scored}
+                 "rows_scored": self.rows_scored, "segment_scales": self.segment_scales}
         if curves:
             entry.update(scores=_json_safe(self.scores), smoothed_scores=_json_safe(self.smoothed_scores))
         return entry

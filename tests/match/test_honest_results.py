@@ -146,3 +146,22 @@ def test_the_camera_is_perspective_when_the_focal_length_is_given_or_the_body_is
     with_focal = Clicks(clicks.joint_names, clicks.xy, clicks.image_wh, frame=clicks.frame, focal_px=3000.0)
     r = match_clicks(make_library(motion), with_focal, DEFAULT)
     assert r.camera.model == "perspective" and r.to_entry()["camera"]["focal_px"] == pytest.approx(3000, rel=0.2)
+
+
+def test_rerank_absorbs_another_performers_forearms():
+    from base.joints import COCO17
+
+    motion = synthetic_motion()
+    library = make_library(motion)
+    longer = motion[30].copy()
+    for side in ("left", "right"):
+        e, w = COCO17.index(f"{side}_elbow"), COCO17.index(f"{side}_wrist")
+        longer[w] = longer[e] + 1.15 * (longer[w] - longer[e])         # forearms 15 % longer
+    _, clicks = broadcast_view(longer, seed=2)
+    plain = match_clicks(library, clicks, DEFAULT)
+    again = match_clicks(library, clicks, DEFAULT.model_copy(update={"rerank": 4}))
+    assert plain.segment_scales is None and again.library_index == 30
+    # noise-free clicks: measured forearm 1.115 (the prior about 1 holds it back), the rest 0.98-0.99; score 15.8 -> 3.1
+    assert again.segment_scales["forearm"] == pytest.approx(1.15, abs=0.04)
+    assert all(abs(v - 1) < 0.05 for k, v in again.segment_scales.items() if k != "forearm")
+    assert again.score < plain.score / 2 and again.ambiguity >= 1
