@@ -188,7 +188,7 @@ def frame_hit(motion: Motion3D, k: int, chosen: int) -> tuple[bool, bool]:
     return False, bool(d(chosen) <= step)
 
 
-def draw_queries(scene_name: str, distance: str, n: int):
+def draw_queries(scene_name: str, distance: str, n: int, messy: dict | None = None):
     library, motions, perform, frames = scene(scene_name)
     rng = np.random.default_rng(zlib.crc32(f"{scene_name}:{distance}".encode()))
     out = []
@@ -196,9 +196,21 @@ def draw_queries(scene_name: str, distance: str, n: int):
         m = int(rng.integers(len(motions)))
         body = perform(m, rng)
         k = int(rng.choice(frames(m)))
-        clicks, rotation = clicks_of(rng, body, k, draw_camera(rng, hips(body, k), distance))
-        out.append((m, body, k, clicks, rotation))
+        camera = draw_camera(rng, hips(body, k), distance)
+        clicks, rotation = clicks_of(rng, body, k, camera, **(messy or {}))
+        out.append((m, body, k, clicks, rotation, camera, frames(m)))
     return library, out
+
+
+def ideal_hit(query) -> tuple[bool, bool]:
+    """The ideal observer: knows the camera and the performer's body, and picks the library frame whose true
+    projection is nearest the clicks. Where it misses, the clicks (σ 5 px) cannot tell the frame from its
+    neighbours: the ceiling of any method that reads the clicks."""
+    m, body, k, clicks, rotation, camera, frames = query
+    cols = [body.joint_names.index(j) for j in clicks.joint_names]
+    proj = camera.project(body.xyz[frames][:, cols])[0]                      # (F, K, 2)
+    best = int(frames[np.argmin(((proj - clicks.xy) ** 2).sum((1, 2)))])
+    return frame_hit(body, k, best)
 
 
 def limb_cols(library):
@@ -208,7 +220,7 @@ def limb_cols(library):
 def evaluate(library, queries, conf, index):
     cols, rows = limb_cols(library), []
     t0 = time.process_time()
-    for m, body, k, clicks, rotation in queries:
+    for m, body, k, clicks, rotation, *_ in queries:
         truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
         try:
             r = match_clicks(library, clicks, conf, index if conf.index.use(len(library)) else None)
@@ -229,7 +241,7 @@ def evaluate(library, queries, conf, index):
 def oracle_and_recall(library, queries, index):
     """Oracle PA-MPJPE (mm, limb joints) and the index's recall: the exact search's choice among its candidates."""
     cols, errs, recall = limb_cols(library), [], []
-    for m, body, k, clicks, rotation in queries:
+    for m, body, k, clicks, rotation, *_ in queries:
         truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
         errs.append(np.nanmin(batched_pa_mpjpe(library.xyz[:, cols], truth)))
         exact = score_frames(library, clicks, DEFAULT, None)
@@ -239,19 +251,27 @@ def oracle_and_recall(library, queries, index):
     return 1000 * float(np.mean(errs)), float(np.mean(recall))
 
 
+MESSY = {"max_missing": 2, "swap_rate": 0.05}
+
+
 def accuracy_table(n_queries: int) -> list[str]:
-    lines = ["| scene | camera | mode | right motion | ±1 frame | ±1 (pose) | PA-MPJPE mm | oracle mm | camera ≤ 5° "
-             "| median camera error ° | index recall | ms/query |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scene | camera | mode | right motion | ±1 frame | ±1 (pose) | ideal ±1 (pose) | PA-MPJPE mm "
+             "| oracle mm | camera ≤ 5° | median camera error ° | index recall | ms/query |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for scene_name in ("synthetic", "mocap"):
-        for distance in DISTANCES:
-            library, queries = draw_queries(scene_name, distance, n_queries)
+        for distance, messy in (("far", None), ("near", None), ("far", MESSY)):
+            library, queries = draw_queries(scene_name, distance, n_queries, messy)
             index = CoarseIndex.build(library)
             oracle, recall = oracle_and_recall(library, queries, index)
-            for name, conf in MODES.items():
+            ideal = np.mean([ideal_hit(q) for q in queries], axis=0)
+            modes = MODES if messy is None else {"default": DEFAULT}
+            label = distance + (", 0-2 missing, 5 % swapped" if messy else "")
+            for name, conf in modes.items():
                 r = evaluate(library, queries, conf, index)
                 used = f"{100 * recall:.1f} %" if conf.index.use(len(library)) else "(off)"
-                lines.append(f"| {scene_name} ({len(library)} rows) | {distance} | {name} | {100 * r['right']:.1f} % "
-                             f"| {100 * r['strict']:.1f} % | {100 * r['pose']:.1f} % | {r['pa']:.1f} | {oracle:.1f} "
+                lines.append(f"| {scene_name} ({len(library)} rows) | {label} | {name} | {100 * r['right']:.1f} % "
+                             f"| {100 * r['strict']:.1f} % | {100 * r['pose']:.1f} % "
+                             f"| {100 * ideal[0]:.0f} ({100 * ideal[1]:.0f}) % | {r['pa']:.1f} | {oracle:.1f} "
                              f"| {100 * r['camera']:.1f} % | {r['turn']:.1f} | {used} | {r['ms']:.0f} |")
                 print(lines[-1], flush=True)
     return lines
