@@ -1,9 +1,11 @@
-"""Pictures of a match (PNG, matplotlib's Agg backend, imported only here): the score curve over the teaching
-frames (paper Fig. 4), the clicks with the fitted body axes over the image (Fig. 6), and the recovered 3D pose
-(Fig. 7)."""
+"""Pictures of a match (PNG, matplotlib's Agg backend, imported only here): the score curves, one panel per motion
+(paper Fig. 4); the clicks with the fitted pose over the image, left and right in their own colours and the
+swapped / mirrored readings written on it (Fig. 6); and the recovered 3D pose seen from the fitted camera and
+from the side (Fig. 7)."""
 
 from __future__ import annotations
 
+import collections
 import logging
 import re
 from pathlib import Path
@@ -16,6 +18,10 @@ from match.result import MatchResult
 from teaching.library import Library
 
 log = logging.getLogger(__name__)
+
+LEFT, RIGHT, MIDDLE = "#1f77b4", "#d62728", "0.35"
+#: At most this many motion panels: the motions with the lowest scores (the chosen one always among them).
+MAX_PANELS = 6
 
 
 def _pyplot():
@@ -32,25 +38,60 @@ def _stem(result: MatchResult) -> str:
     return f"{clip}_frame{result.query_frame:06d}"
 
 
+def _side(name: str) -> str:
+    return LEFT if name.startswith("left_") else RIGHT if name.startswith("right_") else MIDDLE
+
+
+def unscored_note(result: MatchResult) -> str:
+    """``"rows without a score: 180 not proposed by the coarse index, 2 missing joint in teaching frame"``, or ""."""
+    counts = collections.Counter(r for r, s in zip(result.frame_reasons, result.scores) if not np.isfinite(s) and r)
+    if not counts:
+        return ""
+    return "rows without a score (gaps): " + ", ".join(f"{n} {r}" for r, n in counts.most_common())
+
+
+def _panel_motions(result: MatchResult, library: Library) -> list[int]:
+    best = [np.nanmin(np.where(np.isfinite(result.scores[library.motion_index == m]),
+                               result.scores[library.motion_index == m], np.nan), initial=np.inf)
+            for m in range(len(library.motion_names))]
+    order = [int(m) for m in np.argsort(best, kind="stable")]
+    chosen = [int(library.motion_index[result.library_index])] if result.ok else []
+    return (chosen + [m for m in order if m not in chosen])[:MAX_PANELS]
+
+
 def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
-    """Fig. 4: the score (``e_n`` or ``rss``, px) and its 3-tap mean (the paper's ``e_w``) over the library rows,
-    one colour band
-    per motion, the choice marked."""
+    """Fig. 4: the score (``e_n`` or ``rss``, px) and, with 3-tap smoothing, its mean (the paper's ``e_w``) over
+    each motion's teaching frames, one named panel per motion, the choice marked, unscored rows explained."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 3.5))
-    rows = np.arange(len(library))
-    curves = [("score", result.scores, "-")] + ([("3-tap mean", result.smoothed_scores, "--")]
-                                                 if result.smoothing == "3tap" else [])
-    for name, curve, style in curves:
-        ax.plot(rows, np.where(np.isfinite(curve), curve, np.nan), style, lw=1, label=name)
-    for m in range(len(library.motion_names)):
-        inside = np.flatnonzero(library.motion_index == m)
-        if inside.size and m % 2:
-            ax.axvspan(inside[0] - 0.5, inside[-1] + 0.5, color="0.92", zorder=0)
-    if result.ok:
-        ax.axvline(result.library_index, color="r", lw=1, label=f"{result.motion} frame {result.teaching_frame}")
-    ax.set(xlabel="teaching frame (library row)", ylabel="score (px)", title=f"{_stem(result)}: score curve")
-    ax.legend(loc="upper right", fontsize=8)
+    motions = _panel_motions(result, library)
+    fig, axes = plt.subplots(len(motions), 1, figsize=(9, 1.2 + 1.6 * len(motions)), squeeze=False, sharey=True)
+    for ax, m in zip(axes[:, 0], motions):
+        rows = np.flatnonzero(library.motion_index == m)
+        x = library.frame_index[rows]
+        ax.plot(x, np.where(np.isfinite(result.scores[rows]), result.scores[rows], np.nan), "-", color="0.55",
+                lw=1, label="score")
+        if result.smoothing == "3tap":
+            ax.plot(x, np.where(np.isfinite(result.smoothed_scores[rows]), result.smoothed_scores[rows], np.nan),
+                    "-", color=LEFT, lw=1.6, label="3-tap mean (minimised)")
+        unscored = ~np.isfinite(result.scores[rows])
+        for xi in x[unscored]:
+            ax.axvspan(xi - 0.5, xi + 0.5, color="0.93", lw=0, zorder=0)
+        if result.ok and library.motion_index[result.library_index] == m:
+            ax.axvline(result.teaching_frame, color=RIGHT, lw=1,
+                       label=f"chosen: frame {result.teaching_frame} ({result.score:.1f} px)")
+        ax.set_ylabel("px")
+        ax.set_title(f"{library.motion_names[m]} ({len(rows)} rows, {unscored.sum()} unscored)", fontsize=9,
+                     loc="left")
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("teaching frame (original numbering)")
+    others = len(library.motion_names) - len(motions)
+    note = unscored_note(result) + (f"; {others} other motions not shown" if others > 0 else "")
+    how = {"viterbi": "chosen by the clip's best path", "3tap": "chosen: the 3-tap mean's minimum",
+           "none": "chosen: the score's minimum"}.get(result.smoothing, result.smoothing)
+    fig.suptitle(f"{_stem(result)}: score per teaching frame, lower is better; {how}", fontsize=10)
+    if note:
+        fig.text(0.01, 0.005, note, fontsize=7, color="0.3", va="bottom")
+    fig.tight_layout(rect=(0, 0.03 if note else 0, 1, 0.97))
     return _save(fig, path)
 
 
@@ -69,39 +110,78 @@ def _background(ax, image: str | None, base: Path, image_wh) -> None:
     ax.set_aspect("equal")
 
 
+def _zoom(ax, xy: np.ndarray, image_wh) -> None:
+    """Show the clicked person large: their bounding box with half its size around it, within the image."""
+    lo, hi = xy.min(0), xy.max(0)
+    c, half = (lo + hi) / 2, max((hi - lo).max() * 0.75, 40.0)
+    w, h = image_wh
+    ax.set_xlim(max(c[0] - half, -0.5), min(c[0] + half, w - 0.5))
+    ax.set_ylim(min(c[1] + half, h - 0.5), max(c[1] - half, -0.5))
+
+
+def flags_text(result: MatchResult) -> str:
+    """The readings that won, as written on the clicks picture."""
+    if not result.ok:
+        return f"no fit: {result.reason}"
+    mirror = "" if not np.isfinite(result.mirror_ambiguity) else f" (other flip x{result.mirror_ambiguity:.2f})"
+    return (f"labels {'SWAPPED left/right' if result.swapped else 'as clicked'} · depth "
+            f"{'MIRRORED start won' if result.mirrored else 'plain start won'}{mirror} · "
+            f"ambiguity x{result.ambiguity:.2f} · {result.motion} frame {result.teaching_frame}")
+
+
 def plot_clicks(result: MatchResult, clicks, image: str | None, base: Path, path: Path) -> Path:
-    """Fig. 6: clicked joints and centrelines (green) with the fitted pose's body axes reprojected (red)."""
+    """Fig. 6: clicked joints (circles, thick lines) and the fitted pose reprojected (crosses, thin lines), the
+    person's left in blue and right in red, the winning readings written on top."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 8 * clicks.image_wh[1] / clicks.image_wh[0]))
+    fig, ax = plt.subplots(figsize=(7, 7.4))
     _background(ax, image, base, clicks.image_wh)
     clicked = dict(zip(clicks.joint_names, clicks.xy))
-    fitted = dict(zip(result.joint_names, result.joints2d))
+    fitted = dict(zip(result.joint_names, result.joints2d)) if result.ok else {}
+    if result.swapped:                  # the fit read the clicks with left and right exchanged: show it that way
+        from base.joints import mirror_name
+
+        clicked = {mirror_name(n): xy for n, xy in clicked.items()}
     for p in PARTS_8:
+        colour = _side(p.proximal)
         if p.proximal in clicked and p.distal in clicked:
-            ax.plot(*np.array([clicked[p.proximal], clicked[p.distal]]).T, "g-", lw=2)
-        if result.ok and p.proximal in fitted and p.distal in fitted:
-            ax.plot(*np.array([fitted[p.proximal], fitted[p.distal]]).T, "r-", lw=1.5)
-    ax.plot(*clicks.xy.T, "go", ms=4, label="clicks")
-    ax.set_title(f"{_stem(result)}: clicks (green), fitted body axes (red)")
+            ax.plot(*np.array([clicked[p.proximal], clicked[p.distal]]).T, "-", color=colour, lw=3, alpha=0.6)
+        if p.proximal in fitted and p.distal in fitted:
+            ax.plot(*np.array([fitted[p.proximal], fitted[p.distal]]).T, "--", color=colour, lw=1.2)
+    for name, xy in clicked.items():
+        ax.plot(*xy, "o", color=_side(name), ms=6, mfc="none", mew=1.5)
+    for name, xy in fitted.items():
+        if name in clicked and np.isfinite(xy).all():
+            ax.plot(*xy, "x", color=_side(name), ms=5)
+    _zoom(ax, clicks.xy, clicks.image_wh)
+    ax.set_title(f"{_stem(result)}: clicks (o, thick) and fitted pose (x, dashed); left blue, right red",
+                 fontsize=9)
+    ax.text(0.01, 0.99, flags_text(result), transform=ax.transAxes, va="top", fontsize=8,
+            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"})
+    fig.tight_layout()
     return _save(fig, path)
 
 
 def plot_pose(result: MatchResult, path: Path) -> Path:
-    """Fig. 7: the recovered 3D pose (teaching coordinates, metres)."""
+    """Fig. 7: the chosen teaching pose in camera axes, seen from the fitted camera (x right, y down) and from
+    the side (depth z right, y down), the person's left in blue and right in red."""
     plt = _pyplot()
-    fig = plt.figure(figsize=(5, 5))
-    ax = fig.add_subplot(projection="3d")
-    xyz = dict(zip(result.joint_names, result.joints3d))
-    for a, b in COCO_BONES:
-        if a in xyz and b in xyz:
-            ax.plot(*np.array([xyz[a], xyz[b]]).T, "b-")
-    pts = result.joints3d[np.isfinite(result.joints3d).all(1)]
-    if len(pts):
-        centre, half = pts.mean(0), max(np.ptp(pts, axis=0).max() / 2, 0.1)
-        ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half),
-               zlim=(centre[2] - half, centre[2] + half))
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
-           title=f"{result.motion} frame {result.teaching_frame}" if result.ok else "no fit")
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4.6))
+    cam = dict(zip(result.joint_names, result.joints_cam)) if result.ok else {}
+    views = (("from the fitted camera", 0, "x (m)"), ("from the side", 2, "depth z (m)"))
+    for ax, (title, col, label) in zip(axes, views):
+        for a, b in COCO_BONES:
+            if a in cam and b in cam and np.isfinite(cam[a]).all() and np.isfinite(cam[b]).all():
+                colour = _side(a) if _side(a) == _side(b) else MIDDLE
+                ax.plot([cam[a][col], cam[b][col]], [cam[a][1], cam[b][1]], "-", color=colour, lw=2)
+        pts = np.array([v for v in cam.values() if np.isfinite(v).all()]).reshape(-1, 3)
+        if len(pts):
+            c, half = (pts.min(0) + pts.max(0)) / 2, max(np.ptp(pts, axis=0).max() / 2 + 0.1, 0.3)
+            ax.set(xlim=(c[col] - half, c[col] + half), ylim=(c[1] + half, c[1] - half))
+        ax.set_aspect("equal")
+        ax.set(title=title, xlabel=label, ylabel="y (m, down)")
+    what = f"{result.motion}, teaching frame {result.teaching_frame}" if result.ok else "no fit"
+    fig.suptitle(f"{_stem(result)}: the chosen pose ({what}); left blue, right red", fontsize=10)
+    fig.tight_layout()
     return _save(fig, path)
 
 

@@ -165,3 +165,21 @@ def test_rerank_absorbs_another_performers_forearms():
     assert again.segment_scales["forearm"] == pytest.approx(1.15, abs=0.04)
     assert all(abs(v - 1) < 0.05 for k, v in again.segment_scales.items() if k != "forearm")
     assert again.score < plain.score / 2 and again.ambiguity >= 1
+
+
+def test_figures_name_the_motions_explain_gaps_and_write_the_flags(tmp_path):
+    from base.joints import mirror_name
+    from match.annotations import AnnotatedFrame, Annotations
+    from match.figures import flags_text, save_figures, unscored_note
+
+    motion = synthetic_motion()
+    library = make_library(motion, motion[::-1].copy())
+    _, clicks = broadcast_view(motion[30], seed=2)
+    swapped = Clicks(tuple(mirror_name(n) for n in clicks.joint_names), clicks.xy, IMAGE_WH, frame=7)
+    conf = DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=4)})
+    r = match_clicks(library, swapped, conf, CoarseIndex.build(library, 32))
+    assert r.swapped and "SWAPPED" in flags_text(r) and "start won" in flags_text(r)
+    assert "not proposed by the coarse index" in unscored_note(r)
+    written = save_figures([r], library, Annotations(IMAGE_WH, 60.0, (AnnotatedFrame(swapped),)), tmp_path)
+    assert sorted(p.name for p in written) == [f"clip_frame000007_{k}.png" for k in ("clicks", "pose", "scores")]
+    assert all(p.stat().st_size > 10_000 for p in written)
