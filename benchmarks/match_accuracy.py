@@ -277,6 +277,30 @@ def accuracy_table(n_queries: int) -> list[str]:
     return lines
 
 
+def ceiling_table(n_queries: int) -> list[str]:
+    """What σ 5 px clicks allow at best: the ideal observer's ±1 (true camera and body) and the camera fitted to
+    the true pose of the true body (the camera floor's ceiling)."""
+    from match.viewpoint import fit_viewpoint, resolve_camera
+
+    lines = ["", "| ceilings (σ 5 px, all 12 clicks) | camera | ideal ±1 (pose) | camera ≤ 5° fitted to the true pose "
+             "| its median ° |", "|---|---|---|---|---|"]
+    for scene_name in ("synthetic", "mocap"):
+        for distance in DISTANCES:
+            _, queries = draw_queries(scene_name, distance, n_queries)
+            ideal = np.mean([ideal_hit(q) for q in queries], axis=0)
+            errs = []
+            for m, body, k, clicks, rotation, *_ in queries:
+                t = build_targets(clicks, parts_for(8), "point")
+                X = body.xyz[k, [body.joint_names.index(j) for j in t.joint_names]][None]
+                fit = fit_viewpoint(X, t, resolve_camera(DEFAULT.fit, clicks.xy, clicks.image_wh))
+                errs.append(rotation_angle_deg(fit.R[0], rotation))
+            errs = np.array(errs)
+            lines.append(f"| {scene_name} | {distance} | {100 * ideal[0]:.0f} ({100 * ideal[1]:.0f}) % "
+                         f"| {100 * np.mean(errs <= CAMERA_OK_DEG):.0f} % | {np.median(errs):.1f} |")
+            print(lines[-1], flush=True)
+    return lines
+
+
 def clip_table(n_clips: int) -> list[str]:
     """Clips of 6 frames 2 apart, one camera, σ 5 px, another body: frame by frame (3-tap) vs jointly (the
     default for frames sharing a clip id)."""
@@ -473,10 +497,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer queries and a 20 000-frame big library")
     parser.add_argument("--queries", type=int, help="queries per table row (default 60, quick 20)")
-    parser.add_argument("--only", choices=("accuracy", "clips", "crossover", "speed"), help="one table")
+    parser.add_argument("--only", choices=("accuracy", "ceilings", "clips", "crossover", "speed"), help="one table")
     args = parser.parse_args(argv)
     n = args.queries or (20 if args.quick else 60)
-    tables = {"accuracy": lambda: accuracy_table(n), "clips": lambda: clip_table(8 if args.quick else 20),
+    tables = {"accuracy": lambda: accuracy_table(n), "ceilings": lambda: ceiling_table(n),
+              "clips": lambda: clip_table(8 if args.quick else 20),
               "crossover": lambda: crossover_lines(5 if args.quick else 10),
               "speed": lambda: speed_table(5 if args.quick else 10, 20_000 if args.quick else 100_000)}
     lines = []

@@ -72,6 +72,10 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
             library = ts.library()
     notes = annotations if isinstance(annotations, Annotations) else load_annotations(annotations)
     index = prepare_index(library, conf, cache_dir() if conf.index.cache else None)
+    if index is not None:
+        log.warning("%d teaching frames: the coarse index proposes %d per clicked frame and only those are fitted "
+                    "(it can miss the exact search's choice; results record index_used and rows_scored; "
+                    "--set match.index.mode=off fits every frame)", len(library), conf.index.candidates)
     clips: dict[str, list[int]] = {}
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)
