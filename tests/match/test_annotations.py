@@ -35,6 +35,8 @@ def _with_points(points):
     (None, "[]", "expected a JSON object"),
     ({**GOOD, "frames": []}, None, "non-empty list"),
     ({**GOOD, "fps": 0}, None, "'fps' must be a positive number"),
+    ({**GOOD, "focal_px": -5}, None, "'focal_px' must be a positive number"),
+    ({**GOOD, "focal_px": "long"}, None, "'focal_px' must be a positive number"),
     ({**GOOD, "size": 3}, None, "unknown key 'size'"),
     (_with_points({"left_elbow": [1, 2, 0]}), None, "confidence must be positive"),
     (_with_points({"left_elbow": "here"}), None, "must be [x, y]"),
