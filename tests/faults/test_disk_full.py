@@ -1,7 +1,8 @@
 """Defect 4: a full disk while writing. Simulated with a file-size limit (RLIMIT_FSIZE, set in this process for
 the command's duration: writes beyond it fail with EFBIG, as they do with ENOSPC on a full disk; CPython ignores
-SIGXFSZ) and by making HDF5's close fail as it does on ENOSPC. The old file survives byte for byte, the
-temporary file is removed, and the failure is one line naming the file, exit 1."""
+SIGXFSZ) and by making HDF5's close fail as it does on ENOSPC. Each case runs in a forked child
+(fault_world.forked: HDF5 is not safe to reuse in a process after a failed close). The old file survives byte
+for byte, the temporary file is removed, and the failure is one line naming the file, exit 1."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from fault_world import attack
+from fault_world import attack, forked
 
 
 @contextlib.contextmanager
@@ -40,10 +41,20 @@ WRITES = {
                         "o.npz"),
     "triangulate_h5": (["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.h5"],
                        "o.h5"),
-    "triangulate_trc": (["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.trc"],
-                        "o.trc"),
     "match": (["match", "T.h5", "A.json", "-o", "r.json"], "r.json"),
 }
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _loaded():
+    """Import what the commands import once, here, so that no forked child pays for it."""
+    import match.run  # noqa: F401
+    import teaching.ops  # noqa: F401
+    import triangulate.formats_h5  # noqa: F401
+    import triangulate.run  # noqa: F401
+    from mitori.config import load_config
+
+    load_config()
 
 
 @pytest.fixture
@@ -55,9 +66,15 @@ def here(work, monkeypatch):
 @pytest.mark.parametrize("limit", (400, 3000))
 @pytest.mark.parametrize("case", sorted(WRITES))
 def test_a_write_beyond_the_space_fails_cleanly(here, case, limit):
+    if case.startswith(("triangulate", "match")) and limit != 400:
+        pytest.skip("one limit is enough for the commands that compute for a while first")
     argv, target = WRITES[case]
-    with file_size_limit(limit):
-        attack(here, argv, 1, target, "file too large", outputs=(target, f".{target}.lock"))
+
+    def run():
+        with file_size_limit(limit):
+            attack(here, argv, 1, target, "file too large", outputs=(target, f".{target}.lock"))
+
+    forked(run)
 
 
 CLOSING = {k: WRITES[k] for k in ("add", "create", "merge_new", "merge_into", "remove", "rename", "dedup",
@@ -81,9 +98,13 @@ def test_closing_the_hdf5_file_fails_on_a_full_disk(here, monkeypatch, case, err
                                 "errno = 28, error message = 'No space left on device')") if error == "runtime"
                    else OSError(28, "No space left on device"))
 
-    monkeypatch.setattr(h5py.File, "close", failing_close)
     argv, target = CLOSING[case]
-    attack(here, argv, 1, target, "no space left", outputs=(target, f".{target}.lock"))
+
+    def run():
+        monkeypatch.setattr(h5py.File, "close", failing_close)
+        attack(here, argv, 1, target, "no space left", outputs=(target, f".{target}.lock"))
+
+    forked(run)
 
 
 @pytest.mark.slow

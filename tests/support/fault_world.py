@@ -115,3 +115,36 @@ def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=(), s
         assert not (new - {n for n in new if n.endswith(".lock")}), f"failed, yet wrote {sorted(new)}"
     assert set(multiprocessing.active_children()) <= children, "child processes left running"
     return proc
+
+
+def forked(case) -> None:
+    """Run ``case()`` in a forked child and fail if it failed, crashed or hung.
+
+    Disk-full cases run so: after HDF5 failed to close a file on a full disk, the library's state is not safe to
+    reuse in the same process (a later, unrelated HDF5 call in the test process segfaulted), while the CLI's
+    process ends after the failure anyway. The child then closes every HDF5 object as interpreter exit would,
+    so a crash at shutdown fails the case too."""
+    import os
+    import sys
+    import traceback
+
+    pid = os.fork()
+    if pid == 0:
+        code = 0
+        try:
+            case()
+            import gc
+
+            gc.collect()
+            import h5py
+
+            h5py._objects.nonlocal_close()          # what h5py's atexit does: every object still open
+        except BaseException:                        # noqa: BLE001 - reported to the parent through the exit code
+            traceback.print_exc(file=sys.__stderr__)
+            code = 1
+        finally:
+            sys.__stderr__.flush()
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status), f"the case crashed (signal {os.WTERMSIG(status)})"
+    assert os.WEXITSTATUS(status) == 0, "the case failed in its child (its traceback is above)"
