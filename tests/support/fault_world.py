@@ -59,6 +59,28 @@ def write_world(root: Path) -> None:
         import json
 
         (root / f"{name}.json").write_text(json.dumps(entries))
+    for c, name in enumerate(CAMERAS):            # plain CSVs, DeepLabCut CSVs and OpenPose folders per camera
+        joints = tracks.joint_names
+        rows = [",".join(["frame"] + [f"{j}_{k}" for j in joints for k in ("x", "y", "score")])]
+        dlc = [",".join(["scorer"] + ["mitori"] * 3 * len(joints)),
+               ",".join(["bodyparts"] + [j for j in joints for _ in range(3)]),
+               ",".join(["coords"] + ["x", "y", "likelihood"] * len(joints))]
+        folder = root / f"op_{name}"
+        folder.mkdir()
+        for f in range(tracks.n_frames):
+            cells = []
+            for j in range(len(joints)):
+                x, y = tracks.xy[c, f, j]
+                cells += ["", "", "0"] if np.isnan(x) else [f"{x:.4f}", f"{y:.4f}", f"{tracks.score[c, f, j]:.3f}"]
+            rows.append(",".join([str(f)] + cells))
+            dlc.append(",".join([f"img{f:04d}.png"] + cells))
+            flat = [0.0 if not v else float(v) for v in cells]
+            import json as _json
+
+            (folder / f"{name}_{f:012d}_keypoints.json").write_text(_json.dumps(
+                {"version": 1.3, "people": [{"pose_keypoints_2d": flat}]}))
+        (root / f"{name}.csv").write_text("\n".join(rows) + "\n")
+        (root / f"{name}_dlc.csv").write_text("\n".join(dlc) + "\n")
     write_motion(swing, root / "m.trc")
     write_motion(swing, root / "m.npz")
     (root / "session.toml").write_text(
