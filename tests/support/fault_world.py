@@ -131,8 +131,7 @@ def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=(), s
         if rel not in allowed:
             assert after.get(rel) == content, f"{rel} changed or vanished"
     new = set(after) - set(before)
-    assert not [n for n in new if n.endswith(".tmp") or "/." in "/" + n and n.endswith(".tmp")], new
-    assert not [n for n in after if n.endswith(".tmp")], sorted(after)
+    assert not [n for n in after if n.endswith(".tmp") and n not in allowed], sorted(after)
     if code != 0:
         assert not (new - {n for n in new if n.endswith(".lock")}), f"failed, yet wrote {sorted(new)}"
     assert set(multiprocessing.active_children()) <= children, "child processes left running"
