@@ -59,6 +59,28 @@ def write_world(root: Path) -> None:
         import json
 
         (root / f"{name}.json").write_text(json.dumps(entries))
+    for c, name in enumerate(CAMERAS):            # plain CSVs, DeepLabCut CSVs and OpenPose folders per camera
+        joints = tracks.joint_names
+        rows = [",".join(["frame"] + [f"{j}_{k}" for j in joints for k in ("x", "y", "score")])]
+        dlc = [",".join(["scorer"] + ["mitori"] * 3 * len(joints)),
+               ",".join(["bodyparts"] + [j for j in joints for _ in range(3)]),
+               ",".join(["coords"] + ["x", "y", "likelihood"] * len(joints))]
+        folder = root / f"op_{name}"
+        folder.mkdir()
+        for f in range(tracks.n_frames):
+            cells = []
+            for j in range(len(joints)):
+                x, y = tracks.xy[c, f, j]
+                cells += ["", "", "0"] if np.isnan(x) else [f"{x:.4f}", f"{y:.4f}", f"{tracks.score[c, f, j]:.3f}"]
+            rows.append(",".join([str(f)] + cells))
+            dlc.append(",".join([f"img{f:04d}.png"] + cells))
+            flat = [0.0 if not v else float(v) for v in cells]
+            import json as _json
+
+            (folder / f"{name}_{f:012d}_keypoints.json").write_text(_json.dumps(
+                {"version": 1.3, "people": [{"pose_keypoints_2d": flat}]}))
+        (root / f"{name}.csv").write_text("\n".join(rows) + "\n")
+        (root / f"{name}_dlc.csv").write_text("\n".join(dlc) + "\n")
     write_motion(swing, root / "m.trc")
     write_motion(swing, root / "m.npz")
     (root / "session.toml").write_text(
@@ -109,9 +131,41 @@ def attack(root: Path, argv, code: int, *needles: str, outputs=(), changed=(), s
         if rel not in allowed:
             assert after.get(rel) == content, f"{rel} changed or vanished"
     new = set(after) - set(before)
-    assert not [n for n in new if n.endswith(".tmp") or "/." in "/" + n and n.endswith(".tmp")], new
-    assert not [n for n in after if n.endswith(".tmp")], sorted(after)
+    assert not [n for n in after if n.endswith(".tmp") and n not in allowed], sorted(after)
     if code != 0:
         assert not (new - {n for n in new if n.endswith(".lock")}), f"failed, yet wrote {sorted(new)}"
     assert set(multiprocessing.active_children()) <= children, "child processes left running"
     return proc
+
+
+def forked(case) -> None:
+    """Run ``case()`` in a forked child and fail if it failed, crashed or hung.
+
+    Disk-full cases run so: after HDF5 failed to close a file on a full disk, the library's state is not safe to
+    reuse in the same process (a later, unrelated HDF5 call in the test process segfaulted), while the CLI's
+    process ends after the failure anyway. The child then closes every HDF5 object as interpreter exit would,
+    so a crash at shutdown fails the case too."""
+    import os
+    import sys
+    import traceback
+
+    pid = os.fork()
+    if pid == 0:
+        code = 0
+        try:
+            case()
+            import gc
+
+            gc.collect()
+            import h5py
+
+            h5py._objects.nonlocal_close()          # what h5py's atexit does: every object still open
+        except BaseException:                        # noqa: BLE001 - reported to the parent through the exit code
+            traceback.print_exc(file=sys.__stderr__)
+            code = 1
+        finally:
+            sys.__stderr__.flush()
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status), f"the case crashed (signal {os.WTERMSIG(status)})"
+    assert os.WEXITSTATUS(status) == 0, "the case failed in its child (its traceback is above)"
