@@ -56,7 +56,7 @@ def check_steps(config, config_file: Path) -> None:
     base = config_file.resolve().parent
     config = with_absolute_paths(config, base)
     out = Path(config.run.out_dir)
-    steps = build_steps(config, base, out)
+    steps = build_steps(config, Path(config.inputs.folder), out, config_file)  # as run_session builds them
     for step in steps:
         reads = [p for s in steps if STAGES.index(s.stage) <= STAGES.index(step.stage) for p in s.inputs]
         try:
