@@ -230,7 +230,9 @@ def _solve_scipy(cameras: CameraGroup, obs: Observations, conf: SelfCalConfig):
     sparsity = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(2 * M, nc * C + 3 * P))
     x0 = np.concatenate([np.zeros(nc * C), obs.xyz.ravel()])
     sol = least_squares(residuals, x0, jac_sparsity=sparsity, loss=conf.robust_loss, f_scale=conf.robust_scale_px,
-                        x_scale="jac", max_nfev=conf.max_evaluations, method="trf", tr_solver="lsmr")
+                        max_nfev=conf.max_evaluations, method="trf", tr_solver="lsmr",
+                        tr_options={"atol": 1e-12, "btol": 1e-12})  # LSMR's default 1e-8 stalls with the
+    # cameras unmoved on the Pose2Sim demo (so does x_scale="jac"): the points' steps swamp the cameras' ones
     log.info("least_squares: %s (%d evaluations, cost %.4g -> %.4g)", sol.message, sol.nfev,
              0.5 * np.sum(residuals(x0) ** 2), sol.cost)
     return unpack(sol.x)
