@@ -395,7 +395,7 @@ def bodies_library(n_motions=10, frames=100, bodies=100, seed=0):
     src = mocap_motions()
     excerpts = []
     for m in src:
-        for a in range(0, m.n_frames - frames + 1, frames * 3):
+        for a in range(0, m.n_frames - frames + 1, frames * 2):
             excerpts.append(Motion3D(m.xyz[a:a + frames], m.joint_names, m.fps, f"{m.name}@{a}"))
     excerpts = excerpts[:n_motions]
     xyz, names = [], []
