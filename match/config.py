@@ -109,9 +109,9 @@ class IndexConfig(StageConfig):
     mode: Literal["auto", "on", "off"] = Field("auto", description="auto: use it from min_frames on; on; off: fit "
                                                                    "every teaching frame")
     min_frames: int = Field(2000, ge=0, description="auto: libraries with at least this many frames use the index "
-                                                    "(below, every row is fitted: the index is faster from ~200 "
-                                                    "rows but misses the exact choice in 3-30 % of queries, "
-                                                    "benchmarks/match_accuracy.py)")
+                                                    "(below, every row is fitted: the index is faster from ~400 "
+                                                    "rows but misses the exact choice in 12-22 % of queries, "
+                                                    "docs/matching.md)")
     candidates: int = Field(32, ge=1, le=100000, description="frames the index proposes per clicked frame and label "
                                                              "reading")
     views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over "
