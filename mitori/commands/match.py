@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
                               "scale * (R X)[:2] + t, the perspective variant, score-curve rows -> (motion, "
                               "teaching frame)) in docs/match_results.md. Frames sharing a clip id are matched "
                               "jointly; the index cache lives in $XDG_CACHE_HOME/mitori/index (nothing is "
-                              "written beside the teaching set).")
+                              "written beside the teaching set); defaults and their measurements: docs/matching.md.")
     p.add_argument("teaching", type=Path, help="teaching set (.h5)")
     p.add_argument("annotations", type=Path, help="annotation file (.json) with the clicked joints "
                                                   "(docs/annotations.md)")
