@@ -56,12 +56,17 @@ def _release(exc: BaseException) -> None:
     """Free what the failed command's frames still hold, now, with stderr going to the -vv log: after a write
     failed on a full disk, HDF5 retries closing the file when h5py's objects die, fails again and h5py prints
     that traceback from a destructor, where nothing can catch it. The failure was already said in one line."""
-    seen, buffer = set(), io.StringIO()
+    chain, seen = [], set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        chain.append(exc)
+        exc = exc.__cause__ or exc.__context__
+    if not any(isinstance(e, (OSError, RuntimeError)) for e in chain):
+        return                                # nothing of a failed file write to free (and gc costs time)
+    buffer = io.StringIO()
     with contextlib.redirect_stderr(buffer):
-        while exc is not None and id(exc) not in seen:
-            seen.add(id(exc))
-            exc.__traceback__ = None          # the frames go, and h5py's objects in them
-            exc = exc.__cause__ or exc.__context__
+        for e in chain:
+            e.__traceback__ = None            # the frames go, and h5py's objects in them
         gc.collect()
     if buffer.getvalue():
         logging.getLogger("mitori").debug("while freeing the failed command's objects: %s", buffer.getvalue())
@@ -155,7 +160,6 @@ def _quiet_library_finalizers():
     try:
         yield
     finally:
-        gc.collect()             # the failed file's objects go now, while the hooks are in place
         sys.unraisablehook, sys.excepthook = previous, previous_excepthook
 
 

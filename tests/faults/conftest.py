@@ -18,9 +18,18 @@ def world(tmp_path_factory) -> Path:
 
 @pytest.fixture
 def work(world, tmp_path) -> Path:
-    """A fresh copy of the world for one case."""
+    """A fresh copy of the world for one case (without the per-camera keypoint files: fewer files to copy and
+    compare)."""
     dest = tmp_path / "w"
-    shutil.copytree(world, dest, symlinks=True)
+    shutil.copytree(world, dest, symlinks=True, ignore=lambda d, names: ["keypoints"] if Path(d) == world else [])
     return dest
+
+
+@pytest.fixture
+def work_keypoints(work, world) -> Path:
+    """:func:`work` with the per-camera plain CSVs, DeepLabCut CSVs and OpenPose folders beside the rest."""
+    for item in (world / "keypoints").iterdir():
+        (shutil.copytree if item.is_dir() else shutil.copy)(item, work / item.name)
+    return work
 
 

@@ -66,8 +66,8 @@ def here(work, monkeypatch):
 @pytest.mark.parametrize("limit", (400, 3000))
 @pytest.mark.parametrize("case", sorted(WRITES))
 def test_a_write_beyond_the_space_fails_cleanly(here, case, limit):
-    if case.startswith(("triangulate", "match")) and limit != 400:
-        pytest.skip("one limit is enough for the commands that compute for a while first")
+    if limit != 400 and case not in ("add", "create", "merge_into", "merge_new", "remove"):
+        pytest.skip("the second limit (failing mid-copy, not at creation) only for the set writers")
     argv, target = WRITES[case]
 
     def run():

@@ -233,8 +233,15 @@ READERS = {"plain": (PLAIN, "cam_{}.csv"), "coco": (COCO, "cam_{}.json"), "openp
 KEYPOINT_CASES = [(reader, case) for reader, (cases, _) in READERS.items() for case in sorted(cases)]
 
 
+@pytest.fixture
+def here_keypoints(work_keypoints, monkeypatch):
+    monkeypatch.chdir(work_keypoints)
+    return work_keypoints
+
+
 @pytest.mark.parametrize("reader, case", KEYPOINT_CASES)
-def test_malformed_keypoint_files(here, reader, case):
+def test_malformed_keypoint_files(here_keypoints, reader, case):
+    here = here_keypoints
     cases, pattern = READERS[reader]
     cases[case](here)
     sources = [pattern.format(c) for c in range(3)]

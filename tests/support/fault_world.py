@@ -59,6 +59,19 @@ def write_world(root: Path) -> None:
         import json
 
         (root / f"{name}.json").write_text(json.dumps(entries))
+    write_keypoint_files(root, tracks)
+    write_motion(swing, root / "m.trc")
+    write_motion(swing, root / "m.npz")
+    (root / "session.toml").write_text(
+        '[run]\nfigures = false\nworkers = 1\n[inputs]\ncalibration = "calib.toml"\nannotations = ["A.json"]\n'
+        '[[inputs.trials]]\nname = "swing"\nkeypoints = "k.npz"\n')
+
+
+def write_keypoint_files(root: Path, tracks) -> None:
+    """Per camera: a plain CSV, a DeepLabCut CSV and an OpenPose folder (into ``root/keypoints``, which only the
+    reader cases copy)."""
+    root = root / "keypoints"
+    root.mkdir()
     for c, name in enumerate(CAMERAS):            # plain CSVs, DeepLabCut CSVs and OpenPose folders per camera
         joints = tracks.joint_names
         rows = [",".join(["frame"] + [f"{j}_{k}" for j in joints for k in ("x", "y", "score")])]
@@ -81,11 +94,6 @@ def write_world(root: Path) -> None:
                 {"version": 1.3, "people": [{"pose_keypoints_2d": flat}]}))
         (root / f"{name}.csv").write_text("\n".join(rows) + "\n")
         (root / f"{name}_dlc.csv").write_text("\n".join(dlc) + "\n")
-    write_motion(swing, root / "m.trc")
-    write_motion(swing, root / "m.npz")
-    (root / "session.toml").write_text(
-        '[run]\nfigures = false\nworkers = 1\n[inputs]\ncalibration = "calib.toml"\nannotations = ["A.json"]\n'
-        '[[inputs.trials]]\nname = "swing"\nkeypoints = "k.npz"\n')
 
 
 def snapshot(root: Path) -> dict[str, bytes | str]:
