@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gc
 import io
 import logging
@@ -37,6 +38,13 @@ def build_parser() -> argparse.ArgumentParser:
     for command in COMMANDS:
         command.add_parser(sub)
     return parser
+
+
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    """The parser, built once per process (15 ms each time: in-process callers such as the fault suite run the
+    CLI hundreds of times; parse_args leaves no state behind, list defaults are copied)."""
+    return build_parser()
 
 
 def _configure_logging(verbosity: int) -> None:
@@ -166,7 +174,7 @@ def _quiet_library_finalizers():
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
     with _interruptible(), _quiet_library_finalizers():
-        parser = build_parser()
+        parser = _parser()
         args = parser.parse_args(argv)
         _configure_logging(args.verbose)
         return _dispatch(args)

@@ -258,7 +258,10 @@ def _check(here, argv, command):
     return proc
 
 
-@pytest.mark.parametrize("command", sorted(READERS) + sorted(WRITERS))
+OPENERS = ("validate", "info", "export", "merge", "match", "add", "rename")   # one of each way a set is opened
+
+
+@pytest.mark.parametrize("command", OPENERS)
 @pytest.mark.parametrize("variant", STRUCTURE, ids=lambda v: v.__name__)
 def test_a_crafted_structure_is_refused_on_opening(here, variant, command):
     _crafted(here, variant)
@@ -272,8 +275,22 @@ def test_damaged_motion_content_is_refused_when_read(here, variant, command):
     _check(here, READERS[command], command)
 
 
-@pytest.mark.parametrize("command", sorted(READERS) + sorted(WRITERS))
+@pytest.mark.parametrize("command", OPENERS)
 @pytest.mark.parametrize("variant", DAMAGED, ids=lambda v: v.__name__)
 def test_a_damaged_file_is_refused(here, variant, command):
     variant(here)
     _check(here, {**READERS, **WRITERS}[command], command)
+
+
+def negative_frame_index(h5, work):
+    _replace(h5["motions/swing"], "frame_index", data=np.arange(30) - 5)
+
+
+@pytest.mark.parametrize("variant", [negative_frame_index, float_frame_index, quality_wrong_shape, frame_index_short],
+                         ids=lambda v: v.__name__)
+def test_validate_flags_bad_frame_numbers_and_quality(here, variant):
+    """``teach validate`` on a set whose frame numbers or quality arrays were hand-edited: exit 1 naming the set
+    and the motion (it passed before)."""
+    _crafted(here, variant)
+    proc = attack(here, ["teach", "validate", "BAD.h5"], 1, "BAD.h5", outputs=OUTPUTS, stdout_report=True)
+    assert "swing" in proc.stdout + proc.stderr

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import stat
 from pathlib import Path
 
 import pytest
@@ -25,7 +26,7 @@ COMMANDS = {
                     "out.npz"),
     "sync": (lambda o: ["sync", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", o], "out.json"),
 }
-KINDS = {"folder": "is a directory", "fifo": "a FIFO", "dev_null": "a device", "dev_link": "a device",
+KINDS = {"folder": "is a directory", "fifo": "a FIFO", "device": "a device", "dev_link": "a device",
          "dangling": "does not exist", "loop": "link loop", "hardlink": "hard links"}
 
 
@@ -36,10 +37,17 @@ def make(work: Path, name: str, kind: str) -> str:
         target.mkdir()
     elif kind == "fifo":
         os.mkfifo(target)
-    elif kind == "dev_null":
-        return os.devnull
-    elif kind == "dev_link":
-        target.symlink_to("/dev/full" if os.path.exists("/dev/full") else os.devnull)
+    elif kind in ("device", "dev_link"):
+        # a null device of the case's own (never /dev/null or /dev/full: code without the check, run as root,
+        # renamed a file over /dev/null itself while this suite was written)
+        node = work / "null_device"
+        try:
+            os.mknod(node, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        except PermissionError:
+            pytest.skip("making a device node needs root")
+        if kind == "device":
+            return str(node)
+        target.symlink_to(node.name)
     elif kind == "dangling":
         target.symlink_to("nowhere/missing" + target.suffix)
     elif kind == "loop":

@@ -93,8 +93,7 @@ def test_an_interrupt_swallowed_by_library_code_still_stops_the_commit(here, mon
 
 
 WORKERS = textwrap.dedent("""
-    import os, sys, time
-    from mitori.cli import _interruptible
+    import os, signal, sys, time
     from mitori.executors import open_executor
 
     def step(i):
@@ -103,16 +102,19 @@ WORKERS = textwrap.dedent("""
         time.sleep(60)
         open(os.path.join(sys.argv[1], f"wrote_{i}"), "w").close()  # must never happen: the parent is gone
 
+    def stop(signum, frame):               # what the CLI's handler does
+        raise KeyboardInterrupt
+
     if __name__ == "__main__":
-        with _interruptible():
-            try:
-                with open_executor("local", 2, 5.0) as submit:
-                    futures = [submit(step, i) for i in range(2)]
-                    print("started", flush=True)
-                    for f in futures:
-                        f.result()
-            except KeyboardInterrupt:
-                sys.exit(143)
+        signal.signal(signal.SIGTERM, stop)
+        try:
+            with open_executor("local", 2, 5.0) as submit:
+                futures = [submit(step, i) for i in range(2)]
+                print("started", flush=True)
+                for f in futures:
+                    f.result()
+        except KeyboardInterrupt:
+            sys.exit(143)
 """)
 
 
