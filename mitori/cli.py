@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gc
 import io
 import logging
@@ -39,6 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    """The parser, built once per process (15 ms each time: in-process callers such as the fault suite run the
+    CLI hundreds of times; parse_args leaves no state behind, list defaults are copied)."""
+    return build_parser()
+
+
 def _configure_logging(verbosity: int) -> None:
     level = logging.WARNING if verbosity == 0 else logging.INFO if verbosity == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
@@ -56,12 +64,17 @@ def _release(exc: BaseException) -> None:
     """Free what the failed command's frames still hold, now, with stderr going to the -vv log: after a write
     failed on a full disk, HDF5 retries closing the file when h5py's objects die, fails again and h5py prints
     that traceback from a destructor, where nothing can catch it. The failure was already said in one line."""
-    seen, buffer = set(), io.StringIO()
+    chain, seen = [], set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        chain.append(exc)
+        exc = exc.__cause__ or exc.__context__
+    if not any(isinstance(e, (OSError, RuntimeError)) for e in chain):
+        return                                # nothing of a failed file write to free (and gc costs time)
+    buffer = io.StringIO()
     with contextlib.redirect_stderr(buffer):
-        while exc is not None and id(exc) not in seen:
-            seen.add(id(exc))
-            exc.__traceback__ = None          # the frames go, and h5py's objects in them
-            exc = exc.__cause__ or exc.__context__
+        for e in chain:
+            e.__traceback__ = None            # the frames go, and h5py's objects in them
         gc.collect()
     if buffer.getvalue():
         logging.getLogger("mitori").debug("while freeing the failed command's objects: %s", buffer.getvalue())
@@ -155,14 +168,13 @@ def _quiet_library_finalizers():
     try:
         yield
     finally:
-        gc.collect()             # the failed file's objects go now, while the hooks are in place
         sys.unraisablehook, sys.excepthook = previous, previous_excepthook
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
     with _interruptible(), _quiet_library_finalizers():
-        parser = build_parser()
+        parser = _parser()
         args = parser.parse_args(argv)
         _configure_logging(args.verbose)
         return _dispatch(args)
