@@ -32,3 +32,13 @@ def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
     assert main(["demo", "--out", str(out)]) == 0
     return out, json.loads((out / "summary.json").read_text())
+
+
+#: The longest files, run first: on two workers (``-n auto --dist loadfile``) each starts at once beside the rest
+#: instead of starting last and running alone (the session's demo alone is ~40 s).
+LONGEST_FIRST = ("tests/mitori/test_demo.py", "tests/triangulate/test_sync.py")
+
+
+def pytest_collection_modifyitems(items):
+    first = {name: rank for rank, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: first.get(item.nodeid.split("::")[0], len(first)))
