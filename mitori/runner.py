@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from base.files import file_sha256, package_version, write_text_atomic
+from base.errors import InputError
+from base.files import file_sha256, package_version, read_document, write_text_atomic
 
 if TYPE_CHECKING:
     from pydantic import BaseModel
@@ -121,6 +122,25 @@ def _exists(path: Path) -> bool:
     return path.is_file() or path.is_dir()
 
 
+def read_stamp(path: Path) -> dict | None:
+    """The stamp at ``path`` as a dict, or None (with a warning naming the file) when it is not one.
+
+    A stamp is mitori's own file but lives in the user's folder: hand-edited, cut short by a full disk or
+    replaced, it is read like any input (:func:`base.files.read_document`), and one that is not a JSON object
+    only means the step reruns, never an error.
+    """
+    try:
+        stamp = read_document(path, "stamp", "json")
+    except (InputError, OSError) as exc:
+        log.warning("%s: ignoring this stamp (%s); the step reruns", path, getattr(exc, "detail", exc))
+        return None
+    if not isinstance(stamp, dict):
+        log.warning("%s: ignoring this stamp (a JSON %s, not an object); the step reruns", path,
+                    type(stamp).__name__)
+        return None
+    return stamp
+
+
 def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: bool = False,
            roots: Roots = Roots()) -> Decision:
     """Whether ``step`` must run: forced, never run, changed config/inputs/version, or outputs missing/changed."""
@@ -129,9 +149,8 @@ def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: b
         return Decision(step, True, "forced")
     if not path.is_file():
         return Decision(step, True, "never ran here")
-    try:
-        stamp = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
+    stamp = read_stamp(path)
+    if stamp is None:
         return Decision(step, True, "its stamp is unreadable")
     missing = [str(p) for p in step.outputs if not p.is_file()]
     if missing:

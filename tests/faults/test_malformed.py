@@ -5,6 +5,7 @@ data and 2 for calibration and config files, with nothing written."""
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 
@@ -311,3 +312,32 @@ def test_malformed_offsets(here, case):
     (here / "offsets.json").write_text(OFFSETS[case])
     attack(here, ["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.npz", "--offsets",
                   "offsets.json"], 1, "offsets.json", outputs=OUT)
+
+
+# --- stamp files: out_dir/.stamps/<step>.json (mitori's own, but in the user's folder) ----------------------
+STAMPS = {"list": "[1, 2]", "string": '"up to date"', "number": "3", "null": "null", "empty": "",
+          "truncated": '{"step": "s", "config": "ab', "not_json": "not json", "nested_deep": "[" * 5000 + "]" * 5000,
+          "not_utf8": b"\xff\xfe{\x00}"}
+
+
+@pytest.mark.parametrize("case", sorted(STAMPS))
+def test_malformed_stamp_reruns_the_step(tmp_path, caplog, case):
+    """A stamp that is not a JSON object is no stamp: the step reruns with a warning naming the file (a JSON
+    list used to raise AttributeError, an internal error, from ``stamp.get``)."""
+    from mitori.runner import Step, execute, stamp_path
+    from teaching.config import TeachConfig
+
+    out = tmp_path / "out.txt"
+    step = Step("teach", "teach", TeachConfig(), (), (out,), functools.partial(out.write_text, "done"))
+    stamps = tmp_path / ".stamps"
+    assert execute([step], stamps)[0].run                         # first run: stamped
+    assert not execute([step], stamps)[0].run                     # up to date
+    stamp = stamp_path(step, stamps)
+    text = STAMPS[case]
+    stamp.write_bytes(text if isinstance(text, bytes) else text.encode())
+    out.write_text("stale")
+    with caplog.at_level("WARNING", logger="mitori.runner"):
+        decision = execute([step], stamps)[0]
+    assert decision.run and decision.reason == "its stamp is unreadable"
+    assert out.read_text() == "done" and json.loads(stamp.read_text())["step"] == "teach"   # rerun, stamped anew
+    assert any(str(stamp) in r.getMessage() for r in caplog.records), caplog.text
