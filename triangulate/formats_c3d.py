@@ -30,9 +30,50 @@ def write_c3d(motion: Motion3D, path: str | os.PathLike) -> None:
         own = tmp.with_suffix(".c3d")  # ezc3d appends ".c3d" to any other name
         try:
             c3d.write(str(own))
+            _check_written(own, motion.n_frames, len(motion.joint_names))
             own.replace(tmp)
         finally:
             own.unlink(missing_ok=True)
+
+
+def _check_written(path: Path, n_frames: int, n_points: int) -> None:
+    """Refuse a C3D file that ezc3d wrote short: ezc3d ignores write errors (a full disk, the file-size limit),
+    so the file is checked before it is moved into place: its header (the data section's first block and, below
+    65535 frames, the frame count) and its size (the float point data: 4 values of 4 bytes per point and frame).
+
+    Raises:
+        OSError: the file is short, with the likely reason (EFBIG at the file-size limit, else ENOSPC when the
+            file system is nearly full, else EIO), which :func:`base.files.atomic_path` reports naming the file.
+    """
+    size = path.stat().st_size if path.exists() else 0
+    with open(path, "rb") if size else open(os.devnull, "rb") as fh:
+        header = fh.read(512)
+    complete = len(header) == 512 and header[1] == 0x50
+    if complete:
+        data_block = int.from_bytes(header[16:18], "little")
+        complete = size >= (data_block - 1) * 512 + n_frames * n_points * 16
+    if complete and n_frames < 0xFFFF:
+        complete = _header_frame_count(path) == n_frames
+    if not complete:
+        raise _short_write(path, size)
+
+
+def _short_write(path: Path, size: int) -> OSError:
+    import errno
+
+    try:
+        import resource
+    except ImportError:                           # not on POSIX: no file-size limit to blame
+        limit = None
+    else:
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        limit = None if limit == resource.RLIM_INFINITY else limit
+    if limit is not None and size >= limit:
+        code = errno.EFBIG
+    else:
+        fs = os.statvfs(path.parent)
+        code = errno.ENOSPC if fs.f_bavail * fs.f_frsize < (1 << 20) else errno.EIO
+    return OSError(code, f"{os.strerror(code)} (the C3D file came out short: {size} bytes)", str(path))
 
 
 def _header_frame_count(path) -> int | None:

@@ -37,10 +37,13 @@ WRITES = {
     "export_csv": (["teach", "export", "T.h5", "swing", "-o", "out.csv"], "out.csv"),
     "export_npz": (["teach", "export", "T.h5", "swing", "-o", "out.npz"], "out.npz"),
     "export_h5": (["teach", "export", "T.h5", "swing", "-o", "out.h5"], "out.h5"),
+    "export_c3d": (["teach", "export", "T.h5", "swing", "-o", "out.c3d"], "out.c3d"),
     "triangulate_npz": (["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.npz"],
                         "o.npz"),
     "triangulate_h5": (["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.h5"],
                        "o.h5"),
+    "triangulate_c3d": (["triangulate", "--calibration", "calib.toml", "--keypoints", "k.npz", "-o", "o.c3d"],
+                        "o.c3d"),
     "match": (["match", "T.h5", "A.json", "-o", "r.json"], "r.json"),
 }
 
@@ -66,8 +69,10 @@ def here(work, monkeypatch):
 @pytest.mark.parametrize("limit", (400, 3000))
 @pytest.mark.parametrize("case", sorted(WRITES))
 def test_a_write_beyond_the_space_fails_cleanly(here, case, limit):
-    if limit != 400 and case not in ("add", "create", "merge_into", "merge_new", "remove"):
-        pytest.skip("the second limit (failing mid-copy, not at creation) only for the set writers")
+    if limit != 400 and case not in ("add", "create", "merge_into", "merge_new", "remove", "export_c3d",
+                                     "triangulate_c3d"):
+        pytest.skip("the second limit (failing mid-copy, not at creation) only for the set writers and C3D (ezc3d "
+                    "ignores write errors: 3000 bytes keep the header and cut the 9728-byte file's point data)")
     argv, target = WRITES[case]
 
     def run():
@@ -118,3 +123,21 @@ def test_a_real_process_under_ulimit_f_exits_1_without_a_crash(work):
     assert proc.stderr.count("\n") == 1 and "T.h5" in proc.stderr and "file too large" in proc.stderr
     assert (work / "T.h5").read_bytes() == before
     assert not list(work.glob("*.tmp")) and not list(work.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("keep", (0, 300, 4000))
+def test_a_c3d_file_ezc3d_wrote_short_is_refused(here, monkeypatch, keep):
+    """ezc3d reports no write error: a file it left short (here cut to ``keep`` bytes after it wrote, no size
+    limit in force, so the reason is unknown: EIO) is caught by reading it back, not moved into place, exit 1."""
+    import ezc3d
+
+    write = ezc3d.c3d.write
+
+    def short_write(self, path):
+        write(self, path)
+        with open(path, "r+b") as fh:
+            fh.truncate(keep)
+
+    monkeypatch.setattr(ezc3d.c3d, "write", short_write)
+    attack(here, ["teach", "export", "T.h5", "swing", "-o", "out.c3d"], 1, "out.c3d", "came out short",
+           outputs=("out.c3d", ".T.h5.lock"))
