@@ -6,6 +6,7 @@ from the side (Fig. 7)."""
 from __future__ import annotations
 
 import collections
+import hashlib
 import logging
 import re
 from pathlib import Path
@@ -33,9 +34,25 @@ def _pyplot():
     return plt
 
 
+#: A clip id longer than this is cut in file names (the rest is in the hash).
+MAX_CLIP_CHARS = 80
+
+
+def safe_clip_name(clip: str) -> str:
+    """``clip`` as a file-name part: itself when it is already safe (letters, digits, ``_.-``, not starting with
+    ``.``, at most :data:`MAX_CLIP_CHARS`; ``clip`` when empty), else sanitised plus ``-`` and 8 hex digits of
+    the exact id's SHA-256, so that ids sanitising alike (``a b`` and ``a_b``, ``a/b`` and ``a:b``) never share
+    a file."""
+    if not clip:
+        return "clip"                                   # no clip id (one picture set per frame number)
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", clip)[:MAX_CLIP_CHARS].lstrip(".")
+    if safe == clip:
+        return safe
+    return f"{safe or 'clip'}-{hashlib.sha256(clip.encode('utf-8', 'surrogatepass')).hexdigest()[:8]}"
+
+
 def _stem(result: MatchResult) -> str:
-    clip = re.sub(r"[^A-Za-z0-9_.-]+", "_", result.clip) or "clip"
-    return f"{clip}_frame{result.query_frame:06d}"
+    return f"{safe_clip_name(result.clip)}_frame{result.query_frame:06d}"
 
 
 def _side(name: str) -> str:
@@ -189,21 +206,40 @@ def _save(fig, path: Path) -> Path:
     from base.files import atomic_path
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    _pyplot().close(fig)
+    try:
+        with atomic_path(path) as tmp:                  # the temporary file goes on every exit path
+            fig.savefig(tmp, format="png", dpi=100)
+    finally:
+        _pyplot().close(fig)
     return path
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Remove the temporary PNGs (``.<name>.png.<random>.tmp``, :class:`base.files.AtomicFile`'s) that a run
+    killed by SIGKILL left in ``out`` (every other exit path removes its own), saying so."""
+    stale = sorted(p for p in out.glob(".*.png.*.tmp") if p.is_file() and not p.is_symlink())
+    for p in stale:
+        p.unlink(missing_ok=True)
+    if stale:
+        log.warning("%s: removed %d temporary file(s) left by an interrupted run", out, len(stale))
 
 
 def save_figures(results: list[MatchResult], library: Library, annotations: Annotations, out: Path,
                  base: Path = Path(".")) -> list[Path]:
-    """The three pictures of every result into ``out`` (``<clip>_frame<NNNNNN>_{scores,clicks,pose}.png``).
+    """The three pictures of every result into ``out`` (``<clip>_frame<NNNNNN>_{scores,clicks,pose}.png``, the
+    clip id made safe by :func:`safe_clip_name`; a second frame of one name gets ``_2``, ``_3`` ...). ``out`` is
+    created even for no frames (a run's stamp records it).
 
     ``base`` resolves relative image paths of the annotation file.
     """
-    written = []
+    out.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temporaries(out)
+    written, used = [], collections.Counter()
     for result, frame in zip(results, annotations.frames):
         stem = _stem(result)
+        used[stem.casefold()] += 1                      # casefold: one file on a case-insensitive file system
+        if used[stem.casefold()] > 1:
+            stem = f"{stem}_{used[stem.casefold()]}"
         written.append(plot_scores(result, library, out / f"{stem}_scores.png"))
         written.append(plot_clicks(result, frame.clicks, frame.image, base, out / f"{stem}_clicks.png"))
         written.append(plot_pose(result, out / f"{stem}_pose.png"))

@@ -89,7 +89,7 @@ def build_steps(config: RunConfig, base: Path, out: Path, source: str | os.PathL
         figures = out / "figures" / notes.stem if config.run.figures else None
         steps.append(Step(f"match:{notes.stem}", "match", config.match, (teaching, notes), (result,),
                           functools.partial(match_run.main, config.match, teaching, notes, result, figures),
-                          {"figures": config.run.figures}))
+                          {"figures": config.run.figures}, folders=(figures,) if figures else ()))
     _check_outputs(steps, source)
     return steps
 

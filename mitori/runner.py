@@ -1,7 +1,8 @@
 """Run steps that hand off through files, skipping a step only when its stamp says nothing changed.
 
 A step's stamp records the hash of its stage's resolved config (and its own parameters), the content hash of
-every input (a folder's: its files' names and contents), the content hash of every output it wrote, and the
+every input (a folder's: its files' names and contents), the content hash of every output it wrote (and of the
+folders it writes into, e.g. the match figures), and the
 mitori version. Paths in a stamp are relative to the session's folders (:class:`Roots`), so a session folder
 copied or moved elsewhere reruns nothing. A step reruns when any of them changed, when an output is missing or
 was modified, or when forced; a rerun changes its outputs and so the inputs of every step downstream, which
@@ -48,6 +49,8 @@ class Step:
         outputs: files the step writes (each atomically).
         action: a picklable callable (a module-level function or ``functools.partial`` of one).
         params: anything else that changes the outputs (e.g. the trial's name), JSON-safe.
+        folders: output folders the step writes files into whose names it picks (the match figures): the stamp
+            records their content hash too, so a deleted or edited file in one reruns the step.
     """
 
     name: str
@@ -57,6 +60,7 @@ class Step:
     outputs: tuple[Path, ...]
     action: Callable[[], object]
     params: dict = field(default_factory=dict)
+    folders: tuple[Path, ...] = ()
 
     def __post_init__(self):
         if self.stage not in STAGES:
@@ -152,7 +156,7 @@ def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: b
     stamp = read_stamp(path)
     if stamp is None:
         return Decision(step, True, "its stamp is unreadable")
-    missing = [str(p) for p in step.outputs if not p.is_file()]
+    missing = [str(p) for p in step.outputs if not p.is_file()] + [str(p) for p in step.folders if not p.is_dir()]
     if missing:
         return Decision(step, True, f"output {missing[0]} is missing")
     if stamp.get("config") != config_hash(step):
@@ -161,7 +165,7 @@ def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: b
         return Decision(step, True, "mitori version changed")
     if upstream_reruns:
         return Decision(step, True, "an upstream step reruns")
-    for label, paths in (("input", step.inputs), ("output", step.outputs)):
+    for label, paths in (("input", step.inputs), ("output", step.outputs + step.folders)):
         recorded = stamp.get(f"{label}s", {})
         if not isinstance(recorded, dict):
             return Decision(step, True, "its stamp is unreadable")
@@ -174,7 +178,8 @@ def decide(step: Step, stamps_dir: Path, force: bool = False, upstream_reruns: b
 def write_stamp(step: Step, stamps_dir: Path, roots: Roots = Roots(), seconds: float | None = None) -> None:
     """Record what ``step`` ran with and what it wrote (after its outputs are in place), and how long it took."""
     doc = {"step": step.name, "stage": step.stage, "config": config_hash(step), "mitori_version": package_version(),
-           "inputs": _hashes(step.inputs, roots), "outputs": _hashes(step.outputs, roots), "seconds": seconds}
+           "inputs": _hashes(step.inputs, roots), "outputs": _hashes(step.outputs + step.folders, roots),
+           "seconds": seconds}
     write_text_atomic(stamp_path(step, stamps_dir), json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
