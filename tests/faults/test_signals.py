@@ -148,3 +148,29 @@ def test_workers_die_with_their_parent(tmp_path, sig):
     assert not list(tmp_path.glob("wrote_*"))
     if sig == signal.SIGTERM:
         assert proc.returncode == 143
+
+
+@pytest.mark.parametrize(("sig", "nth"), ((signal.SIGTERM, 1), (signal.SIGINT, 2)), ids=("sigterm-1", "sigint-2"))
+def test_an_interrupt_while_saving_figures_leaves_no_temporary_file(here, monkeypatch, sig, nth):
+    """``match --figures`` stopped inside the ``nth`` PNG's savefig: exit 130 / 143, no ``.tmp`` in the figures
+    folder, no results file; the pictures written before are complete PNGs (each renamed into place whole)."""
+    from matplotlib.figure import Figure
+
+    calls = []
+    savefig = Figure.savefig
+
+    def counting(self, *args, **kwargs):
+        calls.append(1)
+        return (_interrupting(savefig, sig) if len(calls) == nth else savefig)(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", counting)
+    argv = ["match", "T.h5", "A.json", "-o", "r.json", "--figures", "figs"]
+    if nth == 1:
+        attack(here, argv, 128 + sig, "interrupted", outputs=OUT)
+    else:
+        from fault_world import mitori
+
+        assert mitori(*argv).returncode == 128 + sig
+    left = sorted(p.name for p in (here / "figs").iterdir()) if (here / "figs").exists() else []
+    assert len(left) == nth - 1 and not (here / "r.json").exists(), left
+    assert all((here / "figs" / n).read_bytes()[-8:-4] == b"IEND" for n in left)      # whole PNGs only
