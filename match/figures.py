@@ -112,14 +112,22 @@ def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _background(ax, image: str | None, base: Path, image_wh) -> None:
+def _background(ax, image: str | None, base: Path, image_wh, view=None) -> None:
+    """The frame under the drawing; with ``view`` (x0, x1, y0, y1 in pixels) only the pixels it shows are drawn
+    (a zoomed 1080p frame drew all of it: ~0.1 s per picture)."""
     w, h = image_wh
     if image:
         path = (base / image) if not Path(image).is_absolute() else Path(image)
         try:
             import matplotlib.image as mpimg
 
-            ax.imshow(mpimg.imread(path), extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+            pixels = mpimg.imread(path)
+            c0, r0 = 0, 0
+            if view is not None:
+                c0, r0 = max(int(np.floor(view[0])), 0), max(int(np.floor(view[2])), 0)
+                c1, r1 = int(np.ceil(view[1])) + 1, int(np.ceil(view[3])) + 1
+                pixels = pixels[r0:r1, c0:c1]
+            ax.imshow(pixels, extent=(c0 - 0.5, c0 + pixels.shape[1] - 0.5, r0 + pixels.shape[0] - 0.5, r0 - 0.5))
         except (OSError, ValueError, SyntaxError) as exc:
             log.warning("could not read image %s (%s); drawing on a blank canvas", path, exc)
     ax.set_xlim(-0.5, w - 0.5)
@@ -127,13 +135,21 @@ def _background(ax, image: str | None, base: Path, image_wh) -> None:
     ax.set_aspect("equal")
 
 
-def _zoom(ax, xy: np.ndarray, image_wh) -> None:
-    """Show the clicked person large: their bounding box with half its size around it, within the image."""
-    lo, hi = xy.min(0), xy.max(0)
-    c, half = (lo + hi) / 2, max((hi - lo).max() * 0.75, 40.0)
+def _zoom_box(xy: np.ndarray, image_wh) -> tuple[float, float, float, float]:
+    """The clicked person large: their bounding box with half its size around it, within the image; (x0, x1, y0,
+    y1) in pixels."""
+    finite = xy[np.isfinite(xy).all(1)]
     w, h = image_wh
-    ax.set_xlim(max(c[0] - half, -0.5), min(c[0] + half, w - 0.5))
-    ax.set_ylim(min(c[1] + half, h - 0.5), max(c[1] - half, -0.5))
+    if not len(finite):
+        return -0.5, w - 0.5, -0.5, h - 0.5
+    lo, hi = finite.min(0), finite.max(0)
+    c, half = (lo + hi) / 2, max((hi - lo).max() * 0.75, 40.0)
+    return max(c[0] - half, -0.5), min(c[0] + half, w - 0.5), max(c[1] - half, -0.5), min(c[1] + half, h - 0.5)
+
+
+def _zoom(ax, box) -> None:
+    ax.set_xlim(box[0], box[1])
+    ax.set_ylim(box[3], box[2])
 
 
 def flags_text(result: MatchResult) -> str:
@@ -151,7 +167,8 @@ def plot_clicks(result: MatchResult, clicks, image: str | None, base: Path, path
     person's left in blue and right in red, the winning readings written on top."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 7.4))
-    _background(ax, image, base, clicks.image_wh)
+    box = _zoom_box(clicks.xy, clicks.image_wh)
+    _background(ax, image, base, clicks.image_wh, box)
     clicked = dict(zip(clicks.joint_names, clicks.xy))
     fitted = dict(zip(result.joint_names, result.joints2d)) if result.ok else {}
     if result.swapped:                  # the fit read the clicks with left and right exchanged: show it that way
@@ -169,7 +186,7 @@ def plot_clicks(result: MatchResult, clicks, image: str | None, base: Path, path
     for name, xy in fitted.items():
         if name in clicked and np.isfinite(xy).all():
             ax.plot(*xy, "x", color=_side(name), ms=5)
-    _zoom(ax, clicks.xy, clicks.image_wh)
+    _zoom(ax, box)
     ax.set_title(f"{_stem(result)}: clicks (o, thick) and fitted pose (x, dashed); left blue, right red",
                  fontsize=9)
     ax.text(0.01, 0.99, flags_text(result), transform=ax.transAxes, va="top", fontsize=8,

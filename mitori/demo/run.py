@@ -56,10 +56,14 @@ def write_board_images(scene, config: RunConfig, folder: Path) -> dict[str, list
     board = board_from_config(config.calibrate.model_copy(update=DEMO_BOARD))
     views = render_charuco_views(scene.rig, board, config.demo.board_views, seed=config.demo.seed, blur=0.8,
                                  noise=2.0, floor_view=True)
+    # lossless and quick: the sub filter with run-length coding writes a noisy 1920x1080 view in ~9 ms (223 KB)
+    # where the default filters took ~25 ms (253 KB); the demo writes 360 of them
+    png_fast = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB,
+                cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
     for name, images in tqdm(views.images.items(), desc="rendering board views", unit="camera", disable=None,
                              leave=False):
         for v in range(len(images)):
-            ok, png = cv2.imencode(".png", images[v], [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            ok, png = cv2.imencode(".png", images[v], png_fast)
             with atomic_path(folder / name / f"view_{v:03d}.png") as tmp:
                 tmp.write_bytes(png.tobytes())
     return {name: [str(folder / name)] for name in views.images}
