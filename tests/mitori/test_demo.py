@@ -54,7 +54,8 @@ def test_a_change_reruns_downstream_and_changing_back_gives_the_same_bytes(demo_
     resolved = tmp_path / "demo.toml"                  # a run rewrites out/config.resolved.toml: keep the demo's
     resolved.write_bytes((out / "config.resolved.toml").read_bytes())
     before = {name: (out / name).read_bytes() for name in OUTPUTS + ("config.resolved.toml",)}
-    assert main(["run", str(resolved), "--set", "triangulate.gauss_newton_iters=0"]) == 0
+    # (figures off for the changed run: drawing them is half a match step's time, and the run back draws them)
+    assert main(["run", str(resolved), "--set", "triangulate.gauss_newton_iters=0", "--set", "run.figures=false"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[1] for line in lines if line.startswith("run ")] == DOWNSTREAM
     assert any(line.startswith("skip") and "calibrate" in line for line in lines)
