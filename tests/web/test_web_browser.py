@@ -71,7 +71,8 @@ def wait(driver, script, timeout=15.0):
         if value:
             return value
         time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {script}")
+    answer = driver.execute_script("var a = document.getElementById('answer'); return a && a.textContent")
+    raise AssertionError(f"timed out waiting for {script} (the answer panel says {answer!r})")
 
 
 def client(driver, x, y):
