@@ -124,15 +124,6 @@ print(json.dumps(out))
 """
 
 
-def _cpu_timed(fn, repeats):
-    best, result = np.inf, None
-    for _ in range(repeats):
-        start = time.process_time()
-        result = fn()
-        best = min(best, time.process_time() - start)
-    return result, best
-
-
 def _sweep_data(rig, n_max: int, seed: int = 7):
     """``n_max`` points: the swing clip repeated, 1 px noise drawn afresh, flattened to (C, N, 2)."""
     motion, _ = clip(rig, 1000, 0, 0.0)
@@ -170,8 +161,8 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
     first = None
     for n in sizes:
         repeats = 1 if n >= 1_000_000 else 2
-        _, t_dlt = _cpu_timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
-        X, t_def = _cpu_timed(lambda: triangulate(rig, xy[:, :n]), repeats)
+        _, t_dlt = timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
+        X, t_def = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
         first = first or (n / t_dlt, n / t_def)
         mm = float(np.nanmean(np.linalg.norm(X - truth[:n], axis=-1)) * 1000)
         if n in theirs:

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
+from test_matcher import IMAGE_WH, broadcast_view, make_library, noisy_clip, synthetic_motion
 
 from match.clip import best_path, match_clip, transition_cost
 from match.config import DEFAULT, IndexConfig, ViterbiConfig
@@ -37,13 +37,7 @@ def test_viterbi_path_follows_the_clip():
 
 def test_viterbi_on_a_noisy_clip_and_clips_stay_apart():
     motion = synthetic_motion()
-    library = make_library(motion)
-    rng = np.random.default_rng(8)
-    frames = []
-    for i, k in enumerate((10, 12, 14, 16, 18)):
-        _, c = broadcast_view(motion[k], seed=6)
-        # Rows are 2 teaching frames apart at 30 fps: 2 rows = 4 teaching frames = 8 clip frames at 60 fps.
-        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
+    library, frames = make_library(motion), noisy_clip(motion)
     alone, jointly = (DEFAULT.model_copy(update={"smoothing": s}) for s in ("none", "viterbi"))
     single = [r.library_index for r in match_clip(library, frames, 60.0, alone)]
     joint = [r.library_index for r in match_clip(library, frames, 60.0, jointly)]

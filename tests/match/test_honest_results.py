@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motion
+from test_matcher import IMAGE_WH, broadcast_view, make_library, noisy_clip, synthetic_motion
 
 from match.clip import clip_candidates, match_clip, shifted_rows
 from match.config import DEFAULT, IndexConfig
@@ -19,13 +19,7 @@ VITERBI = DEFAULT.model_copy(update={"smoothing": "viterbi"})
 @pytest.fixture(scope="module")
 def clip_scene():
     motion = synthetic_motion()
-    library = make_library(motion)
-    rng = np.random.default_rng(8)
-    frames = []
-    for i, k in enumerate((10, 12, 14, 16, 18)):
-        _, c = broadcast_view(motion[k], seed=6)
-        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, 12, c.xy.shape), IMAGE_WH, frame=8 * i))
-    return library, frames
+    return make_library(motion), noisy_clip(motion)
 
 
 def test_ambiguity_is_at_least_one_under_viterbi(clip_scene):

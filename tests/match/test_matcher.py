@@ -70,6 +70,19 @@ def broadcast_view(xyz, seed, scale=250.0):
     return camera, Clicks(LIMB_JOINTS, camera.project(xyz[rows]), IMAGE_WH, frame=7)
 
 
+
+def noisy_clip(motion, sigma_px=12.0, seed=8):
+    """Clicks of teaching frames 10, 12, ..., 18 of ``motion`` in one broadcast view with ``sigma_px`` noise.
+
+    Rows are 2 teaching frames apart at 30 fps: 2 rows = 4 teaching frames = 8 clip frames at 60 fps, so the clip's
+    frames are numbered 0, 8, ..., 32."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    for i, k in enumerate((10, 12, 14, 16, 18)):
+        _, c = broadcast_view(motion[k], seed=6)
+        frames.append(Clicks(c.joint_names, c.xy + rng.normal(0, sigma_px, c.xy.shape), IMAGE_WH, frame=8 * i))
+    return frames
+
 def test_synthetic_frames_are_distinct():
     steps = np.linalg.norm(np.diff(synthetic_motion(), axis=0), axis=2).max(1)
     assert steps.min() > 0.03                                    # metres (measured 0.038)
