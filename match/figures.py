@@ -25,6 +25,18 @@ LEFT, RIGHT, MIDDLE = "#1f77b4", "#d62728", "0.35"
 MAX_PANELS = 6
 
 
+def _margins(fig, left: float, right: float, bottom: float, top: float, hspace: float = 0.0,
+             wspace: float = 0.0) -> None:
+    """Fixed margins in inches (``hspace``/``wspace``: inches between panels). ``tight_layout`` measured every
+    text by drawing the figure once more: a third of a match's figure time."""
+    w, h = fig.get_size_inches()
+    rows, cols = fig.axes[0].get_gridspec().get_geometry() if fig.axes else (1, 1)
+    ax_h = (h - bottom - top - hspace * (rows - 1)) / rows
+    ax_w = (w - left - right - wspace * (cols - 1)) / cols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=hspace / ax_h, wspace=wspace / ax_w)
+
+
 def _pyplot():
     import matplotlib
 
@@ -108,7 +120,7 @@ def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
     fig.suptitle(f"{_stem(result)}: score per teaching frame, lower is better; {how}", fontsize=10)
     if note:
         fig.text(0.01, 0.005, note, fontsize=7, color="0.3", va="bottom")
-    fig.tight_layout(rect=(0, 0.03 if note else 0, 1, 0.97))
+    _margins(fig, left=0.65, right=0.15, bottom=0.75 if note else 0.55, top=0.55, hspace=0.55)
     return _save(fig, path)
 
 
@@ -191,7 +203,7 @@ def plot_clicks(result: MatchResult, clicks, image: str | None, base: Path, path
                  fontsize=9)
     ax.text(0.01, 0.99, flags_text(result), transform=ax.transAxes, va="top", fontsize=8,
             bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"})
-    fig.tight_layout()
+    _margins(fig, left=0.6, right=0.15, bottom=0.45, top=0.35)
     return _save(fig, path)
 
 
@@ -215,7 +227,7 @@ def plot_pose(result: MatchResult, path: Path) -> Path:
         ax.set(title=title, xlabel=label, ylabel="y (m, down)")
     what = f"{result.motion}, teaching frame {result.teaching_frame}" if result.ok else "no fit"
     fig.suptitle(f"{_stem(result)}: the chosen pose ({what}); left blue, right red", fontsize=10)
-    fig.tight_layout()
+    _margins(fig, left=0.75, right=0.15, bottom=0.55, top=0.6, wspace=0.85)
     return _save(fig, path)
 
 
@@ -225,7 +237,8 @@ def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with atomic_path(path) as tmp:                  # the temporary file goes on every exit path
-            fig.savefig(tmp, format="png", dpi=100)
+            # zlib level 1: a third of level 6's time for these flat-coloured pictures, ~10 % larger
+            fig.savefig(tmp, format="png", dpi=100, pil_kwargs={"compress_level": 1})
     finally:
         _pyplot().close(fig)
     return path

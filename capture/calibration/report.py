@@ -64,7 +64,7 @@ def intrinsics_report(result: IntrinsicsResult) -> dict:
 
 def _save(fig, path: Path) -> Path:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, metadata=_PNG_META)
+        fig.savefig(tmp, format="png", dpi=100, metadata=_PNG_META, pil_kwargs={"compress_level": 1})
     return path
 
 
@@ -75,7 +75,9 @@ def plot_coverage(xy: np.ndarray, image_wh, title: str, path: str | os.PathLike)
     fig, ax = plt.subplots(figsize=(6.4, 6.4 * h / w + 0.6))
     ax.scatter(xy[:, 0], xy[:, 1], s=2, alpha=0.5)
     ax.set(xlim=(0, w), ylim=(h, 0), aspect="equal", title=title, xlabel="x (px)", ylabel="y (px)")
-    fig.tight_layout()
+    # fixed margins (inches / figure size): tight_layout drew the figure once more to measure its texts
+    fw, fh = fig.get_size_inches()
+    fig.subplots_adjust(left=0.75 / fw, right=1 - 0.2 / fw, bottom=0.5 / fh, top=1 - 0.35 / fh)
     out = _save(fig, Path(path))
     plt.close(fig)
     return out
@@ -96,7 +98,7 @@ def plot_rig(result: RigResult, path: str | os.PathLike, axis_m: float = 0.3) ->
     ax.scatter(*boards[:, :, 3].T, color="C1", s=4, alpha=0.6, label="board origins")
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title=f"rig: RMS {result.rms_px:.3f} px")
     ax.legend(loc="upper left")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.02, top=0.95)
     out = _save(fig, Path(path))
     plt.close(fig)
     return out

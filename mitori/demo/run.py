@@ -9,6 +9,7 @@ triangulate, teach, match. ``OUT/truth/calibration.toml`` holds the true cameras
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import time
@@ -46,26 +47,92 @@ DEMO_BOARD = {"board": "charuco", "squares_x": 10, "squares_y": 7, "square_m": 0
               "dictionary": "DICT_4X4_50", "floor_view": 0, "min_coverage": 0.15}
 
 
-def write_board_images(scene, config: RunConfig, folder: Path) -> dict[str, list[str]]:
-    """Render the demo board's synchronised views for every rig camera as PNG files; camera -> its folder."""
+#: The modules whose code decides the board images' bytes: a change to any of them renders the views anew.
+_RENDERER_MODULES = ("mitori.synthetic.board_views", "mitori.synthetic.camera_rigs", "mitori.demo.run")
+
+
+def _board_images_key(scene, board_conf, config: RunConfig) -> str:
+    """What the rendered board views depend on: the cameras, the board, the demo settings, the renderer's code
+    and the libraries that draw and seed it."""
+    import importlib
+
     import cv2
 
+    h = hashlib.blake2b(digest_size=16)
+    h.update(json.dumps({"demo": config.demo.model_dump(mode="json"), "board": board_conf.model_dump(mode="json"),
+                         "versions": [cv2.__version__, np.__version__],
+                         "K": scene.rig.K.tolist(), "R": scene.rig.R.tolist(), "t": scene.rig.t.tolist(),
+                         "dist": scene.rig.dist.tolist(), "image_wh": scene.rig.image_wh.tolist()},
+                        sort_keys=True).encode())
+    for name in _RENDERER_MODULES:
+        h.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return h.hexdigest()
+
+
+def _file_hash(path: Path) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "blake2b").hexdigest()
+
+
+def _board_images_current(folder: Path, key: str) -> dict[str, list[str]] | None:
+    """The camera folders if ``folder/manifest.json`` was written for ``key`` and every view it lists is there
+    with its recorded bytes (hash); else None."""
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        if manifest.get("key") != key:
+            return None
+        for rel, digest in manifest["files"].items():
+            if _file_hash(folder / rel) != digest:
+                return None
+        return {name: [str(folder / name)] for name in manifest["cameras"]}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def encode_view(image: np.ndarray) -> bytes:
+    """A rendered view as PNG bytes: lossless and quick, the sub filter with run-length coding writes a noisy
+    1920x1080 view in ~9 ms (223 KB) where the default filters took ~25 ms (253 KB); the demo writes 360."""
+    import cv2
+
+    ok, png = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER,
+                                           cv2.IMWRITE_PNG_FILTER_SUB, cv2.IMWRITE_PNG_STRATEGY,
+                                           cv2.IMWRITE_PNG_STRATEGY_RLE])
+    if not ok:
+        raise RuntimeError("OpenCV could not encode a board view as PNG")
+    return png.tobytes()
+
+
+def write_board_images(scene, config: RunConfig, folder: Path) -> dict[str, list[str]]:
+    """Render the demo board's synchronised views for every rig camera as PNG files; camera -> its folder.
+
+    ``folder/manifest.json`` records what the views were rendered from and each file's hash: a rerun whose
+    views are all present and unchanged skips rendering (they would come out bit for bit the same; rendering
+    and encoding 360 views is most of a rerun's time).
+    """
     from capture.calibration.run import board_from_config
     from mitori.synthetic.board_views import render_charuco_views
 
-    board = board_from_config(config.calibrate.model_copy(update=DEMO_BOARD))
+    board_conf = config.calibrate.model_copy(update=DEMO_BOARD)
+    key = _board_images_key(scene, board_conf, config)
+    current = _board_images_current(folder, key)
+    if current is not None:
+        log.info("board images in %s are up to date (their manifest's hashes match): not rendered again", folder)
+        return current
+    board = board_from_config(board_conf)
     views = render_charuco_views(scene.rig, board, config.demo.board_views, seed=config.demo.seed, blur=0.8,
                                  noise=2.0, floor_view=True)
-    # lossless and quick: the sub filter with run-length coding writes a noisy 1920x1080 view in ~9 ms (223 KB)
-    # where the default filters took ~25 ms (253 KB); the demo writes 360 of them
-    png_fast = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB,
-                cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+    (folder / "manifest.json").unlink(missing_ok=True)   # no manifest while views are half rewritten
+    files = {}
     for name, images in tqdm(views.images.items(), desc="rendering board views", unit="camera", disable=None,
                              leave=False):
         for v in range(len(images)):
-            ok, png = cv2.imencode(".png", images[v], png_fast)
-            with atomic_path(folder / name / f"view_{v:03d}.png") as tmp:
-                tmp.write_bytes(png.tobytes())
+            rel = f"{name}/view_{v:03d}.png"
+            data = encode_view(images[v])
+            with atomic_path(folder / rel) as tmp:
+                tmp.write_bytes(data)
+            files[rel] = hashlib.blake2b(data).hexdigest()
+    write_text_atomic(folder / "manifest.json", json.dumps({"key": key, "cameras": list(views.images),
+                                                            "files": files}, indent=1) + "\n")
     return {name: [str(folder / name)] for name in views.images}
 
 

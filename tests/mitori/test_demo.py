@@ -3,6 +3,7 @@ everything, the resolved config, a change that reruns downstream, and the match 
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 from cli import mitori, one_clean_error_line
@@ -37,16 +38,58 @@ def test_demo_known_answers(demo_run):
         assert (out / name).is_file()
 
 
-def test_rerun_with_the_resolved_config_skips_everything(demo_run):
-    """A second demo regenerates bit-identical inputs and, with the resolved config, the very same config: every
-    stamp matches and nothing runs (the numbers and outputs come out the same)."""
+def test_rerun_with_the_resolved_config_skips_everything(demo_run, caplog):
+    """A second demo regenerates bit-identical inputs (the board views it checks against their manifest, see
+    the next test) and, with the resolved config, the very same config: every stamp matches and nothing runs
+    (the numbers and outputs come out the same)."""
     out, summary = demo_run
     before = {name: (out / name).read_bytes() for name in OUTPUTS}
-    assert main(["demo", "--out", str(out), "--config", str(out / "config.resolved.toml")]) == 0
+    views = {p: p.stat().st_mtime_ns for p in (out / "inputs/boards").glob("*/*.png")}
+    with caplog.at_level("INFO", logger="mitori.demo.run"):
+        assert main(["demo", "--out", str(out), "--config", str(out / "config.resolved.toml")]) == 0
+    assert "are up to date" in caplog.text
+    assert len(views) == 360 and {p: p.stat().st_mtime_ns for p in views} == views
     again = json.loads((out / "summary.json").read_text())
     assert again["steps_run"] == 0
     assert dict(again, elapsed_s=0, steps_run=0) == dict(summary, elapsed_s=0, steps_run=0)
     assert {name: (out / name).read_bytes() for name in OUTPUTS} == before
+
+
+def test_board_views_on_disk_are_what_the_renderer_gives(demo_run):
+    """The views a rerun trusts (by their manifest) are the renderer's output bit for bit: two views of two
+    cameras rendered again here give the very bytes on disk (rendering is deterministic)."""
+    from capture.calibration.run import board_from_config
+    from mitori.config import load_config
+    from mitori.demo.run import DEMO_BOARD, encode_view
+    from mitori.synthetic import demo_scene
+    from mitori.synthetic.board_views import render_charuco_views
+
+    out, _ = demo_run
+    config = load_config(out / "config.resolved.toml")
+    views = render_charuco_views(demo_scene(config.demo.seed).rig, board_from_config(
+        config.calibrate.model_copy(update=DEMO_BOARD)), config.demo.board_views, seed=config.demo.seed, blur=0.8,
+        noise=2.0, floor_view=True)
+    names = list(views.images)
+    for name, v in ((names[0], 0), (names[-1], config.demo.board_views - 1)):
+        assert encode_view(views.images[name][v]) == (out / "inputs/boards" / name / f"view_{v:03d}.png").read_bytes()
+
+
+def test_board_views_are_trusted_only_as_the_manifest_records_them(tmp_path):
+    from mitori.demo.run import _board_images_current
+
+    (tmp_path / "cam_0").mkdir()
+    (tmp_path / "cam_0/view_000.png").write_bytes(b"view")
+    manifest = {"key": "k", "cameras": ["cam_0"], "files": {"cam_0/view_000.png": hashlib.blake2b(b"view").hexdigest()}}
+    assert _board_images_current(tmp_path, "k") is None                                # no manifest
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    assert _board_images_current(tmp_path, "k") == {"cam_0": [str(tmp_path / "cam_0")]}
+    assert _board_images_current(tmp_path, "other settings") is None
+    (tmp_path / "cam_0/view_000.png").write_bytes(b"edited")
+    assert _board_images_current(tmp_path, "k") is None
+    (tmp_path / "cam_0/view_000.png").unlink()
+    assert _board_images_current(tmp_path, "k") is None
+    (tmp_path / "manifest.json").write_text("[1, 2")
+    assert _board_images_current(tmp_path, "k") is None
 
 
 def test_a_change_reruns_downstream_and_changing_back_gives_the_same_bytes(demo_run, capsys, tmp_path):
