@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import collections
+import functools
 from pathlib import Path
 
 import pytest
@@ -17,8 +18,10 @@ SHARED_NAMES = {"__init__.py", "config.py", "run.py"}
 HEAVY = {"cv2", "h5py", "matplotlib", "pycolmap", "ezc3d", "tqdm", "distributed", "dask"}
 
 
+@functools.cache
 def _modules() -> dict[str, Path]:
-    """``{dotted module name: path}`` of every module of the six packages."""
+    """``{dotted module name: path}`` of every module of the six packages (walked once per test process: the
+    cycle check asks for it once per edge)."""
     out = {}
     for package in ORDER:
         for path in sorted((ROOT / package).rglob("*.py")):
@@ -27,7 +30,8 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _imports(path: Path) -> set[str]:
+@functools.cache
+def _imports(path: Path) -> frozenset[str]:
     """Every absolute module an ``import`` or ``from ... import`` names, anywhere in the file (function-level too)."""
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     found = set()
@@ -37,7 +41,7 @@ def _imports(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.add(node.module)
             found.update(f"{node.module}.{alias.name}" for alias in node.names)
-    return found
+    return frozenset(found)
 
 
 def _imported_packages(path: Path) -> set[str]:
