@@ -46,7 +46,9 @@ def test_local_processes_match_in_process(inputs, in_process, tmp_path):
 
 def test_dask_cluster_matches_in_process(inputs, in_process, tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    # one worker process: the steps still cross a process boundary (pickled, run elsewhere, results sent back);
+    # a second worker only cost another interpreter start (~3 s of the suite)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as cluster:
         on_dask = _run(inputs, tmp_path, "d", f"run.scheduler={cluster.scheduler_address!r}")
     assert on_dask == in_process
 
