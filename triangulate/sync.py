@@ -40,8 +40,9 @@ from base.errors import InputError
 from capture.cameras.group import CameraGroup
 from capture.keypoints.tracks2d import Tracks2D
 from triangulate.config import PLAIN_DLT, SyncConfig
+from triangulate.dlt import dlt_points
+from triangulate.observations import Observations
 from triangulate.offsets import CameraOffset, SyncResult
-from triangulate.points import triangulate
 from triangulate.resample import frame_times, resample_gaussian
 
 log = logging.getLogger(__name__)
@@ -117,9 +118,12 @@ class _Objective:
                        for s in streams]
         self.huber_px = 1.0
         self._cache: dict = {}
+        self._single = [cameras.subset([c]) for c in range(len(cameras))]
 
     def _sample(self, c: int, offset_s: float):
-        """Camera ``c`` at the grid's moments: ``(Q, J, 2)`` pixels and ``(Q, J)`` weights in [0, 1]."""
+        """Camera ``c`` at the grid's moments: ``(Q, J, 2)`` pixels, ``(Q, J)`` weights in [0, 1] and ``(Q, J,
+        2)`` undistorted normalised coordinates (0 where the weight is 0). Kept per (camera, offset): a search
+        moves one camera at a time, so the others' samples (and their undistortion) are reused."""
         key = (c, float(offset_s))
         if key not in self._cache:
             if len(self._cache) > 64 * len(self.tracks):
@@ -128,7 +132,9 @@ class _Objective:
             xy, _, coverage = resample_gaussian(xy, score, times, self.grid - offset_s, self.sigma_s,
                                                 min_coverage=_MIN_COVERAGE)
             weight = np.clip((coverage - _MIN_COVERAGE) / (_FULL_COVERAGE - _MIN_COVERAGE), 0.0, 1.0)
-            self._cache[key] = xy, np.where(np.isfinite(xy).all(-1), weight, 0.0)
+            u = self._single[c].undistort(xy[None])[0]
+            w = np.where(np.isfinite(u).all(-1), weight, 0.0)    # as triangulate.observations.prepare does
+            self._cache[key] = xy, w, np.where(w[..., None] > 0, u, 0.0)
         return self._cache[key]
 
     def errors(self, offsets_s: np.ndarray, debias: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +149,11 @@ class _Objective:
         samples = [self._sample(c, o) for c, o in enumerate(offsets_s)]
         xy = np.stack([s[0] for s in samples])
         w = np.stack([s[1] for s in samples])
-        residual = self.cameras.project(triangulate(self.cameras, xy, w, PLAIN_DLT)) - xy
+        # the plain DLT of triangulate(cameras, xy, w, PLAIN_DLT), on the cached undistorted samples
+        obs = Observations(np.stack([s[2] for s in samples], axis=-2).reshape(-1, len(samples), 2),
+                           np.moveaxis(w, 0, -1).reshape(-1, len(samples)), w.shape[1:])
+        X = dlt_points(self.cameras, obs, PLAIN_DLT.min_cameras).reshape(w.shape[1:] + (3,))
+        residual = self.cameras.project(X) - xy
         # a point counts as much as its second-best observation: it vanishes (NaN) when that one's weight
         # reaches 0, and would otherwise take its other observations out of the objective in a jump
         w = np.where(np.isfinite(residual).all(-1), w * np.sort(w, axis=0)[-2], 0.0)
