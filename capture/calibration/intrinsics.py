@@ -154,20 +154,22 @@ def _view_rms_alone(K, dist, fisheye, obj, img) -> float:
     return _rms(project_board(K, dist, fisheye, pose, obj) - img)
 
 
-def log_rejected(rejected: dict, labels) -> None:
-    """One warning line per reason: the views (up to 5 named) not used and why."""
+def log_rejected(rejected: dict, labels, camera: str = "") -> None:
+    """One warning line per reason: the views (up to 5 named) not used and why, after ``camera:`` if given."""
     by_reason: dict[str, list[str]] = {}
     for v, why in sorted(rejected.items()):
         by_reason.setdefault(why, []).append(labels[v])
     for why, views in by_reason.items():
         more = f" and {len(views) - 5} more" if len(views) > 5 else ""
-        log.warning("view%s %s%s not used: %s", "s" if len(views) > 1 else "", ", ".join(views[:5]), more, why)
+        log.warning("%sview%s %s%s not used: %s", f"{camera}: " if camera else "", "s" if len(views) > 1 else "",
+                    ", ".join(views[:5]), more, why)
 
 
-def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=(), logged=None) -> IntrinsicsResult:
+def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=(), logged=None, camera: str = ""
+            ) -> IntrinsicsResult:
     """A failed result; ``rejected`` views are logged here, ``logged`` ones (already logged) only kept."""
     v = len(detections)
-    log_rejected(rejected, labels)
+    log_rejected(rejected, labels, camera)
     rejected = {**(logged or {}), **rejected}
     log.info("intrinsics calibration failed: %s", reason)
     return IntrinsicsResult(np.full((3, 3), np.nan), np.full(4 if fisheye else 5, np.nan), fisheye, wh, np.nan,
@@ -175,8 +177,8 @@ def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=(), logg
                             tuple(detections), tuple(labels), tuple(warnings), reason)
 
 
-def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = None, *, min_views: int = 3
-                         ) -> IntrinsicsResult:
+def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = None, *, min_views: int = 3,
+                         camera: str = "") -> IntrinsicsResult:
     """Calibrate one camera's intrinsics from images (or detections) of ``board``.
 
     Args:
@@ -196,6 +198,7 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
             or every board normal lies within ``parallel_deg`` of their mean (focal length and distance are
             confounded). Every view not used is logged with its reason.
         min_views: fewest usable views for a fit.
+        camera: the camera's name, written before every line logged (a rig calibrates several).
 
     Returns:
         :class:`IntrinsicsResult`, falsy with a reason when too few views are usable or the fit fails.
@@ -218,11 +221,11 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
         used = [v for v in range(len(detections)) if v not in rejected]
         if len(used) < min_views:
             return _failed(detections, labels, fisheye, wh, rejected,
-                           f"only {len(used)} usable views of {len(detections)}, need {min_views}")
+                           f"only {len(used)} usable views of {len(detections)}, need {min_views}", camera=camera)
         if fit is None:
             fit = _fit(*_views(board, detections, used), wh, fisheye, conf.fix_principal_point)
             if isinstance(fit, str):
-                return _failed(detections, labels, fisheye, wh, rejected, fit)
+                return _failed(detections, labels, fisheye, wh, rejected, fit, camera=camera)
         K, dist, poses, std = fit
         obj, img = _views(board, detections, used)
         errors = np.array([_rms(project_board(K, dist, fisheye, p, o) - i) for p, o, i in zip(poses, obj, img)])
@@ -239,12 +242,12 @@ def calibrate_intrinsics(images, board: Board, conf: CalibrateConfig | None = No
         if verdict is None:  # the view fits the other views' intrinsics: it is not the outlier, keep every view
             break
         rejected[suspect], fit = verdict
-    log_rejected(rejected, labels)
+    log_rejected(rejected, labels, camera)
     xy = np.concatenate([detections[u].xy for u in used])
-    warnings = _warnings(K, xy, wh, poses, std, conf)
+    warnings = _warnings(K, xy, wh, poses, std, conf, camera)
     reason = fit_failure(K, dist, fisheye, wh, _pooled_rms(errors, detections, used), std, conf)
     if reason:
-        return _failed(detections, labels, fisheye, wh, {}, reason, warnings, rejected)
+        return _failed(detections, labels, fisheye, wh, {}, reason, warnings, rejected, camera)
     return _result(detections, labels, fisheye, wh, rejected, used, K, dist, poses, errors, std, warnings)
 
 
@@ -307,7 +310,7 @@ def _rms(residuals: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(residuals ** 2, axis=-1))))
 
 
-def _warnings(K, xy, wh, poses, std, conf: CalibrateConfig) -> tuple[str, ...]:
+def _warnings(K, xy, wh, poses, std, conf: CalibrateConfig, camera: str = "") -> tuple[str, ...]:
     """What leaves the fit weakly determined (principal point, coverage, parallel boards); each one logged."""
     warnings = fit_warnings(K, xy, wh, std, conf)
     coverage = corner_coverage(xy, wh)
@@ -319,7 +322,7 @@ def _warnings(K, xy, wh, poses, std, conf: CalibrateConfig) -> tuple[str, ...]:
         warnings.append(f"every board view is within {spread:.1f} deg of the same orientation (fronto-parallel): "
                         "focal length and distance are confounded; tilt the board")
     for w in warnings:
-        log.warning(w)
+        log.warning("%s%s", f"{camera}: " if camera else "", w)
     return tuple(warnings)
 
 

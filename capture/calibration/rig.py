@@ -114,7 +114,7 @@ def _intrinsics(detections, board, given, conf: CalibrateConfig) -> tuple[Camera
     results = dict(given or {})
     for name in names:
         if name not in results:
-            results[name] = calibrate_intrinsics(detections[name], board, conf)
+            results[name] = calibrate_intrinsics(detections[name], board, conf, camera=name)
     computed = {n: r for n, r in results.items() if given is None or n not in given}
     return intrinsics_group({n: results[n] for n in names}), computed
 

@@ -72,7 +72,7 @@ def main_intrinsics(conf: CalibrateConfig, images: list, output: Path, name: str
             calibration is written, the report, when asked for, says the fit failed).
     """
     board = board_from_config(conf)
-    result = calibrate_intrinsics(expand_sources(images), board, conf)
+    result = calibrate_intrinsics(expand_sources(images), board, conf, camera=name)
     if report_dir is not None:  # a failed fit's report says so ("ok": false and the reason)
         write_intrinsics_report(result, name, report_dir)
     if not result:

@@ -48,15 +48,17 @@ def test_known_intrinsics(board, fisheye):
         assert abs(result.dist[0] + 0.2) < 0.02  # k1 = -0.2 recovered (measured within 0.01)
 
 
-def test_rejects_views_with_reasons():
+def test_rejects_views_with_reasons(caplog):
     camera = _camera(False)
     images = _render(camera, CHARUCO, 8, seed=12)
     blank = np.full((WH[1], WH[0]), 100, np.uint8)
     few = images[0].copy()
     cols = np.flatnonzero(few.min(axis=0) < 50)
     few[:, cols[0] + 25:] = 100  # only the first column of corners remains
-    result = calibrate_intrinsics(images + [blank, few], CHARUCO, CalibrateConfig(min_corners=8))
+    result = calibrate_intrinsics(images + [blank, few], CHARUCO, CalibrateConfig(min_corners=8), camera="cam_7")
     assert result and result.used[:8].all()
+    # each rejection is on the console, naming the camera (a rig logs several cameras' views)
+    assert "cam_7: view array[8] not used: image has no contrast" in caplog.text
     assert "contrast" in result.rejected[8]
     assert set(result.rejected) == {8, 9}
     assert np.isnan(result.view_rms_px[8]) and np.isnan(result.cam_from_board[9]).all()
