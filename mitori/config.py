@@ -23,7 +23,7 @@ from match.config import MatchConfig
 from mitori.demo.config import DemoConfig
 from mitori.session_config import InputsConfig, RunTable
 from teaching.config import TeachConfig
-from triangulate.config import SyncConfig, TriangulateConfig
+from triangulate.config import RefineConfig, SyncConfig, TriangulateConfig
 
 
 class RunConfig(StageConfig):
@@ -38,6 +38,9 @@ class RunConfig(StageConfig):
                                                                            "folders")
     sync: SyncConfig = Field(default_factory=SyncConfig, description="camera time offsets from the motion, for "
                                                                      "trials with sync = true")
+    refine: RefineConfig = Field(default_factory=RefineConfig, description="the rig's camera poses refined from "
+                                                                           "the subject's 2D joints, before "
+                                                                           "triangulating (off unless enabled)")
     demo: DemoConfig = Field(default_factory=DemoConfig, description="the synthetic demo scene (mitori demo)")
     triangulate: TriangulateConfig = Field(default_factory=TriangulateConfig, description="2D tracks -> 3D")
     teach: TeachConfig = Field(default_factory=TeachConfig, description="3D motions -> teaching set")

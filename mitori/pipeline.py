@@ -7,6 +7,8 @@ Outputs, inside ``[run] out_dir``::
     detect/<trial>/<camera>.npz     2D joints found in a trial camera's video or image folder (+ .png contact sheet)
     tracks/<trial>.npz              every camera's 2D tracks of a trial given per camera
     sync/<trial>.json               the cameras' time offsets (trials with sync = true)
+    refine/calibration.toml         the rig refined from the subject, which triangulate then uses ([refine] enabled)
+    refine/report.json              each camera's change (degrees, mm) and the error before and after
     motions/<trial>.npz (+ .json)   triangulated motions and their quality
     teaching.h5                     the teaching set
     match/<annotations>.json        match results, one file per annotation file
@@ -73,13 +75,19 @@ def build_steps(config: RunConfig, base: Path, out: Path, source: str | os.PathL
     names = [t.name for t in inputs.trials]
     if len(set(names)) != len(names):
         raise ConfigError(f"[inputs] trials: names must be unique, got {names}", source)
-    steps, motions = [], []
+    steps, motions, tracks = [], [], {}
     if inputs.calibration:
         calibration = _existing(base, inputs.calibration, "inputs.calibration", source)
     else:
         calibration = _calibrate_steps(config, base, out, steps)
     for k, trial in enumerate(inputs.trials):
-        motions.append(_trial_steps(config, trial, f"inputs.trials.{k}", calibration, base, out, steps, source))
+        tracks[trial.name] = _tracks_steps(config, trial, f"inputs.trials.{k}", calibration, base, out, steps,
+                                           source)
+        if not config.refine.enabled:   # each trial's steps together, as --dry-run lists them
+            motions.append(_triangulate_step(config, trial, calibration, *tracks[trial.name], out, steps))
+    if config.refine.enabled:           # every trial's tracks, the rig refined from them, then triangulate
+        calibration = _refine_step(config, calibration, tracks, out, steps, source)
+        motions = [_triangulate_step(config, t, calibration, *tracks[t.name], out, steps) for t in inputs.trials]
     teaching = out / "teaching.h5"
     steps.append(Step("teach", "teach", config.teach, tuple(motions), (teaching,),
                       functools.partial(teach_run.main, config.teach, motions, teaching, config.match.parts)))
@@ -121,10 +129,10 @@ def _calibrate_steps(config: RunConfig, base: Path, out: Path, steps: list[Step]
     return calibration
 
 
-def _trial_steps(config: RunConfig, trial: Trial, key: str, calibration: Path, base: Path, out: Path,
-                 steps: list[Step], source) -> Path:
-    """A trial's steps (detect per footage camera, tracks, sync, triangulate); returns its motion file."""
-    motion = out / "motions" / f"{trial.name}.npz"
+def _tracks_steps(config: RunConfig, trial: Trial, key: str, calibration: Path, base: Path, out: Path,
+                  steps: list[Step], source) -> tuple[Path, Path | None]:
+    """A trial's steps up to its 2D tracks (detect per footage camera, tracks, sync); returns its tracks file and
+    its offsets file (None without sync)."""
     offsets = None
     if trial.keypoints:
         tracks = _existing(base, trial.keypoints, f"{key}.keypoints", source)
@@ -154,6 +162,32 @@ def _trial_steps(config: RunConfig, trial: Trial, key: str, calibration: Path, b
             steps.append(Step(f"sync:{trial.name}", "sync", config.sync, (calibration, tracks), (offsets,),
                               functools.partial(session_tracks.sync_trial, config.sync, calibration, tracks,
                                                 offsets), {"trial": trial.name}))
+    return tracks, offsets
+
+
+def _refine_step(config: RunConfig, calibration: Path, tracks: dict[str, tuple[Path, Path | None]], out: Path,
+                 steps: list[Step], source) -> Path:
+    """The rig refined from the trials' 2D joints (``[refine] trials``, default every trial); returns the refined
+    calibration, which every trial is triangulated with."""
+    from triangulate import selfcal_run
+
+    names = config.refine.trials or list(tracks)
+    unknown = [n for n in names if n not in tracks]
+    if unknown:
+        raise ConfigError(f"refine.trials: no trial called {unknown[0]!r}; the trials are {list(tracks)}", source)
+    chosen = [tracks[n] for n in dict.fromkeys(names)]
+    refined, report = out / "refine" / "calibration.toml", out / "refine" / "report.json"
+    inputs = (calibration, *(t for t, _ in chosen), *(o for _, o in chosen if o is not None))
+    steps.append(Step("refine", "refine", config.refine, inputs, (refined, report),
+                      functools.partial(selfcal_run.main, config.refine, calibration, chosen, refined, report),
+                      {"trials": list(dict.fromkeys(names))}))
+    return refined
+
+
+def _triangulate_step(config: RunConfig, trial: Trial, calibration: Path, tracks: Path, offsets: Path | None,
+                      out: Path, steps: list[Step]) -> Path:
+    """A trial's triangulate step; returns its motion file."""
+    motion = out / "motions" / f"{trial.name}.npz"
     steps.append(Step(f"triangulate:{trial.name}", "triangulate", config.triangulate,
                       (calibration, tracks) + ((offsets,) if offsets else ()), (motion, motion.with_suffix(".json")),
                       functools.partial(triangulate_run.main, config.triangulate, calibration, tracks, motion,

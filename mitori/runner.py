@@ -33,8 +33,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: In order: 2D joints from footage and board corners, the rig, one tracks file per trial, camera time offsets,
-#: 3D motions, the teaching set, match results.
-STAGES = ("detect", "calibrate", "tracks", "sync", "triangulate", "teach", "match")
+#: the rig refined from the subject ([refine] enabled), 3D motions, the teaching set, match results.
+STAGES = ("detect", "calibrate", "tracks", "sync", "refine", "triangulate", "teach", "match")
 
 
 @dataclass(frozen=True)

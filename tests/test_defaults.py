@@ -15,10 +15,10 @@ from capture.calibration.config import CalibrateConfig
 from capture.detect.config import DetectConfig
 from match.config import DEFAULT, FitConfig, IndexConfig, MatchConfig, ViterbiConfig
 from teaching.config import TeachConfig, ValidateConfig
-from triangulate.config import SyncConfig, TriangulateConfig
+from triangulate.config import RefineConfig, SyncConfig, TriangulateConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-SCHEMAS = {"capture": (CalibrateConfig, DetectConfig), "triangulate": (TriangulateConfig, SyncConfig),
+SCHEMAS = {"capture": (CalibrateConfig, DetectConfig), "triangulate": (TriangulateConfig, SyncConfig, RefineConfig),
            "teaching": (TeachConfig, ValidateConfig), "match": (MatchConfig, FitConfig, IndexConfig, ViterbiConfig)}
 #: Parameters that share a schema field's name on purpose, and why.
 ALLOWED = {
@@ -29,6 +29,9 @@ ALLOWED = {
     "capture.footage.footage.open_footage.start": "a reader's frame range: the whole source unless told; detect "
                                                   "passes its start and step explicitly",
     "capture.footage.footage.open_footage.step": "a reader's stride: every frame unless told (as start)",
+    "triangulate.holdout.plain_dlt.score_gate": "the leave-one-camera-out yardstick's own gate (score >= 0.3, as "
+                                                "issue 13 defines it), not the refinement's [refine] score_gate",
+    "triangulate.holdout.leave_one_camera_out.score_gate": "the yardstick's gate, as plain_dlt's",
     "capture.keypoints.readers.read_tracks.fps": "the rate assumed for keypoint files that record none; detect's "
                                                  "fps overrides a video's own rate, a different setting",
 }

@@ -1,16 +1,18 @@
-"""The ``[triangulate]`` config table, and camera sync's (:class:`SyncConfig`): every default of the triangulate
+"""The ``[triangulate]`` config table, camera sync's (:class:`SyncConfig`) and the rig refined from the subject's
+(:class:`SelfCalConfig`, the ``[refine]`` table of a run: :class:`RefineConfig`): every default of the triangulate
 stage lives here.
 
 The library reads its settings from these objects (``triangulate(..., conf)``, ``refine_clip(..., conf)``,
-``sync_tracks(..., conf)``).
+``sync_tracks(..., conf)``, ``refine_rig(..., conf)``).
 ``huber_px`` of earlier versions is read as ``loss_scale_px`` (with ``loss = "huber"``, the default).
 """
 
 from __future__ import annotations
 
+import re
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from base.config import StageConfig
 from base.losses import Loss
@@ -102,6 +104,80 @@ class SyncConfig(StageConfig):
     sweeps: int = Field(3, ge=1, le=10, description="rounds of refining each camera's offset with the others fixed")
     max_frames: int = Field(1500, ge=10, description="reference frames the refinement is evaluated on (evenly "
                             "spaced when there are more)")
+
+
+
+class SelfCalConfig(StageConfig):
+    """How a rig is refined from the subject's 2D joints (``mitori calibrate refine``, :mod:`triangulate.selfcal`)."""
+
+    solver: Literal["schur", "scipy", "pycolmap"] = Field(
+        "schur", description="bundle adjuster: schur (Levenberg-Marquardt, points eliminated), scipy "
+        "(least_squares, sparse Jacobian) or pycolmap (Ceres)")
+    robust_loss: Loss = Field("cauchy", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
+                       "cauchy")
+    robust_scale_px: float = Field(4.0, gt=0.0, description="reprojection error where the loss starts to discount "
+                                 "(px)")
+    score_gate: float = Field(0.5, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
+    refine_focal: bool = Field(False, description="also refine one focal-length factor per camera")
+    min_frames: int = Field(10, ge=2, description="fewest frames with a triangulated joint; fewer is refused")
+    min_motion_mm: float = Field(20.0, ge=0.0, description="the joints must move at least this much (median over "
+                                 "joints of the RMS distance from their mean position, mm); less is refused")
+    min_observations: int = Field(30, ge=6, description="fewest usable observations per camera")
+    max_evaluations: int = Field(200, ge=5, description="most residual evaluations of the solver")
+
+    @property
+    def min_motion_m(self) -> float:
+        return self.min_motion_mm / 1000.0
+
+
+_FRAMES = re.compile(r"^(\d*):(\d*)$")
+
+
+def parse_frames(spec: str) -> slice:
+    """``"A:B"`` -> ``slice(A, B)`` (either end may be left out; ``""`` is every frame); ValueError otherwise."""
+    if not spec:
+        return slice(None)
+    match = _FRAMES.match(spec)
+    start, stop = (int(v) if v else None for v in match.groups()) if match else (None, None)
+    if not match or (start is not None and stop is not None and stop <= start):
+        raise ValueError(f"frames {spec!r}: expected A:B with A < B, e.g. 0:50")
+    return slice(start, stop)
+
+
+class _RunKeys(StageConfig):
+    """The keys of ``[refine]`` that only a run has (first in the table: a base listed last comes first)."""
+
+    enabled: bool = Field(False, description="refine the rig's camera poses from the subject's 2D joints before "
+                          "triangulating (a bumped tripod, a drifted calibration)")
+    trials: list[str] = Field(default_factory=list, description="trials whose joints the rig is refined from, "
+                              "their frames pooled (empty: every trial)")
+    frames: str = Field("", description="frames A:B (A to B-1) of each of those trials, as --frames of mitori "
+                        "calibrate refine (empty: every frame)")
+
+
+class RefineConfig(SelfCalConfig, _RunKeys):
+    """The ``[refine]`` table of a run: the rig refined from the subject's 2D joints before triangulating.
+
+    Every trial is triangulated with the refined rig (``<out_dir>/refine/calibration.toml``); the keys after
+    ``frames`` are :class:`SelfCalConfig`'s, as ``mitori calibrate refine`` takes them.
+    """
+
+    @field_validator("frames")
+    @classmethod
+    def _frame_range(cls, value: str) -> str:
+        parse_frames(value)
+        return value
+
+    @property
+    def frame_slice(self) -> slice:
+        """``frames`` as a slice of a trial's frames."""
+        return parse_frames(self.frames)
+
+    @property
+    def solver_config(self) -> SelfCalConfig:
+        """The settings :func:`triangulate.selfcal.refine_rig` takes (this table without the run's keys)."""
+        return SelfCalConfig(**self.model_dump(exclude={"enabled", "trials", "frames"}))
+
 
 #: The plain linear DLT (no robust gate, no Gauss-Newton step): the baseline of the benchmarks and the
 #: leave-one-camera-out yardstick, and the inner triangulation of camera sync.

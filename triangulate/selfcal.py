@@ -24,44 +24,17 @@ import logging
 import time
 import warnings
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
-from pydantic import Field
 
-from base.config import StageConfig
 from base.errors import InputError, ShapeError
-from base.losses import Loss
 from base.poses import centers, compose, from_rotvec, rotation_angle_deg
 from capture.cameras.group import CameraGroup
 from capture.cameras.projection import to_pixels
-from triangulate.config import PLAIN_DLT
+from triangulate.config import PLAIN_DLT, SelfCalConfig
 from triangulate.points import triangulate
 
 log = logging.getLogger(__name__)
-
-
-class SelfCalConfig(StageConfig):
-    """How a rig is refined from the subject's 2D joints (``mitori calibrate refine``)."""
-
-    solver: Literal["schur", "scipy", "pycolmap"] = Field(
-        "schur", description="bundle adjuster: schur (Levenberg-Marquardt, points eliminated), scipy "
-        "(least_squares, sparse Jacobian) or pycolmap (Ceres)")
-    robust_loss: Loss = Field("cauchy", description="robust loss of the reprojection errors: linear, huber, soft_l1, "
-                       "cauchy")
-    robust_scale_px: float = Field(4.0, gt=0.0, description="reprojection error where the loss starts to discount "
-                                 "(px)")
-    score_gate: float = Field(0.5, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
-    refine_focal: bool = Field(False, description="also refine one focal-length factor per camera")
-    min_frames: int = Field(10, ge=2, description="fewest frames with a triangulated joint; fewer is refused")
-    min_motion_mm: float = Field(20.0, ge=0.0, description="the joints must move at least this much (median over "
-                                 "joints of the RMS distance from their mean position, mm); less is refused")
-    min_observations: int = Field(30, ge=6, description="fewest usable observations per camera")
-    max_evaluations: int = Field(200, ge=5, description="most residual evaluations of the solver")
-
-    @property
-    def min_motion_m(self) -> float:
-        return self.min_motion_mm / 1000.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,12 +89,19 @@ class SelfCalResult:
 
     def table(self) -> str:
         """The per-camera change and error as a text table."""
-        rows = [f"{'camera':<10} {'rotation deg':>12} {'centre mm':>10} {'focal x':>8} {'before px':>10} "
-                f"{'after px':>9}"]
-        for c, name in enumerate(self.cameras.names):
-            rows.append(f"{name:<10} {self.rotation_change_deg[c]:>12.3f} {self.centre_change_mm[c]:>10.1f} "
-                        f"{self.focal_change[c]:>8.4f} {self.before_px[c]:>10.2f} {self.after_px[c]:>9.2f}")
-        return "\n".join(rows)
+        return change_table(self.cameras.names, self.rotation_change_deg, self.centre_change_mm, self.focal_change,
+                            self.before_px, self.after_px)
+
+
+def change_table(names, rotation_deg, centre_mm, focal, before_px, after_px) -> str:
+    """Per camera (``(C,)`` each): rotation change (degrees), centre change (mm), focal factor, median error
+    before and after (px), as a text table."""
+    rows = [f"{'camera':<10} {'rotation deg':>12} {'centre mm':>10} {'focal x':>8} {'before px':>10} "
+            f"{'after px':>9}"]
+    for c, name in enumerate(names):
+        rows.append(f"{name:<10} {rotation_deg[c]:>12.3f} {centre_mm[c]:>10.1f} {focal[c]:>8.4f} "
+                    f"{before_px[c]:>10.2f} {after_px[c]:>9.2f}")
+    return "\n".join(rows)
 
 
 def _check_inputs(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None):

@@ -5,14 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import re
 from pathlib import Path
 
 from mitori.commands.common import checked_inputs
 
 log = logging.getLogger(__name__)
 
-_FRAMES = re.compile(r"^(\d*):(\d*)$")
 _SOURCES_HELP = ("keypoint sources, one per camera, NAME=PATH (an OpenPose JSON folder, a COCO-style .json, a "
                  "DeepLabCut .csv/.h5, a plain .csv/.npz) or one tracks .npz holding every camera")
 
@@ -53,14 +51,12 @@ def add_subject_parsers(kinds) -> None:
 def frame_range(spec: str | None) -> slice:
     """``"A:B"`` -> ``slice(A, B)``; ConfigError (exit 2) on anything else."""
     from base.errors import ConfigError
+    from triangulate.config import parse_frames
 
-    if spec is None:
-        return slice(None)
-    match = _FRAMES.match(spec)
-    start, stop = (int(v) if v else None for v in match.groups()) if match else (None, None)
-    if not match or (start is not None and stop is not None and stop <= start):
-        raise ConfigError(f"--frames {spec!r}: expected A:B with A < B, e.g. 0:50")
-    return slice(start, stop)
+    try:
+        return parse_frames(spec or "")
+    except ValueError as exc:
+        raise ConfigError(f"--{exc}") from None
 
 
 def _read(args, cameras):
@@ -86,32 +82,12 @@ def _conf(args):
     return SelfCalConfig().model_copy(update=update)
 
 
-def _merge(full, part):
-    """``full`` with the cameras of ``part`` replaced (by name)."""
-    from capture.cameras.group import CameraGroup
-
-    K, dist, poses = full.K.copy(), full.dist.copy(), full.cam_from_world.copy()
-    for c, name in enumerate(part.names):
-        i = full.index(name)
-        K[i], dist[i], poses[i] = part.K[c], part.dist[c], part.cam_from_world[c]
-    return CameraGroup(full.names, K, dist, poses, full.image_wh, full.fisheye)
-
-
 def _report(args, doc: dict) -> None:
     from base.files import write_text_atomic
 
     if args.report is not None:
         args.report.mkdir(parents=True, exist_ok=True)
         write_text_atomic(args.report / "report.json", json.dumps(doc, indent=2) + "\n")
-
-
-def _result_doc(result, conf) -> dict:
-    return {"ok": result.ok, "message": result.message, "config": conf.model_dump(mode="json"),
-            "observations": result.n_observations, "points": result.n_points, "seconds": result.seconds,
-            "cameras": [{"name": n, "rotation_change_deg": float(result.rotation_change_deg[c]),
-                         "centre_change_mm": float(result.centre_change_mm[c]),
-                         "focal_change": float(result.focal_change[c]), "before_px": float(result.before_px[c]),
-                         "after_px": float(result.after_px[c])} for c, n in enumerate(result.cameras.names)]}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -137,13 +113,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_refine(args, cameras, group, xy, score, conf) -> int:
     from triangulate.selfcal import refine_rig
+    from triangulate.selfcal_run import merge_cameras, report_doc
 
     result = refine_rig(group, xy, score, conf)
-    doc = _result_doc(result, conf)
+    doc = report_doc(result, conf)
     if not result.ok:
         _report(args, doc)
         raise _failed(result.message)
-    _merge(cameras, result.cameras).save(args.output, {"refined_from": str(args.calibration),
+    merge_cameras(cameras, result.cameras).save(args.output, {"refined_from": str(args.calibration),
                                                          "refine": result.message})
     _report(args, doc)
     print(result.table())
@@ -154,13 +131,14 @@ def _run_refine(args, cameras, group, xy, score, conf) -> int:
 
 def _run_people(args, cameras, group, tracks, xy, score, conf) -> int:
     from triangulate.people_rig import build_people_rig
+    from triangulate.selfcal_run import merge_cameras, report_doc
 
     rig = build_people_rig(group, xy, score, tracks.joint_names, args.subject_height, refine=conf)
     if not rig.refinement.ok:
         raise _failed(rig.refinement.message)
-    out = _merge(cameras, rig.cameras) if len(group) == len(cameras) else rig.cameras
+    out = merge_cameras(cameras, rig.cameras) if len(group) == len(cameras) else rig.cameras
     out.save(args.output, {"built_from_people": True, "subject_height_m": args.subject_height})
-    doc = _result_doc(rig.refinement, conf) | {
+    doc = report_doc(rig.refinement, conf) | {
         "edges": [{"parent": group.names[p], "child": group.names[c], "inliers": n} for p, c, n in rig.edges],
         "subject_height_m": args.subject_height}
     _report(args, doc)

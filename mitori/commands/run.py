@@ -6,14 +6,15 @@ import argparse
 from pathlib import Path
 
 #: mitori.runner.STAGES, spelled out so that --help loads no runner (a test checks they agree).
-STAGES = ("detect", "calibrate", "tracks", "sync", "triangulate", "teach", "match")
+STAGES = ("detect", "calibrate", "tracks", "sync", "refine", "triangulate", "teach", "match")
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="run a session from its config file, redoing only what changed",
                        description="Run a session as CONFIG says: detect (joints in each trial camera's video or "
                                    "image folder; board corners) -> calibrate -> tracks (each trial's cameras "
-                                   "read into one file) -> sync -> triangulate -> teach -> match. A step is "
+                                   "read into one file) -> sync -> refine (the rig's poses from the subject, with "
+                                   "[refine] enabled) -> triangulate -> teach -> match. A step is "
                                    "skipped when its stamp (config, input and output content hashes, version) "
                                    "matches; a change reruns it and everything downstream. Stamps name paths "
                                    "relative to the session folder, so a copied session reruns nothing.")
@@ -34,10 +35,22 @@ def run(args: argparse.Namespace) -> int:
     check_steps(config, args.config_file)
     decisions = run_session(config, args.config_file.resolve().parent, force=args.force,
                             from_stage=args.from_stage, dry_run=args.dry_run, source=args.config_file)
+    if not args.dry_run:
+        print_refinement(decisions)
     print(describe(decisions))
     if not args.dry_run:
         print(f"{sum(d.run for d in decisions)} of {len(decisions)} steps ran")
     return 0
+
+
+def print_refinement(decisions) -> None:
+    """The refine step's table (each camera's change in degrees and mm, the error before and after), when it ran."""
+    for d in decisions:
+        if d.step.stage == "refine" and d.run:
+            from triangulate.selfcal_run import describe_report
+
+            print(f"{d.step.name}: the rig refined from the subject ({d.step.outputs[0]})")
+            print(describe_report(d.step.outputs[1]))
 
 
 def check_steps(config, config_file: Path) -> None:
