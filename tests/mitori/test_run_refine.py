@@ -86,17 +86,19 @@ def test_refine_recovers_the_knocked_camera(session):
 def test_stamps_cover_the_refine_step(session, tmp_path):
     cfg = _copy(session, tmp_path)
     out = cfg.parent / "out"
-    first = {p: (out / p).read_bytes() for p in ("refine/calibration.toml", "refine/report.json",
-                                                 "motions/squat.npz")}
+    names = ("refine/calibration.toml", "refine/report.json", "motions/squat.npz")
+    first = {p: (out / p).read_bytes() for p in names}
     assert _ran(mitori("run", cfg).stdout) == []                                 # unchanged: nothing runs
-    later = mitori("run", cfg, "--set", "triangulate.min_cameras=3").stdout
-    assert _ran(later) == ["triangulate:squat", "teach"]                         # refine is upstream of it
-    changed = mitori("run", cfg, "--set", "triangulate.min_cameras=3", "--set", "refine.frames=0:20").stdout
-    assert _ran(changed) == ["refine", "triangulate:squat", "teach"] and "[refine] config changed" in changed
-    assert "rotation deg" in changed                                             # its table, as it ran
-    assert (out / "refine/report.json").read_bytes() != first["refine/report.json"]
-    assert _ran(mitori("run", cfg, "--from", "refine").stdout) == ["refine", "triangulate:squat", "teach"]
-    for name, data in first.items():
+    later = ["--set", "triangulate.min_cameras=3"]
+    assert _ran(mitori("run", cfg, *later).stdout) == ["triangulate:squat", "teach"]   # refine is upstream of it
+    changed = later + ["--set", "refine.frames=0:20"]                            # 20 frames: a cheaper refine
+    proc = mitori("run", cfg, *changed)
+    assert _ran(proc.stdout) == ["refine", "triangulate:squat", "teach"] and "[refine] config changed" in proc.stdout
+    assert "rotation deg" in proc.stdout                                         # its table, as it ran
+    refined = {p: (out / p).read_bytes() for p in names}
+    assert all(refined[p] != first[p] for p in names)
+    assert _ran(mitori("run", cfg, *changed, "--from", "refine").stdout) == ["refine", "triangulate:squat", "teach"]
+    for name, data in refined.items():
         assert (out / name).read_bytes() == data, name                          # same config, same bytes
 
 
