@@ -61,7 +61,8 @@ def build_steps(config: RunConfig, base: Path, out: Path, source: str | os.PathL
 
     Raises:
         ConfigError: no calibration, no trials, two trials with one name, an input that does not exist or is
-            of no known kind, or two steps that would write one file (names the key).
+            of no known kind, ``[refine] trials`` naming no trial, or two steps that would write one file (names
+            the key).
     """
     inputs = config.inputs
     if not Path(base).is_dir():
