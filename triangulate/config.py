@@ -153,6 +153,8 @@ class _RunKeys(StageConfig):
                               "their frames pooled (empty: every trial)")
     frames: str = Field("", description="frames A:B (A to B-1) of each of those trials, as --frames of mitori "
                         "calibrate refine (empty: every frame)")
+    max_frames: int = Field(300, ge=0, description="most frames refined from, evenly spaced over the pooled "
+                            "frames when there are more (said on the console); 0: every frame")
 
 
 class RefineConfig(SelfCalConfig, _RunKeys):
@@ -176,7 +178,7 @@ class RefineConfig(SelfCalConfig, _RunKeys):
     @property
     def solver_config(self) -> SelfCalConfig:
         """The settings :func:`triangulate.selfcal.refine_rig` takes (this table without the run's keys)."""
-        return SelfCalConfig(**self.model_dump(exclude={"enabled", "trials", "frames"}))
+        return SelfCalConfig(**self.model_dump(exclude=set(_RunKeys.model_fields)))
 
 
 #: The plain linear DLT (no robust gate, no Gauss-Newton step): the baseline of the benchmarks and the

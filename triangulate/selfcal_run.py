@@ -2,7 +2,8 @@
 the subject, which every trial is then triangulated with.
 
 Each trial is read as the triangulate step reads it (the person consistent across cameras, the sync offsets
-applied), ``frames`` of it taken, and the trials' frames pooled over the joints they share. The cameras no trial
+applied), ``frames`` of it taken, and the trials' frames pooled over the joints they share; of more than
+``max_frames`` pooled frames, that many evenly spaced ones are used (a warning says so). The cameras no trial
 saw are written unchanged (with a warning). The refinement is :func:`triangulate.selfcal.refine_rig`, as
 ``mitori calibrate refine`` runs it. A degenerate input (too few frames, too little motion, a camera with too few
 observations) or a fit that did not lower the error raises :class:`~base.errors.InputError` and nothing is
@@ -80,6 +81,14 @@ def pooled_tracks(cameras: CameraGroup, trials: Sequence[tuple[Path, Path | None
     return tuple(seen), np.concatenate(xy_parts, 1), np.concatenate(score_parts, 1)
 
 
+def spread_frames(n_frames: int, max_frames: int) -> np.ndarray:
+    """Indices of at most ``max_frames`` of ``n_frames`` frames, evenly spaced, first and last included (all of
+    them when ``max_frames`` is 0 or not fewer)."""
+    if max_frames <= 0 or n_frames <= max_frames:
+        return np.arange(n_frames)
+    return np.unique(np.round(np.linspace(0, n_frames - 1, max_frames)).astype(int))
+
+
 def merge_cameras(full: CameraGroup, part: CameraGroup) -> CameraGroup:
     """``full`` with the cameras of ``part`` replaced (by name)."""
     K, dist, poses = full.K.copy(), full.dist.copy(), full.cam_from_world.copy()
@@ -129,6 +138,11 @@ def main(conf: RefineConfig, calibration: str | os.PathLike, trials: Sequence[tu
     """
     cameras = CameraGroup.load(calibration)
     names, xy, score = pooled_tracks(cameras, trials, conf.frame_slice)
+    keep = spread_frames(xy.shape[1], conf.max_frames)
+    if len(keep) < xy.shape[1]:
+        log.warning("refine: refining from %d of the %d frames, evenly spaced (refine.max_frames = %d; 0 uses "
+                    "every frame)", len(keep), xy.shape[1], conf.max_frames)
+        xy, score = xy[:, keep], score[:, keep]
     missing = [n for n in cameras.names if n not in names]
     if missing:
         log.warning("refine: no trial has keypoints of cameras %s: written unchanged", missing)
@@ -141,7 +155,7 @@ def main(conf: RefineConfig, calibration: str | os.PathLike, trials: Sequence[tu
         raise InputError(f"refine: {result.message}; set refine.enabled = false to triangulate with "
                          f"{Path(calibration).name} as it is")
     doc = report_doc(result, settings, timing=False) | {
-        "calibration": Path(calibration).name, "frames": conf.frames, "frame_count": int(xy.shape[1]),
+        "calibration": Path(calibration).name, "frames": conf.frames, "frames_used": int(xy.shape[1]),
         "unchanged_cameras": missing}
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     merge_cameras(cameras, result.cameras).save(output, {"refined_from": Path(calibration).name,

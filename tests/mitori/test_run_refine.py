@@ -127,6 +127,13 @@ def test_degenerate_input_fails_the_run(session, tmp_path, override, needle):
     assert _ran(mitori("run", cfg, "--dry-run", "--set", override).stdout)[0] == "refine"  # so it is retried
 
 
+def test_max_frames_spreads_the_frames_and_says_so(session, tmp_path, caplog):
+    cfg = _copy(session, tmp_path)
+    proc = mitori("run", cfg, "--set", "refine.max_frames=5")       # 5 of the 45 frames: then too few
+    assert "refining from 5 of the 45 frames" in caplog.text and "refine.max_frames" in caplog.text
+    one_clean_error_line(proc, 1, "too few frames", "5 frames")
+
+
 @pytest.mark.parametrize("table, needle", [
     ('enabled = "yes"', "refine.enabled"),
     ('enabled = true\nsolver = "ceres"', "refine.solver"),
