@@ -40,7 +40,7 @@ from triangulate.selfcal import knocked_rig, rig_difference
 RUNS = (("off", []),
         ("on, frames 0:50", ["refine.enabled=true", "refine.frames=0:50"]),
         ("on, frames 0:50, pycolmap", ["refine.enabled=true", "refine.frames=0:50", "refine.solver=pycolmap"]),
-        ("on, every frame (in-sample)", ["refine.enabled=true"]))
+        ("on, all frames (max_frames 300; in-sample)", ["refine.enabled=true"]))
 SYNTHETIC = """[run]
 figures = false
 [inputs]
