@@ -153,17 +153,24 @@ def forked(case) -> None:
     reuse in the same process (a later, unrelated HDF5 call in the test process segfaulted), while the CLI's
     process ends after the failure anyway. The child then closes every HDF5 object as interpreter exit would,
     so a crash at shutdown fails the case too."""
+    import gc
     import os
     import sys
     import traceback
 
-    pid = os.fork()
+    # the test process's objects go to the permanent generation first: the child's collections then visit only
+    # what the case made, instead of touching (and so copying, page by page) the whole inherited heap
+    gc.freeze()
+    pid = -1
+    try:
+        pid = os.fork()
+    finally:
+        if pid != 0:
+            gc.unfreeze()
     if pid == 0:
         code = 0
         try:
             case()
-            import gc
-
             gc.collect()
             import h5py
 
