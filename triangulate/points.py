@@ -11,11 +11,11 @@ import numpy as np
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import dlt_points, triangulate_points
-from triangulate.observations import check_xy, prepare
-from triangulate.robust import measure_gate, robust_points
+from triangulate.observations import check_xy
+from triangulate.planar import dlt_chunk, prepare_planar, refine_chunk, residuals, robust_chunk
+from triangulate.robust import measure_gate
 
-_CHUNK = 32768    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
+_CHUNK = 16384    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
 _SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
 
 
@@ -67,13 +67,19 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
 
 def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
            gate: np.ndarray | None) -> np.ndarray:
+    """One chunk ``xy (C, rows, J, 2)`` -> ``(rows, J, 3)``, through :mod:`triangulate.planar`."""
+    c, batch = len(cameras), xy.shape[1:-1]
+    flat_xy, flat_score = xy.reshape(c, -1, 2), score.reshape(c, -1)
     if conf.robust:
-        return robust_points(cameras, xy, score, conf, gate)
+        X = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
+        return X.reshape(batch + (3,))
+    obs = prepare_planar(cameras, flat_xy, flat_score)
+    X = dlt_chunk(cameras, obs, conf.min_cameras)
     if conf.gauss_newton_iters > 0:
-        return triangulate_points(cameras, xy, score, min_cameras=conf.min_cameras,
-                                  gauss_newton_iters=conf.gauss_newton_iters).xyz
-    obs = prepare(cameras, xy, score)
-    return dlt_points(cameras, obs, conf.min_cameras).reshape(obs.batch + (3,))
+        used = obs.seen & np.isfinite(X).all(0)
+        X = refine_chunk(cameras, X, obs, residuals(cameras, X, obs.x, obs.y, obs.M), used,
+                         conf.gauss_newton_iters, conf.min_cameras)
+    return X.T.reshape(batch + (3,))
 
 
 def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:

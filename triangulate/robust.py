@@ -61,9 +61,13 @@ def noise_gate(cameras: CameraGroup, obs: Observations, M: np.ndarray, X: np.nda
                conf: TriangulateConfig) -> np.ndarray:
     """``(C, G)`` the noise gate (px) per camera and joint, from the errors of the all-camera points ``X (N, 3)``
     (module docstring); ``max_reproj_error_px`` where nothing could be measured."""
-    group, n_groups = joint_groups(obs.batch)
-    err = np.where(obs.seen, _errors(cameras, X, obs, M), np.nan)
-    err[~np.isfinite(err)] = np.nan
+    return gate_from_errors(np.where(obs.seen, _errors(cameras, X, obs, M), np.nan), obs.batch, conf)
+
+
+def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateConfig) -> np.ndarray:
+    """:func:`noise_gate` from the errors ``err (N, C)`` of the all-camera points (NaN or inf: unobserved)."""
+    group, n_groups = joint_groups(batch)
+    err = np.where(np.isfinite(err), err, np.nan)
     sigma = _medians(err, group, n_groups) / RAYLEIGH_MEDIAN
     gate = np.maximum(conf.gate_sigmas * sigma, conf.min_gate_px)
     return np.where(np.isfinite(gate), gate, conf.max_reproj_error_px)

@@ -174,3 +174,110 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(theta_d > 1e-12, np.tan(theta) / theta_d, 1.0)
     return xy_d * scale[..., None]
+
+
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row): the same
+    start, Newton step and stopping test (one test for the whole ``(C, n)``), written in place over
+    preallocated rows, so that a step costs a third of :func:`_pinhole_newton_step`'s. NaN stays NaN."""
+    dist = np.asarray(dist, dtype=float)
+    if not np.any(dist):
+        return xd.copy(), yd.copy()
+    k1, k2, p1, p2, k3 = (dist[:, k, None] for k in range(5))
+    c = _PlanarNewton(dist)
+    r2 = xd * xd
+    r2 += yd * yd
+    start = (3 * k1 * k1 - k2) * r2
+    start -= k1
+    start *= r2
+    start += 1
+    x, y = xd * start, yd * start
+    previous = np.inf
+    for _ in range(_NEWTON_STEPS):
+        step = c.step(x, y, xd, yd)
+        if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+            break
+        previous = step
+    return x, y
+
+
+class _PlanarNewton:
+    """One in-place Newton step of the pinhole model over ``(C, n)`` rows (see :func:`_pinhole_newton_step`)."""
+
+    def __init__(self, dist: np.ndarray):
+        k1, k2, p1, p2, k3 = (dist[:, k, None] for k in range(5))
+        self.k1, self.k2, self.k3, self.p1, self.p2 = k1, k2, k3, p1, p2
+        self.tk3, self.tk2 = 3 * k3, 2 * k2
+        self.tp1, self.tp2 = 2 * p1, 2 * p2
+        self.buf = None
+
+    def step(self, x, y, xd, yd) -> float:
+        """Update ``x, y`` in place; returns the largest finite absolute step."""
+        if self.buf is None or self.buf.shape[1:] != x.shape:
+            self.buf = np.empty((10,) + x.shape)
+        xx, yy, xy2, r2, radial, dr, ex, ey, t, det = self.buf
+        np.multiply(x, x, out=xx)
+        np.multiply(y, y, out=yy)
+        np.multiply(x, y, out=xy2)
+        xy2 *= 2
+        np.add(xx, yy, out=r2)
+        np.multiply(self.k3, r2, out=radial)
+        radial += self.k2
+        radial *= r2
+        radial += self.k1
+        radial *= r2
+        radial += 1
+        np.multiply(self.tk3, r2, out=dr)                  # 2 d radial / d r2
+        dr += self.tk2
+        dr *= r2
+        dr += self.k1
+        dr *= 2
+        # residuals ex, ey of distort(x, y) = (xd, yd)
+        np.multiply(x, radial, out=ex)
+        np.subtract(xd, ex, out=ex)
+        np.multiply(self.p1, xy2, out=t)
+        ex -= t
+        np.multiply(xx, 2, out=t)
+        t += r2
+        t *= self.p2
+        ex -= t
+        np.multiply(y, radial, out=ey)
+        np.subtract(yd, ey, out=ey)
+        np.multiply(self.p2, xy2, out=t)
+        ey -= t
+        np.multiply(yy, 2, out=t)
+        t += r2
+        t *= self.p1
+        ey -= t
+        # the symmetric Jacobian (a, b; b, d), overwriting xx, xy2, yy
+        a, b, d = xx, xy2, yy
+        a *= dr
+        a += radial
+        np.multiply(self.tp1, y, out=t)
+        a += t
+        d *= dr
+        d += radial
+        d += 3 * t
+        np.multiply(self.tp2, x, out=t)
+        a += 3 * t
+        d += t
+        b *= dr
+        b *= 0.5
+        np.multiply(self.tp1, x, out=t)
+        b += t
+        np.multiply(self.tp2, y, out=t)
+        b += t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.multiply(a, d, out=det)
+            det -= b * b
+            dx, dy = r2, radial
+            np.multiply(d, ex, out=dx)
+            dx -= b * ey
+            dx /= det
+            np.multiply(a, ey, out=dy)
+            dy -= b * ex
+            dy /= det
+        x += dx
+        y += dy
+        step = max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)))
+        return step if np.isfinite(step) else _max_step(dx, dy)

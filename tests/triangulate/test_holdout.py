@@ -112,7 +112,8 @@ def test_the_baseline_is_the_plain_dlt(scene):
     noisy = observe(rig, motion, noise_px=1.0, seed=3)
     xyz = plain_dlt()(rig, noisy)
     linear = dlt_points(rig, prepare(rig, noisy.xy, (noisy.score >= 0.3).astype(float)), 2)
-    np.testing.assert_array_equal(xyz, linear.reshape(xyz.shape))
+    # triangulate() runs the planar layout (triangulate.planar): the same solve, other summation order
+    np.testing.assert_allclose(xyz, linear.reshape(xyz.shape), rtol=0, atol=1e-12)   # measured 4e-16 m
     assert np.nanmax(np.abs(xyz - triangulate(rig, noisy.xy, noisy.score))) > 1e-4   # the defaults: 2.6 mm
 
 

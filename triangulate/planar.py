@@ -1,0 +1,328 @@
+"""The default triangulation path in a planar layout: every per-observation quantity one contiguous ``(C, n)``.
+
+:func:`triangulate.points.triangulate` runs its chunks through here. The arithmetic is that of
+:mod:`triangulate.dlt`, :mod:`triangulate.observations` and :mod:`triangulate.robust` (the same DLT normal
+equations, the same first-order pixel metric, gate, camera-pair search and Gauss-Newton step), so the points
+agree with theirs to float round-off; what differs is the layout. There each quantity is ``(N, C)`` or
+``(N, C, k)``, points first, so every camera's column is a strided view and each step allocates its
+temporaries; here ``x``, ``y``, the weights and the metric are ``(C, n)`` rows, the Newton inversion of the
+lens runs in place, the per-camera sums of the normal equations are ``(k, kC) @ (kC, n)`` products, the 3x3
+solves read nine contiguous rows, and the reprojection of the linear points is computed once and reused by
+the gate and by the Gauss-Newton step. Only the few points the gate doubts go through the camera-pair search
+of :mod:`triangulate.robust`, points first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from capture.cameras.distortion import undistort_pinhole_planar
+from capture.cameras.group import CameraGroup
+from triangulate.dlt import _DEGENERATE, _basis
+from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
+
+
+def matmul_cols(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``A (M, K) @ B (K, n)`` in blocks of columns small enough for OpenBLAS to stay single-threaded (see
+    :data:`triangulate.observations._BLOCK_FLOPS`); the same result."""
+    m, k = A.shape
+    n = B.shape[1]
+    out = np.empty((m, n)) if out is None else out
+    cols = max(16, _BLOCK_FLOPS // max(m * k, 1))
+    for start in range(0, n, cols):
+        np.matmul(A, B[:, start:start + cols], out=out[:, start:start + cols])
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Planar:
+    """Observations of ``n`` points by ``C`` cameras, cameras first.
+
+    Attributes:
+        x, y: ``(C, n)`` undistorted normalised coordinates; 0 where unusable.
+        w: ``(C, n)`` weights >= 0; 0 where missing (NaN, negative or zero score, NaN pixel).
+        M: ``(3, C, n)`` pixel metric ``(m00, m01, m11)`` (:func:`triangulate.observations.whitening`).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray
+    M: np.ndarray
+
+    @property
+    def seen(self) -> np.ndarray:
+        return self.w > 0
+
+    def points_first(self, idx: np.ndarray) -> tuple[Observations, np.ndarray]:
+        """The observations and metric ``(k, C, 3)`` of the points ``idx`` in :mod:`triangulate.observations`'
+        points-first layout."""
+        u = np.stack([self.x[:, idx].T, self.y[:, idx].T], axis=-1)
+        M = np.ascontiguousarray(np.transpose(self.M[:, :, idx], (2, 1, 0)))
+        return Observations(u, self.w[:, idx].T.copy(), (len(idx),)), M
+
+
+def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None) -> Planar:
+    """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
+    :func:`triangulate.observations.prepare` then :func:`~triangulate.observations.whitening`."""
+    px, py = np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1])
+    w = np.ones(px.shape) if score is None else np.array(score, dtype=float)
+    if cameras.fisheye:
+        u = cameras.undistort(xy)
+        x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
+    else:
+        Ki = cameras._K_inv
+        x = Ki[:, 0, 0, None] * px
+        x += Ki[:, 0, 1, None] * py
+        x += Ki[:, 0, 2, None]
+        y = Ki[:, 1, 1, None] * py
+        y += Ki[:, 1, 0, None] * px
+        y += Ki[:, 1, 2, None]
+        x, y = undistort_pinhole_planar(x, y, cameras.dist)
+    ok = np.isfinite(x)
+    ok &= np.isfinite(y)
+    ok &= w > 0
+    np.copyto(w, 0.0, where=~ok)
+    np.copyto(x, 0.0, where=~ok)
+    np.copyto(y, 0.0, where=~ok)
+    return Planar(x, y, w, _metric(cameras, x, y))
+
+
+def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``(3, C, n)`` pixel metric at undistorted ``x, y (C, n)``."""
+    if cameras.fisheye:
+        M = whitening(cameras, np.stack([x.T, y.T], axis=-1))         # (n, C, 3)
+        return np.ascontiguousarray(np.transpose(M, (2, 1, 0)))
+    k1, k2, p1, p2, k3 = (cameras.dist[:, k, None] for k in range(5))
+    xx, yy, xy = x * x, y * y, x * y
+    r2 = xx + yy
+    radial = k3 * r2
+    radial += k2
+    radial *= r2
+    radial += k1
+    radial *= r2
+    radial += 1
+    dr = (3 * k3) * r2                               # 2 d radial / d r2
+    dr += 2 * k2
+    dr *= r2
+    dr += k1
+    dr *= 2
+    px, py = (2 * p2) * x, (2 * p1) * y
+    a = xx * dr
+    a += radial
+    a += py
+    a += 3 * px
+    d = yy * dr
+    d += radial
+    d += 3 * py
+    d += px
+    b = xy * dr                                      # 2 x y d radial / d r2
+    b += (2 * p1) * x
+    b += (2 * p2) * y
+    K = cameras.K
+    M = np.empty((3,) + x.shape)
+    w00 = K[:, 0, 0, None] * a
+    w00 += K[:, 0, 1, None] * b
+    w01 = K[:, 0, 0, None] * b
+    w01 += K[:, 0, 1, None] * d
+    w10 = K[:, 1, 0, None] * a
+    w10 += K[:, 1, 1, None] * b
+    w11 = K[:, 1, 0, None] * b
+    w11 += K[:, 1, 1, None] * d
+    np.multiply(w00, w00, out=M[0])
+    M[0] += w10 * w10
+    np.multiply(w00, w01, out=M[1])
+    M[1] += w10 * w11
+    np.multiply(w01, w01, out=M[2])
+    M[2] += w11 * w11
+    return M
+
+
+def dlt_terms(cameras: CameraGroup, obs: Planar) -> np.ndarray:
+    """``(9, n)`` normal-equation terms summed over cameras (:func:`triangulate.dlt.summed_terms`)."""
+    c, n = obs.w.shape
+    coef = np.empty((c, 4, n))
+    w2 = obs.w * obs.w
+    np.multiply(w2, obs.x, out=coef[:, 1])
+    np.multiply(w2, obs.y, out=coef[:, 2])
+    np.multiply(coef[:, 1], obs.x, out=coef[:, 0])
+    coef[:, 0] += coef[:, 2] * obs.y
+    coef[:, 3] = w2
+    return matmul_cols(_basis(cameras).reshape(4 * c, 9).T, coef.reshape(4 * c, n))
+
+
+def solve_rows(T: np.ndarray) -> np.ndarray:
+    """``(9, n)`` rows ``a, b, c, d, e, f`` (symmetric 3x3 upper triangle) and ``r`` -> ``(3, n)`` solutions of
+    ``A X = -r``; NaN where singular (:func:`triangulate.dlt.solve_normal`, row by row)."""
+    a, b, c, d, e, f, r0, r1, r2 = T
+    c00 = d * f
+    c00 -= e * e
+    c01 = c * e
+    c01 -= b * f
+    c02 = b * e
+    c02 -= c * d
+    c11 = a * f
+    c11 -= c * c
+    c12 = b * c
+    c12 -= a * e
+    c22 = a * d
+    c22 -= b * b
+    det = a * c00
+    det += b * c01
+    det += c * c02
+    scale = a * d
+    scale *= f
+    np.abs(scale, out=scale)
+    scale *= _DEGENERATE
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.divide(-1.0, det, where=np.abs(det) > scale, out=np.full(det.shape, np.nan))
+    X = np.empty((3,) + a.shape)
+    for row, (p, q, s) in enumerate(((c00, c01, c02), (c01, c11, c12), (c02, c12, c22))):
+        out = X[row]
+        np.multiply(p, r0, out=out)
+        out += q * r1
+        out += s * r2
+        out *= inv
+    return X
+
+
+@dataclass
+class Residuals:
+    """Normalised reprojections of points ``X (3, n)`` against :class:`Planar` observations, all ``(C, n)``:
+    projections ``a, b``, inverse depths, the offsets ``dx, dy``, ``md = M (dx, dy)`` and the squared pixel
+    errors ``err2`` (NaN where ``X`` is NaN or behind the camera)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    inv_z: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    md0: np.ndarray
+    md1: np.ndarray
+    err2: np.ndarray
+
+    def assign(self, idx: np.ndarray, other: "Residuals") -> None:
+        """Overwrite the columns ``idx`` with ``other``'s."""
+        for name in self.__dataclass_fields__:
+            getattr(self, name)[:, idx] = getattr(other, name)
+
+
+def residuals(cameras: CameraGroup, X: np.ndarray, x: np.ndarray, y: np.ndarray, M: np.ndarray) -> Residuals:
+    """:class:`Residuals` of ``X (3, n)`` at observations ``x, y (C, n)`` with metric ``M (3, C, n)``."""
+    c = len(cameras)
+    p = matmul_cols(cameras.R.reshape(3 * c, 3), X).reshape(c, 3, -1)
+    p += cameras.t[:, :, None]
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.divide(1.0, z, where=z > 0, out=np.full(z.shape, np.nan))
+    a, b = p[:, 0], p[:, 1]
+    a *= inv_z
+    b *= inv_z
+    dx, dy = a - x, b - y
+    md0 = M[0] * dx
+    md0 += M[1] * dy
+    md1 = M[1] * dx
+    md1 += M[2] * dy
+    err2 = dx * md0
+    err2 += dy * md1
+    return Residuals(a, b, inv_z, dx, dy, md0, md1, err2)
+
+
+def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residuals,
+                      weight2: np.ndarray) -> np.ndarray:
+    """One Gauss-Newton step of ``X (3, n)`` on the weighted pixel error (:func:`triangulate.dlt.gauss_newton`
+    with :func:`triangulate.observations.normal_equations`), from its residuals ``res``; weights ``(C, n)``."""
+    c, n = weight2.shape
+    fin = np.isfinite(res.err2)
+    every = fin.all()
+    inv_z, a, b = (v if every else np.where(fin, v, 0.0) for v in (res.inv_z, res.a, res.b))
+    md0, md1 = (v if every else np.where(fin, v, 0.0) for v in (res.md0, res.md1))
+    w = weight2 * inv_z
+    w2 = w * inv_z
+    m0, m1, m2 = obs.M
+    s0 = m0 * a
+    s0 += m1 * b
+    s1 = m1 * a
+    s1 += m2 * b
+    G = np.empty((c, 6, n))
+    np.multiply(m0, w2, out=G[:, 0])
+    np.multiply(m1, w2, out=G[:, 1])
+    np.multiply(s0, w2, out=G[:, 2])
+    np.negative(G[:, 2], out=G[:, 2])
+    np.multiply(m2, w2, out=G[:, 3])
+    np.multiply(s1, w2, out=G[:, 4])
+    np.negative(G[:, 4], out=G[:, 4])
+    s0 *= a
+    s0 += b * s1
+    np.multiply(s0, w2, out=G[:, 5])
+    q = np.empty((c, 3, n))
+    np.multiply(md0, w, out=q[:, 0])
+    np.multiply(md1, w, out=q[:, 1])
+    md0 = a * md0
+    md0 += b * md1
+    np.multiply(md0, w, out=q[:, 2])
+    np.negative(q[:, 2], out=q[:, 2])
+    T = np.empty((9, n))
+    matmul_cols(_rotation_basis(cameras.R).reshape(6 * c, 6).T, G.reshape(6 * c, n), T[:6])
+    matmul_cols(cameras.R.reshape(3 * c, 3).T, q.reshape(3 * c, n), T[6:])
+    delta = solve_rows(T)
+    step = X + delta
+    return np.where(np.isfinite(delta), step, X)
+
+
+def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray:
+    """``(3, n)`` weighted DLT points; NaN with fewer than ``max(min_cameras, 2)`` cameras
+    (:func:`triangulate.dlt.dlt_points`)."""
+    X = solve_rows(dlt_terms(cameras, obs))
+    X[:, obs.seen.sum(0) < max(min_cameras, 2)] = np.nan
+    return X
+
+
+def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residuals, used: np.ndarray,
+                 iterations: int, min_cameras: int) -> np.ndarray:
+    """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
+    at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
+    weight2 = np.where(used, obs.w, 0.0)
+    weight2 *= weight2
+    for step in range(iterations):
+        if step:
+            res = residuals(cameras, X, obs.x, obs.y, obs.M)
+        X = gauss_newton_step(cameras, X, obs, res, weight2)
+    X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
+    return X
+
+
+def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
+                 batch: tuple[int, ...]) -> np.ndarray:
+    """:func:`triangulate.robust.robust_points` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(n, 3)``."""
+    from triangulate.dlt import camera_terms
+    from triangulate.robust import _best_pair_inliers, _resolve, gate_from_errors, joint_groups
+
+    obs = prepare_planar(cameras, xy, score)
+    seen = obs.seen
+    n_seen = seen.sum(0)
+    X = solve_rows(dlt_terms(cameras, obs))
+    X[:, n_seen < 2] = np.nan
+    res = residuals(cameras, X, obs.x, obs.y, obs.M)
+    with np.errstate(invalid="ignore"):
+        err = np.where(seen & np.isfinite(res.err2), np.sqrt(res.err2), np.inf)
+    if gate is None:
+        gate = gate_from_errors(err.T, batch, conf) if conf.gate == "noise" else \
+            np.full((len(cameras), 1), conf.max_reproj_error_px)
+    gate = np.asarray(gate, dtype=float)
+    group, _ = joint_groups(batch)
+    limit = gate[:, group % gate.shape[1]]                            # (C, n) px
+    used = err <= limit
+    doubtful = np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2))
+    if doubtful.size:
+        sub, sub_M = obs.points_first(doubtful)
+        sub_terms, sub_limit = camera_terms(cameras, sub), np.ascontiguousarray(limit[:, doubtful].T)
+        inliers = _best_pair_inliers(cameras, sub, sub_M, sub_terms, sub_limit)
+        for _ in range(2):
+            X_d, inliers = _resolve(cameras, sub, sub_M, sub_terms, inliers, sub_limit)
+        X[:, doubtful], used[:, doubtful] = X_d.T, inliers.T
+        res.assign(doubtful, residuals(cameras, X[:, doubtful], obs.x[:, doubtful], obs.y[:, doubtful],
+                                       obs.M[:, :, doubtful]))
+    X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))
+    return X.T
