@@ -293,20 +293,56 @@ def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residual
     return X
 
 
-def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
-                 batch: tuple[int, ...]) -> np.ndarray:
-    """:func:`triangulate.robust.robust_points` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(n, 3)``."""
-    from triangulate.dlt import camera_terms
-    from triangulate.robust import _best_pair_inliers, _resolve, gate_from_errors, joint_groups
+@dataclass(frozen=True, eq=False)
+class Doubtful:
+    """Points whose all-camera fit has a camera beyond the gate, points first: their indices ``idx (k,)``, the
+    observations, metric ``M (k, C, 3)`` and gate ``limit (k, C)`` (px)."""
 
+    idx: np.ndarray
+    obs: Observations
+    M: np.ndarray
+    limit: np.ndarray
+
+    @staticmethod
+    def concat(parts: list["Doubtful"], offsets: list[int]) -> "Doubtful":
+        idx = np.concatenate([p.idx + o for p, o in zip(parts, offsets)])
+        u, w = (np.concatenate([getattr(p.obs, k) for p in parts]) for k in ("u", "w"))
+        return Doubtful(idx, Observations(u, w, (len(idx),)), np.concatenate([p.M for p in parts]),
+                        np.concatenate([p.limit for p in parts]))
+
+
+def _linear(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None):
+    """Prepared observations, the all-camera DLT points ``(3, n)`` (NaN below 2 cameras), their residuals and
+    pixel errors ``(C, n)`` (inf where unobserved or not finite)."""
     obs = prepare_planar(cameras, xy, score)
-    seen = obs.seen
-    n_seen = seen.sum(0)
     X = solve_rows(dlt_terms(cameras, obs))
-    X[:, n_seen < 2] = np.nan
+    X[:, obs.seen.sum(0) < 2] = np.nan
     res = residuals(cameras, X, obs.x, obs.y, obs.M)
     with np.errstate(invalid="ignore"):
-        err = np.where(seen & np.isfinite(res.err2), np.sqrt(res.err2), np.inf)
+        err = np.where(obs.seen & np.isfinite(res.err2), np.sqrt(res.err2), np.inf)
+    return obs, X, res, err
+
+
+def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
+                 batch: tuple[int, ...]) -> np.ndarray:
+    """:func:`triangulate.robust.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
+    from triangulate.robust import gate_from_errors
+
+    return gate_from_errors(_linear(cameras, xy, score)[3].T, batch, conf)
+
+
+def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
+                 batch: tuple[int, ...]) -> tuple[np.ndarray, Doubtful]:
+    """:func:`triangulate.robust.robust_points` of ``xy (C, n, 2)`` (``n`` flattens ``batch``) but for the
+    doubtful points: ``(n, 3)`` points, whose rows ``Doubtful.idx`` :func:`settle` must replace.
+
+    The camera-pair search costs the same fixed Python overhead for 5 points as for 5000, so
+    :func:`triangulate.points.triangulate` collects the doubtful points of all its chunks and settles them at once.
+    """
+    from triangulate.robust import gate_from_errors, joint_groups
+
+    obs, X, res, err = _linear(cameras, xy, score)
+    n_seen = obs.seen.sum(0)
     if gate is None:
         gate = gate_from_errors(err.T, batch, conf) if conf.gate == "noise" else \
             np.full((len(cameras), 1), conf.max_reproj_error_px)
@@ -315,14 +351,23 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     limit = gate[:, group % gate.shape[1]]                            # (C, n) px
     used = err <= limit
     doubtful = np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2))
-    if doubtful.size:
-        sub, sub_M = obs.points_first(doubtful)
-        sub_terms, sub_limit = camera_terms(cameras, sub), np.ascontiguousarray(limit[:, doubtful].T)
-        inliers = _best_pair_inliers(cameras, sub, sub_M, sub_terms, sub_limit)
-        for _ in range(2):
-            X_d, inliers = _resolve(cameras, sub, sub_M, sub_terms, inliers, sub_limit)
-        X[:, doubtful], used[:, doubtful] = X_d.T, inliers.T
-        res.assign(doubtful, residuals(cameras, X[:, doubtful], obs.x[:, doubtful], obs.y[:, doubtful],
-                                       obs.M[:, :, doubtful]))
+    sub, sub_M = obs.points_first(doubtful)
     X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))
-    return X.T
+    return X.T, Doubtful(doubtful, sub, sub_M, np.ascontiguousarray(limit[:, doubtful].T))
+
+
+def settle(cameras: CameraGroup, d: Doubtful, conf) -> np.ndarray:
+    """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
+    them, NaN below ``min_cameras`` (:func:`triangulate.robust.robust_points`, points first)."""
+    from triangulate.dlt import camera_terms, gauss_newton_points
+    from triangulate.robust import _best_pair_inliers, _resolve
+
+    if not d.idx.size:
+        return np.empty((0, 3))
+    terms = camera_terms(cameras, d.obs)
+    inliers = _best_pair_inliers(cameras, d.obs, d.M, terms, d.limit)
+    for _ in range(2):
+        X, inliers = _resolve(cameras, d.obs, d.M, terms, inliers, d.limit)
+    X = gauss_newton_points(cameras, X, d.obs, d.M, np.where(inliers, d.obs.w, 0.0), conf.gauss_newton_iters)
+    X[(inliers.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
+    return X

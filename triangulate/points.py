@@ -12,10 +12,19 @@ from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.observations import check_xy
-from triangulate.planar import dlt_chunk, prepare_planar, refine_chunk, residuals, robust_chunk
-from triangulate.robust import measure_gate
+from triangulate.planar import (
+    Doubtful,
+    dlt_chunk,
+    measure_gate,
+    prepare_planar,
+    refine_chunk,
+    residuals,
+    robust_chunk,
+    settle,
+)
 
-_CHUNK = 16384    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
+_CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
+_WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
 _SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
 
 
@@ -30,9 +39,9 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     ``gate_sigmas`` times each camera's measured noise per joint, the last batch axis).
     ``TriangulateConfig(robust=False, gauss_newton_iters=0)`` is the plain DLT.
 
-    The points are solved in chunks of ``_CHUNK``, so the cost is linear in their number; the noise gate of a
-    batch is measured once for all chunks, on an evenly spaced sample of whole rows (all joints) of at most
-    ``_SAMPLE`` points.
+    The points are solved in chunks of ``_CHUNK`` (a batch of at most ``_WHOLE`` in one), so the cost is linear
+    in their number; the noise gate of a larger batch is measured once for all chunks, on an evenly spaced
+    sample of whole rows (all joints) of at most ``_SAMPLE`` points.
 
     Args:
         cameras: the C calibrated cameras.
@@ -54,24 +63,33 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     rows_xy, rows_score = xy.reshape(c, -1, joints, 2), score.reshape(c, -1, joints)
     n_rows = rows_xy.shape[1]
     gate = None
-    per = max(1, _CHUNK // joints)
+    per = n_rows if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)
     if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
         every = -(-n_rows * joints // _SAMPLE)
-        gate = measure_gate(cameras, rows_xy[:, ::every], rows_score[:, ::every], conf)
+        sample_xy, sample_score = rows_xy[:, ::every], rows_score[:, ::every]
+        gate = measure_gate(cameras, sample_xy.reshape(c, -1, 2), sample_score.reshape(c, -1), conf,
+                            sample_xy.shape[1:-1])
     out = np.empty((n_rows, joints, 3))
+    doubtful, offsets = [], []
     for start in range(0, n_rows, per):
         rows = slice(start, start + per)
-        out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate)
+        out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
+        offsets.append(start * joints)
+    if doubtful:
+        d = Doubtful.concat(doubtful, offsets)
+        out.reshape(-1, 3)[d.idx] = settle(cameras, d, conf)
     return out.reshape(batch + (3,))
 
 
 def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
-           gate: np.ndarray | None) -> np.ndarray:
-    """One chunk ``xy (C, rows, J, 2)`` -> ``(rows, J, 3)``, through :mod:`triangulate.planar`."""
+           gate: np.ndarray | None, doubtful: list) -> np.ndarray:
+    """One chunk ``xy (C, rows, J, 2)`` -> ``(rows, J, 3)``, through :mod:`triangulate.planar`; robust: the
+    chunk's doubtful points are appended to ``doubtful`` (rows to replace)."""
     c, batch = len(cameras), xy.shape[1:-1]
     flat_xy, flat_score = xy.reshape(c, -1, 2), score.reshape(c, -1)
     if conf.robust:
-        X = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
+        X, chunk_doubtful = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
+        doubtful.append(chunk_doubtful)
         return X.reshape(batch + (3,))
     obs = prepare_planar(cameras, flat_xy, flat_score)
     X = dlt_chunk(cameras, obs, conf.min_cameras)
