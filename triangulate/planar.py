@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capture.cameras.distortion import undistort_pinhole_planar
+from capture.cameras.distortion import pinhole_jacobian_planar, undistort_pinhole_planar
 from capture.cameras.group import CameraGroup
 from triangulate.dlt import _DEGENERATE, _basis
 from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
@@ -94,34 +94,22 @@ def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     if cameras.fisheye:
         M = whitening(cameras, np.stack([x.T, y.T], axis=-1))         # (n, C, 3)
         return np.ascontiguousarray(np.transpose(M, (2, 1, 0)))
-    k1, k2, p1, p2, k3 = (cameras.dist[:, k, None] for k in range(5))
-    xx, yy, xy = x * x, y * y, x * y
-    r2 = xx + yy
-    radial = k3 * r2
-    radial += k2
-    radial *= r2
-    radial += k1
-    radial *= r2
-    radial += 1
-    dr = (3 * k3) * r2                               # 2 d radial / d r2
-    dr += 2 * k2
-    dr *= r2
-    dr += k1
-    dr *= 2
-    px, py = (2 * p2) * x, (2 * p1) * y
-    a = xx * dr
-    a += radial
-    a += py
-    a += 3 * px
-    d = yy * dr
-    d += radial
-    d += 3 * py
-    d += px
-    b = xy * dr                                      # 2 x y d radial / d r2
-    b += (2 * p1) * x
-    b += (2 * p2) * y
+    a, b, d = pinhole_jacobian_planar(x, y, cameras.dist)
     K = cameras.K
     M = np.empty((3,) + x.shape)
+    if not (np.any(K[:, 0, 1]) or np.any(K[:, 1, 0])):             # no skew: W = diag(fx, fy) J
+        fx2, fy2 = K[:, 0, 0, None] ** 2, K[:, 1, 1, None] ** 2
+        bb = b * b
+        np.multiply(a, a, out=M[0])
+        M[0] *= fx2
+        M[0] += fy2 * bb
+        np.multiply(fx2, a, out=M[1])
+        M[1] += fy2 * d
+        M[1] *= b
+        np.multiply(d, d, out=M[2])
+        M[2] *= fy2
+        M[2] += fx2 * bb
+        return M
     w00 = K[:, 0, 0, None] * a
     w00 += K[:, 0, 1, None] * b
     w01 = K[:, 0, 0, None] * b

@@ -183,7 +183,7 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -
     dist = np.asarray(dist, dtype=float)
     if not np.any(dist):
         return xd.copy(), yd.copy()
-    k1, k2, p1, p2, k3 = (dist[:, k, None] for k in range(5))
+    k1, k2 = dist[:, 0, None], dist[:, 1, None]
     c = _PlanarNewton(dist)
     r2 = xd * xd
     r2 += yd * yd
@@ -201,81 +201,91 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -
     return x, y
 
 
+def pinhole_jacobian_planar(x: np.ndarray, y: np.ndarray, dist: np.ndarray):
+    """:func:`pinhole_jacobian` of ``x, y (C, n)`` rows with one lens ``dist[c]`` per row: ``(a, b, d)``, the
+    Jacobian being ``(a, b; b, d)``."""
+    _, a, b, d, _ = _PlanarNewton(np.asarray(dist, dtype=float)).jacobian(x, y)
+    return a, b, d
+
+
 class _PlanarNewton:
-    """One in-place Newton step of the pinhole model over ``(C, n)`` rows (see :func:`_pinhole_newton_step`)."""
+    """One in-place Newton step of the pinhole model over ``(C, n)`` rows.
+
+    The model is written ``distort(x, y) = (x S + p2 r^2, y S + p1 r^2)`` with ``S = radial + 2 p1 y + 2 p2 x``
+    (the tangential terms factored), whose Jacobian is ``(S + x (x R' + 4 p2), x (y R' + 2 p1) + 2 p2 y;
+    same, S + y (y R' + 4 p1))`` with ``R' = 2 d radial / d r^2``: the function of
+    :func:`_pinhole_newton_step`, in 56 array operations instead of 67.
+    """
 
     def __init__(self, dist: np.ndarray):
         k1, k2, p1, p2, k3 = (dist[:, k, None] for k in range(5))
         self.k1, self.k2, self.k3, self.p1, self.p2 = k1, k2, k3, p1, p2
-        self.tk3, self.tk2 = 3 * k3, 2 * k2
-        self.tp1, self.tp2 = 2 * p1, 2 * p2
+        self.k3_6, self.k2_4, self.k1_2 = 6 * k3, 4 * k2, 2 * k1
+        self.p1_2, self.p2_2, self.p1_4, self.p2_4 = 2 * p1, 2 * p2, 4 * p1, 4 * p2
         self.buf = None
+
+    def jacobian(self, x, y):
+        """``S, a, b, d, r2`` at ``x, y``: rows of the buffer (valid until the next call)."""
+        if self.buf is None or self.buf.shape[1:] != x.shape:
+            self.buf = np.empty((9,) + x.shape)
+        r2, S, dr, t, a, b, d = self.buf[:7]
+        np.multiply(x, x, out=r2)
+        np.multiply(y, y, out=t)
+        r2 += t
+        np.multiply(self.k3, r2, out=S)                    # radial
+        S += self.k2
+        S *= r2
+        S += self.k1
+        S *= r2
+        S += 1
+        np.multiply(self.k3_6, r2, out=dr)                 # 2 d radial / d r2
+        dr += self.k2_4
+        dr *= r2
+        dr += self.k1_2
+        np.multiply(self.p1_2, y, out=t)
+        S += t
+        np.multiply(self.p2_2, x, out=t)
+        S += t
+        np.multiply(x, dr, out=a)
+        a += self.p2_4
+        a *= x
+        a += S
+        np.multiply(y, dr, out=d)
+        d += self.p1_4
+        d *= y
+        d += S
+        np.multiply(y, dr, out=b)
+        b += self.p1_2
+        b *= x
+        np.multiply(self.p2_2, y, out=t)
+        b += t
+        return S, a, b, d, r2
 
     def step(self, x, y, xd, yd) -> float:
         """Update ``x, y`` in place; returns the largest finite absolute step."""
-        if self.buf is None or self.buf.shape[1:] != x.shape:
-            self.buf = np.empty((10,) + x.shape)
-        xx, yy, xy2, r2, radial, dr, ex, ey, t, det = self.buf
-        np.multiply(x, x, out=xx)
-        np.multiply(y, y, out=yy)
-        np.multiply(x, y, out=xy2)
-        xy2 *= 2
-        np.add(xx, yy, out=r2)
-        np.multiply(self.k3, r2, out=radial)
-        radial += self.k2
-        radial *= r2
-        radial += self.k1
-        radial *= r2
-        radial += 1
-        np.multiply(self.tk3, r2, out=dr)                  # 2 d radial / d r2
-        dr += self.tk2
-        dr *= r2
-        dr += self.k1
-        dr *= 2
-        # residuals ex, ey of distort(x, y) = (xd, yd)
-        np.multiply(x, radial, out=ex)
+        S, a, b, d, r2 = self.jacobian(x, y)
+        ex, ey = self.buf[7], self.buf[8]
+        t, det = self.buf[2], self.buf[3]                  # dr and t are spent
+        np.multiply(x, S, out=ex)
         np.subtract(xd, ex, out=ex)
-        np.multiply(self.p1, xy2, out=t)
+        np.multiply(self.p2, r2, out=t)
         ex -= t
-        np.multiply(xx, 2, out=t)
-        t += r2
-        t *= self.p2
-        ex -= t
-        np.multiply(y, radial, out=ey)
+        np.multiply(y, S, out=ey)
         np.subtract(yd, ey, out=ey)
-        np.multiply(self.p2, xy2, out=t)
+        np.multiply(self.p1, r2, out=t)
         ey -= t
-        np.multiply(yy, 2, out=t)
-        t += r2
-        t *= self.p1
-        ey -= t
-        # the symmetric Jacobian (a, b; b, d), overwriting xx, xy2, yy
-        a, b, d = xx, xy2, yy
-        a *= dr
-        a += radial
-        np.multiply(self.tp1, y, out=t)
-        a += t
-        d *= dr
-        d += radial
-        d += 3 * t
-        np.multiply(self.tp2, x, out=t)
-        a += 3 * t
-        d += t
-        b *= dr
-        b *= 0.5
-        np.multiply(self.tp1, x, out=t)
-        b += t
-        np.multiply(self.tp2, y, out=t)
-        b += t
         with np.errstate(divide="ignore", invalid="ignore"):
             np.multiply(a, d, out=det)
-            det -= b * b
-            dx, dy = r2, radial
+            np.multiply(b, b, out=t)
+            det -= t
+            dx, dy = S, r2
             np.multiply(d, ex, out=dx)
-            dx -= b * ey
+            np.multiply(b, ey, out=t)
+            dx -= t
             dx /= det
             np.multiply(a, ey, out=dy)
-            dy -= b * ex
+            np.multiply(b, ex, out=t)
+            dy -= t
             dy /= det
         x += dx
         y += dy
