@@ -14,11 +14,12 @@ of :mod:`triangulate.robust`, points first.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from capture.cameras.distortion import pinhole_jacobian_planar, undistort_pinhole_planar
+from capture.cameras.distortion import PlanarLenses, undistort_pinhole_planar
 from capture.cameras.group import CameraGroup
 from triangulate.dlt import _DEGENERATE, _basis
 from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
@@ -34,6 +35,32 @@ def matmul_cols(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> 
     for start in range(0, n, cols):
         np.matmul(A, B[:, start:start + cols], out=out[:, start:start + cols])
     return out
+
+
+class _Rig:
+    """What every chunk needs of the cameras, computed once per camera group (:func:`rig`)."""
+
+    def __init__(self, cameras: CameraGroup):
+        c = len(cameras)
+        Ki, K, R = cameras._K_inv, cameras.K, cameras.R
+        self.Ki = tuple(Ki[:, i, j, None].copy() for i, j in ((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)))
+        self.K = tuple(K[:, i, j, None].copy() for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+        self.skew = bool(np.any(K[:, 0, 1]) or np.any(K[:, 1, 0]) or np.any(Ki[:, 0, 1]) or np.any(Ki[:, 1, 0]))
+        self.fx2, self.fy2 = self.K[0] ** 2, self.K[3] ** 2
+        self.lenses = None if cameras.fisheye else PlanarLenses(cameras.dist)
+        self.dlt = np.ascontiguousarray(_basis(cameras).reshape(4 * c, 9).T)           # (9, 4C)
+        # Gauss-Newton: G's entries 2 and 4 and q's entry 2 enter negated; the signs live in the bases
+        sign6, sign3 = np.array([1, 1, -1, 1, -1, 1.0]), np.array([1, 1, -1.0])
+        self.hessian = np.ascontiguousarray((_rotation_basis(R) * sign6[:, None]).reshape(6 * c, 6).T)
+        self.gradient = np.ascontiguousarray((R * sign3[:, None]).reshape(3 * c, 3).T)  # (3, 3C)
+        self.R = np.ascontiguousarray(R.reshape(3 * c, 3))
+        self.t = cameras.t[:, :, None].copy()
+
+
+@functools.lru_cache(maxsize=8)
+def rig(cameras: CameraGroup) -> _Rig:
+    """The :class:`_Rig` of ``cameras`` (a camera group is immutable, and hashed by identity)."""
+    return _Rig(cameras)
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,25 +94,30 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
     """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
     :func:`triangulate.observations.prepare` then :func:`~triangulate.observations.whitening`."""
     px, py = np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1])
-    w = np.ones(px.shape) if score is None else np.array(score, dtype=float)
+    w = np.ones(px.shape) if score is None else np.ascontiguousarray(score, dtype=float)
     if cameras.fisheye:
         u = cameras.undistort(xy)
         x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
     else:
-        Ki = cameras._K_inv
-        x = Ki[:, 0, 0, None] * px
-        x += Ki[:, 0, 1, None] * py
-        x += Ki[:, 0, 2, None]
-        y = Ki[:, 1, 1, None] * py
-        y += Ki[:, 1, 0, None] * px
-        y += Ki[:, 1, 2, None]
-        x, y = undistort_pinhole_planar(x, y, cameras.dist)
+        k = rig(cameras)
+        k00, k01, k02, k10, k11, k12 = k.Ki
+        x = k00 * px
+        if k.skew:
+            x += k01 * py
+            y = k10 * px
+            y += k11 * py
+        else:
+            y = k11 * py
+        x += k02
+        y += k12
+        x, y = undistort_pinhole_planar(x, y, k.lenses)
     ok = np.isfinite(x)
     ok &= np.isfinite(y)
     ok &= w > 0
-    np.copyto(w, 0.0, where=~ok)
-    np.copyto(x, 0.0, where=~ok)
-    np.copyto(y, 0.0, where=~ok)
+    if not ok.all():
+        w = np.where(ok, w, 0.0)
+        np.copyto(x, 0.0, where=~ok)
+        np.copyto(y, 0.0, where=~ok)
     return Planar(x, y, w, _metric(cameras, x, y))
 
 
@@ -94,11 +126,11 @@ def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     if cameras.fisheye:
         M = whitening(cameras, np.stack([x.T, y.T], axis=-1))         # (n, C, 3)
         return np.ascontiguousarray(np.transpose(M, (2, 1, 0)))
-    a, b, d = pinhole_jacobian_planar(x, y, cameras.dist)
-    K = cameras.K
+    k = rig(cameras)
+    _, a, b, d, _ = k.lenses.jacobian(x, y)
     M = np.empty((3,) + x.shape)
-    if not (np.any(K[:, 0, 1]) or np.any(K[:, 1, 0])):             # no skew: W = diag(fx, fy) J
-        fx2, fy2 = K[:, 0, 0, None] ** 2, K[:, 1, 1, None] ** 2
+    if not k.skew:                                    # W = diag(fx, fy) J
+        fx2, fy2 = k.fx2, k.fy2
         bb = b * b
         np.multiply(a, a, out=M[0])
         M[0] *= fx2
@@ -110,14 +142,15 @@ def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         M[2] *= fy2
         M[2] += fx2 * bb
         return M
-    w00 = K[:, 0, 0, None] * a
-    w00 += K[:, 0, 1, None] * b
-    w01 = K[:, 0, 0, None] * b
-    w01 += K[:, 0, 1, None] * d
-    w10 = K[:, 1, 0, None] * a
-    w10 += K[:, 1, 1, None] * b
-    w11 = K[:, 1, 0, None] * b
-    w11 += K[:, 1, 1, None] * d
+    k00, k01, k10, k11 = k.K
+    w00 = k00 * a
+    w00 += k01 * b
+    w01 = k00 * b
+    w01 += k01 * d
+    w10 = k10 * a
+    w10 += k11 * b
+    w11 = k10 * b
+    w11 += k11 * d
     np.multiply(w00, w00, out=M[0])
     M[0] += w10 * w10
     np.multiply(w00, w01, out=M[1])
@@ -137,7 +170,7 @@ def dlt_terms(cameras: CameraGroup, obs: Planar) -> np.ndarray:
     np.multiply(coef[:, 1], obs.x, out=coef[:, 0])
     coef[:, 0] += coef[:, 2] * obs.y
     coef[:, 3] = w2
-    return matmul_cols(_basis(cameras).reshape(4 * c, 9).T, coef.reshape(4 * c, n))
+    return matmul_cols(rig(cameras).dlt, coef.reshape(4 * c, n))
 
 
 def solve_rows(T: np.ndarray) -> np.ndarray:
@@ -199,8 +232,9 @@ class Residuals:
 def residuals(cameras: CameraGroup, X: np.ndarray, x: np.ndarray, y: np.ndarray, M: np.ndarray) -> Residuals:
     """:class:`Residuals` of ``X (3, n)`` at observations ``x, y (C, n)`` with metric ``M (3, C, n)``."""
     c = len(cameras)
-    p = matmul_cols(cameras.R.reshape(3 * c, 3), X).reshape(c, 3, -1)
-    p += cameras.t[:, :, None]
+    k = rig(cameras)
+    p = matmul_cols(k.R, X).reshape(c, 3, -1)
+    p += k.t
     z = p[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_z = np.divide(1.0, z, where=z > 0, out=np.full(z.shape, np.nan))
@@ -222,8 +256,8 @@ def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Res
     """One Gauss-Newton step of ``X (3, n)`` on the weighted pixel error (:func:`triangulate.dlt.gauss_newton`
     with :func:`triangulate.observations.normal_equations`), from its residuals ``res``; weights ``(C, n)``."""
     c, n = weight2.shape
-    fin = np.isfinite(res.err2)
-    every = fin.all()
+    every = np.isfinite(np.sum(res.err2))            # one pass; an overflow only takes the slower branch
+    fin = True if every else np.isfinite(res.err2)
     inv_z, a, b = (v if every else np.where(fin, v, 0.0) for v in (res.inv_z, res.a, res.b))
     md0, md1 = (v if every else np.where(fin, v, 0.0) for v in (res.md0, res.md1))
     w = weight2 * inv_z
@@ -233,27 +267,25 @@ def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Res
     s0 += m1 * b
     s1 = m1 * a
     s1 += m2 * b
-    G = np.empty((c, 6, n))
+    G = np.empty((c, 6, n))                           # entries 2 and 4 negated (see _Rig)
     np.multiply(m0, w2, out=G[:, 0])
     np.multiply(m1, w2, out=G[:, 1])
     np.multiply(s0, w2, out=G[:, 2])
-    np.negative(G[:, 2], out=G[:, 2])
     np.multiply(m2, w2, out=G[:, 3])
     np.multiply(s1, w2, out=G[:, 4])
-    np.negative(G[:, 4], out=G[:, 4])
     s0 *= a
     s0 += b * s1
     np.multiply(s0, w2, out=G[:, 5])
-    q = np.empty((c, 3, n))
+    q = np.empty((c, 3, n))                           # entry 2 negated
     np.multiply(md0, w, out=q[:, 0])
     np.multiply(md1, w, out=q[:, 1])
     md0 = a * md0
     md0 += b * md1
     np.multiply(md0, w, out=q[:, 2])
-    np.negative(q[:, 2], out=q[:, 2])
+    k = rig(cameras)
     T = np.empty((9, n))
-    matmul_cols(_rotation_basis(cameras.R).reshape(6 * c, 6).T, G.reshape(6 * c, n), T[:6])
-    matmul_cols(cameras.R.reshape(3 * c, 3).T, q.reshape(3 * c, n), T[6:])
+    matmul_cols(k.hessian, G.reshape(6 * c, n), T[:6])
+    matmul_cols(k.gradient, q.reshape(3 * c, n), T[6:])
     delta = solve_rows(T)
     step = X + delta
     return np.where(np.isfinite(delta), step, X)
@@ -307,8 +339,13 @@ def _linear(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None):
     X[:, obs.seen.sum(0) < 2] = np.nan
     res = residuals(cameras, X, obs.x, obs.y, obs.M)
     with np.errstate(invalid="ignore"):
-        err = np.where(obs.seen & np.isfinite(res.err2), np.sqrt(res.err2), np.inf)
+        err = np.sqrt(res.err2)
     return obs, X, res, err
+
+
+def _inf_unseen(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """``err`` with inf where unobserved or not finite (never an inlier, never in a median)."""
+    return np.where(seen & np.isfinite(err), err, np.inf)
 
 
 def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
@@ -316,7 +353,8 @@ def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     """:func:`triangulate.robust.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
     from triangulate.robust import gate_from_errors
 
-    return gate_from_errors(_linear(cameras, xy, score)[3].T, batch, conf)
+    obs, _, _, err = _linear(cameras, xy, score)
+    return gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf)
 
 
 def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
@@ -332,12 +370,15 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     obs, X, res, err = _linear(cameras, xy, score)
     n_seen = obs.seen.sum(0)
     if gate is None:
-        gate = gate_from_errors(err.T, batch, conf) if conf.gate == "noise" else \
+        gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
             np.full((len(cameras), 1), conf.max_reproj_error_px)
     gate = np.asarray(gate, dtype=float)
-    group, _ = joint_groups(batch)
-    limit = gate[:, group % gate.shape[1]]                            # (C, n) px
-    used = err <= limit
+    if gate.shape[1] == 1:
+        limit = np.broadcast_to(gate, err.shape)                      # (C, n) px
+    else:
+        limit = gate[:, joint_groups(batch)[0] % gate.shape[1]]
+    used = err <= limit                                               # NaN: False
+    used &= obs.seen
     doubtful = np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2))
     sub, sub_M = obs.points_first(doubtful)
     X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))

@@ -176,59 +176,51 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return xy_d * scale[..., None]
 
 
-def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row): the same
-    start, Newton step and stopping test (one test for the whole ``(C, n)``), written in place over
-    preallocated rows, so that a step costs a third of :func:`_pinhole_newton_step`'s. NaN stays NaN."""
-    dist = np.asarray(dist, dtype=float)
-    if not np.any(dist):
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row, or a
+    :class:`PlanarLenses`): the same start and stopping test (one test for the whole ``(C, n)``), the Newton
+    step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN."""
+    lens = dist if isinstance(dist, PlanarLenses) else PlanarLenses(np.asarray(dist, dtype=float))
+    if not lens.distorted:
         return xd.copy(), yd.copy()
-    k1, k2 = dist[:, 0, None], dist[:, 1, None]
-    c = _PlanarNewton(dist)
     r2 = xd * xd
     r2 += yd * yd
-    start = (3 * k1 * k1 - k2) * r2
-    start -= k1
+    start = lens.start2 * r2
+    start -= lens.k1
     start *= r2
     start += 1
     x, y = xd * start, yd * start
+    buf = np.empty((9,) + x.shape)
     previous = np.inf
     for _ in range(_NEWTON_STEPS):
-        step = c.step(x, y, xd, yd)
+        step = lens.step(x, y, xd, yd, buf)
         if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
             break
         previous = step
     return x, y
 
 
-def pinhole_jacobian_planar(x: np.ndarray, y: np.ndarray, dist: np.ndarray):
-    """:func:`pinhole_jacobian` of ``x, y (C, n)`` rows with one lens ``dist[c]`` per row: ``(a, b, d)``, the
-    Jacobian being ``(a, b; b, d)``."""
-    _, a, b, d, _ = _PlanarNewton(np.asarray(dist, dtype=float)).jacobian(x, y)
-    return a, b, d
-
-
-class _PlanarNewton:
-    """One in-place Newton step of the pinhole model over ``(C, n)`` rows.
+class PlanarLenses:
+    """C pinhole lenses, for in-place arithmetic over ``(C, n)`` rows: each coefficient a ``(C, 1)`` column.
 
     The model is written ``distort(x, y) = (x S + p2 r^2, y S + p1 r^2)`` with ``S = radial + 2 p1 y + 2 p2 x``
     (the tangential terms factored), whose Jacobian is ``(S + x (x R' + 4 p2), x (y R' + 2 p1) + 2 p2 y;
     same, S + y (y R' + 4 p1))`` with ``R' = 2 d radial / d r^2``: the function of
-    :func:`_pinhole_newton_step`, in 56 array operations instead of 67.
+    :func:`_pinhole_newton_step`, a Newton step in 56 array operations instead of 67.
     """
 
     def __init__(self, dist: np.ndarray):
-        k1, k2, p1, p2, k3 = (dist[:, k, None] for k in range(5))
+        k1, k2, p1, p2, k3 = (dist[:, k, None].copy() for k in range(5))
+        self.distorted = bool(np.any(dist))
         self.k1, self.k2, self.k3, self.p1, self.p2 = k1, k2, k3, p1, p2
+        self.start2 = 3 * k1 * k1 - k2
         self.k3_6, self.k2_4, self.k1_2 = 6 * k3, 4 * k2, 2 * k1
         self.p1_2, self.p2_2, self.p1_4, self.p2_4 = 2 * p1, 2 * p2, 4 * p1, 4 * p2
-        self.buf = None
 
-    def jacobian(self, x, y):
-        """``S, a, b, d, r2`` at ``x, y``: rows of the buffer (valid until the next call)."""
-        if self.buf is None or self.buf.shape[1:] != x.shape:
-            self.buf = np.empty((9,) + x.shape)
-        r2, S, dr, t, a, b, d = self.buf[:7]
+    def jacobian(self, x, y, buf=None):
+        """``S, a, b, d, r2`` at ``x, y (C, n)``, written into rows of ``buf (>= 7, C, n)`` (None: new)."""
+        buf = np.empty((7,) + x.shape) if buf is None else buf
+        r2, S, dr, t, a, b, d = buf[:7]
         np.multiply(x, x, out=r2)
         np.multiply(y, y, out=t)
         r2 += t
@@ -261,11 +253,12 @@ class _PlanarNewton:
         b += t
         return S, a, b, d, r2
 
-    def step(self, x, y, xd, yd) -> float:
-        """Update ``x, y`` in place; returns the largest finite absolute step."""
-        S, a, b, d, r2 = self.jacobian(x, y)
-        ex, ey = self.buf[7], self.buf[8]
-        t, det = self.buf[2], self.buf[3]                  # dr and t are spent
+    def step(self, x, y, xd, yd, buf) -> float:
+        """One Newton step of ``distort(x, y) = (xd, yd)``: ``x, y`` updated in place, ``buf (9, C, n)`` the
+        scratch rows; returns the largest finite absolute step."""
+        S, a, b, d, r2 = self.jacobian(x, y, buf)
+        ex, ey = buf[7], buf[8]
+        t, det = buf[2], buf[3]                            # dr and t are spent
         np.multiply(x, S, out=ex)
         np.subtract(xd, ex, out=ex)
         np.multiply(self.p2, r2, out=t)
