@@ -14,7 +14,10 @@ of :mod:`triangulate.robust`, points first.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +26,44 @@ from capture.cameras.distortion import PlanarLenses, undistort_pinhole_planar
 from capture.cameras.group import CameraGroup
 from triangulate.dlt import _DEGENERATE, _basis
 from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
+
+_POOL: contextvars.ContextVar[dict | None] = contextvars.ContextVar("planar_pool", default=None)
+
+
+@contextlib.contextmanager
+def scratch_pool():
+    """Within this block the kernels below take their ``(C, n)`` arrays from one pool, reused chunk after
+    chunk: freeing and re-allocating ~8 MB of temporaries per chunk made the allocator hand the pages back to
+    the system and fault them in again, ~0.6 ms a chunk. The arrays a kernel returns are then valid until
+    the next chunk; callers copy what they keep."""
+    token = _POOL.set({})
+    try:
+        yield
+    finally:
+        _POOL.reset(token)
+
+
+def scratch(name: str, shape: tuple[int, ...], dtype=float) -> np.ndarray:
+    """An uninitialised array: the pool's buffer ``name`` (grown as needed) inside :func:`scratch_pool`, else new."""
+    pool = _POOL.get()
+    if pool is None:
+        return np.empty(shape, dtype)
+    key = (name, shape, dtype)
+    view = pool.get(key)
+    if view is None:
+        size = math.prod(shape)
+        buf = pool.get(name)
+        if buf is None or buf.size < size or buf.dtype != dtype:
+            buf = pool[name] = np.empty(size, dtype)
+        view = pool[key] = buf[:size].reshape(shape)
+    return view
+
+
+def _work(shape: tuple[int, ...]) -> np.ndarray:
+    """``(16, *shape)`` rows for the temporaries of one phase (undistortion, metric, DLT sums, Gauss-Newton
+    sums): each phase's are dead before the next begins, so they share one block and the chunk's memory
+    stays ~8 MB."""
+    return scratch("work", (16,) + tuple(shape))
 
 
 def matmul_cols(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -71,20 +112,18 @@ class Planar:
         x, y: ``(C, n)`` undistorted normalised coordinates; 0 where unusable.
         w: ``(C, n)`` weights >= 0; 0 where missing (NaN, negative or zero score, NaN pixel).
         M: ``(3, C, n)`` pixel metric ``(m00, m01, m11)`` (:func:`triangulate.observations.whitening`).
+        seen: ``(C, n)`` ``w > 0``.
     """
 
     x: np.ndarray
     y: np.ndarray
     w: np.ndarray
     M: np.ndarray
-
-    @property
-    def seen(self) -> np.ndarray:
-        return self.w > 0
+    seen: np.ndarray
 
     def points_first(self, idx: np.ndarray) -> tuple[Observations, np.ndarray]:
         """The observations and metric ``(k, C, 3)`` of the points ``idx`` in :mod:`triangulate.observations`'
-        points-first layout."""
+        points-first layout (copies)."""
         u = np.stack([self.x[:, idx].T, self.y[:, idx].T], axis=-1)
         M = np.ascontiguousarray(np.transpose(self.M[:, :, idx], (2, 1, 0)))
         return Observations(u, self.w[:, idx].T.copy(), (len(idx),)), M
@@ -93,32 +132,42 @@ class Planar:
 def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None) -> Planar:
     """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
     :func:`triangulate.observations.prepare` then :func:`~triangulate.observations.whitening`."""
-    px, py = np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1])
-    w = np.ones(px.shape) if score is None else np.ascontiguousarray(score, dtype=float)
+    shape = xy.shape[:2]
+    px, py, w = _work(shape)[11], _work(shape)[12], scratch("w", shape)
+    np.copyto(px, xy[..., 0])
+    np.copyto(py, xy[..., 1])
+    np.copyto(w, 1.0 if score is None else score)
     if cameras.fisheye:
         u = cameras.undistort(xy)
         x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
     else:
-        k = rig(cameras)
-        k00, k01, k02, k10, k11, k12 = k.Ki
-        x = k00 * px
-        if k.skew:
-            x += k01 * py
-            y = k10 * px
-            y += k11 * py
-        else:
-            y = k11 * py
-        x += k02
-        y += k12
-        x, y = undistort_pinhole_planar(x, y, k.lenses)
-    ok = np.isfinite(x)
-    ok &= np.isfinite(y)
-    ok &= w > 0
+        x, y = _undistort(cameras, px, py)
+    ok, t = scratch("ok", shape, bool), scratch("ok_t", shape, bool)
+    np.isfinite(x, out=ok)
+    ok &= np.isfinite(y, out=t)
+    ok &= np.greater(w, 0, out=t)
     if not ok.all():
-        w = np.where(ok, w, 0.0)
-        np.copyto(x, 0.0, where=~ok)
-        np.copyto(y, 0.0, where=~ok)
-    return Planar(x, y, w, _metric(cameras, x, y))
+        np.logical_not(ok, out=t)
+        np.copyto(w, 0.0, where=t)
+        np.copyto(x, 0.0, where=t)
+        np.copyto(y, 0.0, where=t)
+    return Planar(x, y, w, _metric(cameras, x, y), ok)
+
+
+def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels ``(C, n)`` -> undistorted normalised ``x, y (C, n)`` (pinhole lenses)."""
+    k = rig(cameras)
+    k00, k01, k02, k10, k11, k12 = k.Ki
+    xd, yd = _work(px.shape)[9], _work(px.shape)[10]
+    np.multiply(k00, px, out=xd)
+    np.multiply(k11, py, out=yd)
+    if k.skew:
+        xd += k01 * py
+        yd += k10 * px
+    xd += k02
+    yd += k12
+    out = scratch("x", px.shape), scratch("y", px.shape), _work(px.shape)[:9]
+    return undistort_pinhole_planar(xd, yd, k.lenses, out)
 
 
 def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -127,83 +176,75 @@ def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         M = whitening(cameras, np.stack([x.T, y.T], axis=-1))         # (n, C, 3)
         return np.ascontiguousarray(np.transpose(M, (2, 1, 0)))
     k = rig(cameras)
-    _, a, b, d, _ = k.lenses.jacobian(x, y)
-    M = np.empty((3,) + x.shape)
-    if not k.skew:                                    # W = diag(fx, fy) J
-        fx2, fy2 = k.fx2, k.fy2
-        bb = b * b
-        np.multiply(a, a, out=M[0])
-        M[0] *= fx2
-        M[0] += fy2 * bb
-        np.multiply(fx2, a, out=M[1])
-        M[1] += fy2 * d
-        M[1] *= b
-        np.multiply(d, d, out=M[2])
-        M[2] *= fy2
-        M[2] += fx2 * bb
+    _, a, b, d, _ = k.lenses.jacobian(x, y, _work(x.shape)[:7])
+    M = scratch("M", (3,) + x.shape)
+    if k.skew:
+        k00, k01, k10, k11 = k.K
+        w00, w01, w10, w11 = k00 * a + k01 * b, k00 * b + k01 * d, k10 * a + k11 * b, k10 * b + k11 * d
+        M[0], M[1], M[2] = w00 * w00 + w10 * w10, w00 * w01 + w10 * w11, w01 * w01 + w11 * w11
         return M
-    k00, k01, k10, k11 = k.K
-    w00 = k00 * a
-    w00 += k01 * b
-    w01 = k00 * b
-    w01 += k01 * d
-    w10 = k10 * a
-    w10 += k11 * b
-    w11 = k10 * b
-    w11 += k11 * d
-    np.multiply(w00, w00, out=M[0])
-    M[0] += w10 * w10
-    np.multiply(w00, w01, out=M[1])
-    M[1] += w10 * w11
-    np.multiply(w01, w01, out=M[2])
-    M[2] += w11 * w11
+    fx2, fy2 = k.fx2, k.fy2                           # W = diag(fx, fy) J
+    bb, t = _work(x.shape)[7], _work(x.shape)[8]
+    np.multiply(b, b, out=bb)
+    np.multiply(a, a, out=M[0])
+    M[0] *= fx2
+    M[0] += np.multiply(fy2, bb, out=t)
+    np.multiply(fx2, a, out=M[1])
+    M[1] += np.multiply(fy2, d, out=t)
+    M[1] *= b
+    np.multiply(d, d, out=M[2])
+    M[2] *= fy2
+    M[2] += np.multiply(fx2, bb, out=t)
     return M
 
 
 def dlt_terms(cameras: CameraGroup, obs: Planar) -> np.ndarray:
     """``(9, n)`` normal-equation terms summed over cameras (:func:`triangulate.dlt.summed_terms`)."""
     c, n = obs.w.shape
-    coef = np.empty((c, 4, n))
-    w2 = obs.w * obs.w
+    coef, t = _work((c, n))[:4].reshape(c, 4, n), _work((c, n))[4]
+    w2 = coef[:, 3]
+    np.multiply(obs.w, obs.w, out=w2)
     np.multiply(w2, obs.x, out=coef[:, 1])
     np.multiply(w2, obs.y, out=coef[:, 2])
     np.multiply(coef[:, 1], obs.x, out=coef[:, 0])
-    coef[:, 0] += coef[:, 2] * obs.y
-    coef[:, 3] = w2
-    return matmul_cols(rig(cameras).dlt, coef.reshape(4 * c, n))
+    coef[:, 0] += np.multiply(coef[:, 2], obs.y, out=t)
+    return matmul_cols(rig(cameras).dlt, coef.reshape(4 * c, n), scratch("dlt_T", (9, n)))
 
 
-def solve_rows(T: np.ndarray) -> np.ndarray:
+def solve_rows(T: np.ndarray, tag: str = "") -> np.ndarray:
     """``(9, n)`` rows ``a, b, c, d, e, f`` (symmetric 3x3 upper triangle) and ``r`` -> ``(3, n)`` solutions of
-    ``A X = -r``; NaN where singular (:func:`triangulate.dlt.solve_normal`, row by row)."""
+    ``A X = -r``; NaN where singular (:func:`triangulate.dlt.solve_normal`, row by row). ``tag`` names the
+    result's scratch array (two live results need two tags)."""
     a, b, c, d, e, f, r0, r1, r2 = T
-    c00 = d * f
-    c00 -= e * e
-    c01 = c * e
-    c01 -= b * f
-    c02 = b * e
-    c02 -= c * d
-    c11 = a * f
-    c11 -= c * c
-    c12 = b * c
-    c12 -= a * e
-    c22 = a * d
-    c22 -= b * b
-    det = a * c00
-    det += b * c01
-    det += c * c02
-    scale = a * d
+    n = a.shape
+    t = scratch("sv_t", n)
+
+    def cof(name, p, q, r, s):                       # p q - r s
+        out = scratch(name, n)
+        np.multiply(p, q, out=out)
+        out -= np.multiply(r, s, out=t)
+        return out
+
+    c00, c01, c02 = cof("sv00", d, f, e, e), cof("sv01", c, e, b, f), cof("sv02", b, e, c, d)
+    c11, c12, c22 = cof("sv11", a, f, c, c), cof("sv12", b, c, a, e), cof("sv22", a, d, b, b)
+    det, scale, inv = scratch("sv_det", n), scratch("sv_scale", n), scratch("sv_inv", n)
+    np.multiply(a, c00, out=det)
+    det += np.multiply(b, c01, out=t)
+    det += np.multiply(c, c02, out=t)
+    np.multiply(a, d, out=scale)
     scale *= f
     np.abs(scale, out=scale)
     scale *= _DEGENERATE
+    inv.fill(np.nan)
+    ok = np.greater(np.abs(det, out=t), scale, out=scratch("sv_ok", n, bool))
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.divide(-1.0, det, where=np.abs(det) > scale, out=np.full(det.shape, np.nan))
-    X = np.empty((3,) + a.shape)
+        np.divide(-1.0, det, where=ok, out=inv)
+    X = scratch("X" + tag, (3,) + n)
     for row, (p, q, s) in enumerate(((c00, c01, c02), (c01, c11, c12), (c02, c12, c22))):
         out = X[row]
         np.multiply(p, r0, out=out)
-        out += q * r1
-        out += s * r2
+        out += np.multiply(q, r1, out=t)
+        out += np.multiply(s, r2, out=t)
         out *= inv
     return X
 
@@ -223,72 +264,76 @@ class Residuals:
     md1: np.ndarray
     err2: np.ndarray
 
-    def assign(self, idx: np.ndarray, other: "Residuals") -> None:
-        """Overwrite the columns ``idx`` with ``other``'s."""
-        for name in self.__dataclass_fields__:
-            getattr(self, name)[:, idx] = getattr(other, name)
-
 
 def residuals(cameras: CameraGroup, X: np.ndarray, x: np.ndarray, y: np.ndarray, M: np.ndarray) -> Residuals:
     """:class:`Residuals` of ``X (3, n)`` at observations ``x, y (C, n)`` with metric ``M (3, C, n)``."""
-    c = len(cameras)
+    c, n = x.shape
     k = rig(cameras)
-    p = matmul_cols(k.R, X).reshape(c, 3, -1)
+    p = matmul_cols(k.R, X, scratch("r_p", (3 * c, n))).reshape(c, 3, n)
     p += k.t
     z = p[:, 2]
+    inv_z = scratch("r_inv_z", (c, n))
+    inv_z.fill(np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = np.divide(1.0, z, where=z > 0, out=np.full(z.shape, np.nan))
+        np.divide(1.0, z, where=np.greater(z, 0, out=scratch("r_front", (c, n), bool)), out=inv_z)
     a, b = p[:, 0], p[:, 1]
     a *= inv_z
     b *= inv_z
-    dx, dy = a - x, b - y
-    md0 = M[0] * dx
-    md0 += M[1] * dy
-    md1 = M[1] * dx
-    md1 += M[2] * dy
-    err2 = dx * md0
-    err2 += dy * md1
+    dx, dy, md0, md1, err2 = (scratch("r_" + k, (c, n)) for k in ("dx", "dy", "md0", "md1", "err2"))
+    t = _work((c, n))[0]
+    np.subtract(a, x, out=dx)
+    np.subtract(b, y, out=dy)
+    np.multiply(M[0], dx, out=md0)
+    md0 += np.multiply(M[1], dy, out=t)
+    np.multiply(M[1], dx, out=md1)
+    md1 += np.multiply(M[2], dy, out=t)
+    np.multiply(dx, md0, out=err2)
+    err2 += np.multiply(dy, md1, out=t)
     return Residuals(a, b, inv_z, dx, dy, md0, md1, err2)
 
 
 def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residuals,
-                      weight2: np.ndarray) -> np.ndarray:
+                      weight2: np.ndarray, tag: str = "_gn") -> np.ndarray:
     """One Gauss-Newton step of ``X (3, n)`` on the weighted pixel error (:func:`triangulate.dlt.gauss_newton`
-    with :func:`triangulate.observations.normal_equations`), from its residuals ``res``; weights ``(C, n)``."""
+    with :func:`triangulate.observations.normal_equations`), from its residuals ``res``; weights ``(C, n)``.
+    ``tag`` names the result's scratch array."""
     c, n = weight2.shape
     every = np.isfinite(np.sum(res.err2))            # one pass; an overflow only takes the slower branch
     fin = True if every else np.isfinite(res.err2)
     inv_z, a, b = (v if every else np.where(fin, v, 0.0) for v in (res.inv_z, res.a, res.b))
     md0, md1 = (v if every else np.where(fin, v, 0.0) for v in (res.md0, res.md1))
-    w = weight2 * inv_z
-    w2 = w * inv_z
+    w, w2, s0, s1, t = _work((c, n))[9:14]
+    np.multiply(weight2, inv_z, out=w)
+    np.multiply(w, inv_z, out=w2)
     m0, m1, m2 = obs.M
-    s0 = m0 * a
-    s0 += m1 * b
-    s1 = m1 * a
-    s1 += m2 * b
-    G = np.empty((c, 6, n))                           # entries 2 and 4 negated (see _Rig)
+    np.multiply(m0, a, out=s0)
+    s0 += np.multiply(m1, b, out=t)
+    np.multiply(m1, a, out=s1)
+    s1 += np.multiply(m2, b, out=t)
+    G = _work((c, n))[:6].reshape(c, 6, n)                     # entries 2 and 4 negated (see _Rig)
     np.multiply(m0, w2, out=G[:, 0])
     np.multiply(m1, w2, out=G[:, 1])
     np.multiply(s0, w2, out=G[:, 2])
     np.multiply(m2, w2, out=G[:, 3])
     np.multiply(s1, w2, out=G[:, 4])
     s0 *= a
-    s0 += b * s1
+    s0 += np.multiply(b, s1, out=t)
     np.multiply(s0, w2, out=G[:, 5])
-    q = np.empty((c, 3, n))                           # entry 2 negated
+    q = _work((c, n))[6:9].reshape(c, 3, n)                     # entry 2 negated
     np.multiply(md0, w, out=q[:, 0])
     np.multiply(md1, w, out=q[:, 1])
-    md0 = a * md0
-    md0 += b * md1
-    np.multiply(md0, w, out=q[:, 2])
+    np.multiply(a, md0, out=s1)
+    s1 += np.multiply(b, md1, out=t)
+    np.multiply(s1, w, out=q[:, 2])
     k = rig(cameras)
-    T = np.empty((9, n))
+    T = scratch("g_T", (9, n))
     matmul_cols(k.hessian, G.reshape(6 * c, n), T[:6])
     matmul_cols(k.gradient, q.reshape(3 * c, n), T[6:])
-    delta = solve_rows(T)
-    step = X + delta
-    return np.where(np.isfinite(delta), step, X)
+    delta = solve_rows(T, "_delta")
+    out = scratch("X" + tag, (3, n))
+    np.copyto(out, X)
+    np.add(X, delta, out=out, where=np.isfinite(delta))
+    return out
 
 
 def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray:
@@ -303,12 +348,12 @@ def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residual
                  iterations: int, min_cameras: int) -> np.ndarray:
     """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
     at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
-    weight2 = np.where(used, obs.w, 0.0)
+    weight2 = np.multiply(obs.w, used, out=scratch("weight2", used.shape))
     weight2 *= weight2
     for step in range(iterations):
         if step:
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
-        X = gauss_newton_step(cameras, X, obs, res, weight2)
+        X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
     X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
     return X
 
@@ -339,7 +384,7 @@ def _linear(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None):
     X[:, obs.seen.sum(0) < 2] = np.nan
     res = residuals(cameras, X, obs.x, obs.y, obs.M)
     with np.errstate(invalid="ignore"):
-        err = np.sqrt(res.err2)
+        err = np.sqrt(res.err2, out=scratch("err", res.err2.shape))
     return obs, X, res, err
 
 
@@ -377,7 +422,7 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
         limit = np.broadcast_to(gate, err.shape)                      # (C, n) px
     else:
         limit = gate[:, joint_groups(batch)[0] % gate.shape[1]]
-    used = err <= limit                                               # NaN: False
+    used = np.less_equal(err, limit, out=scratch("used", err.shape, bool))   # NaN: False
     used &= obs.seen
     doubtful = np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2))
     sub, sub_M = obs.points_first(doubtful)

@@ -20,6 +20,7 @@ from triangulate.planar import (
     refine_chunk,
     residuals,
     robust_chunk,
+    scratch_pool,
     settle,
 )
 
@@ -64,17 +65,18 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     n_rows = rows_xy.shape[1]
     gate = None
     per = n_rows if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)
-    if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
-        every = -(-n_rows * joints // _SAMPLE)
-        sample_xy, sample_score = rows_xy[:, ::every], rows_score[:, ::every]
-        gate = measure_gate(cameras, sample_xy.reshape(c, -1, 2), sample_score.reshape(c, -1), conf,
-                            sample_xy.shape[1:-1])
     out = np.empty((n_rows, joints, 3))
     doubtful, offsets = [], []
-    for start in range(0, n_rows, per):
-        rows = slice(start, start + per)
-        out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
-        offsets.append(start * joints)
+    with scratch_pool():
+        if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
+            every = -(-n_rows * joints // _SAMPLE)
+            sample_xy, sample_score = rows_xy[:, ::every], rows_score[:, ::every]
+            gate = measure_gate(cameras, sample_xy.reshape(c, -1, 2), sample_score.reshape(c, -1), conf,
+                                sample_xy.shape[1:-1])
+        for start in range(0, n_rows, per):
+            rows = slice(start, start + per)
+            out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
+            offsets.append(start * joints)
     if doubtful:
         d = Doubtful.concat(doubtful, offsets)
         out.reshape(-1, 3)[d.idx] = settle(cameras, d, conf)

@@ -176,21 +176,28 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return xy_d * scale[..., None]
 
 
-def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist) -> tuple[np.ndarray, np.ndarray]:
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row, or a
     :class:`PlanarLenses`): the same start and stopping test (one test for the whole ``(C, n)``), the Newton
-    step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN."""
+    step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN.
+
+    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)`` (None: new)."""
     lens = dist if isinstance(dist, PlanarLenses) else PlanarLenses(np.asarray(dist, dtype=float))
+    x, y, buf = (np.empty(xd.shape), np.empty(xd.shape), np.empty((9,) + xd.shape)) if out is None else out
     if not lens.distorted:
-        return xd.copy(), yd.copy()
-    r2 = xd * xd
-    r2 += yd * yd
-    start = lens.start2 * r2
+        np.copyto(x, xd)
+        np.copyto(y, yd)
+        return x, y
+    r2, start = buf[0], buf[1]
+    np.multiply(xd, xd, out=r2)
+    np.multiply(yd, yd, out=start)
+    r2 += start
+    np.multiply(lens.start2, r2, out=start)
     start -= lens.k1
     start *= r2
     start += 1
-    x, y = xd * start, yd * start
-    buf = np.empty((9,) + x.shape)
+    np.multiply(xd, start, out=x)
+    np.multiply(yd, start, out=y)
     previous = np.inf
     for _ in range(_NEWTON_STEPS):
         step = lens.step(x, y, xd, yd, buf)
