@@ -18,6 +18,7 @@ import contextlib
 import contextvars
 import functools
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,20 +28,27 @@ from capture.cameras.group import CameraGroup
 from triangulate.dlt import _DEGENERATE, _basis
 from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
 
-_POOL: contextvars.ContextVar[dict | None] = contextvars.ContextVar("planar_pool", default=None)
+_POOL: contextvars.ContextVar[tuple[dict, dict] | None] = contextvars.ContextVar("planar_pool", default=None)
+_KEPT = threading.local()  # each thread's buffers, kept between calls up to _KEEP_BYTES
+_KEEP_BYTES = 64 << 20
 
 
 @contextlib.contextmanager
 def scratch_pool():
     """Within this block the kernels below take their ``(C, n)`` arrays from one pool, reused chunk after
-    chunk: freeing and re-allocating ~8 MB of temporaries per chunk made the allocator hand the pages back to
-    the system and fault them in again, ~0.6 ms a chunk. The arrays a kernel returns are then valid until
-    the next chunk; callers copy what they keep."""
-    token = _POOL.set({})
+    chunk and call after call (per thread, up to 64 MB): freeing and re-allocating ~8 MB of temporaries per
+    chunk made the allocator hand the pages back to the system and fault them in again, ~0.6 ms a chunk.
+    The arrays a kernel returns are valid until its next call; callers copy what they keep."""
+    if _POOL.get() is not None:
+        yield
+        return
+    buffers = getattr(_KEPT, "buffers", None) or {}
+    token = _POOL.set((buffers, {}))
     try:
         yield
     finally:
         _POOL.reset(token)
+        _KEPT.buffers = buffers if sum(b.nbytes for b in buffers.values()) <= _KEEP_BYTES else {}
 
 
 def scratch(name: str, shape: tuple[int, ...], dtype=float) -> np.ndarray:
@@ -48,14 +56,16 @@ def scratch(name: str, shape: tuple[int, ...], dtype=float) -> np.ndarray:
     pool = _POOL.get()
     if pool is None:
         return np.empty(shape, dtype)
+    buffers, views = pool
     key = (name, shape, dtype)
-    view = pool.get(key)
+    view = views.get(key)
     if view is None:
         size = math.prod(shape)
-        buf = pool.get(name)
+        buf = buffers.get(name)
         if buf is None or buf.size < size or buf.dtype != dtype:
-            buf = pool[name] = np.empty(size, dtype)
-        view = pool[key] = buf[:size].reshape(shape)
+            buf = buffers[name] = np.empty(size, dtype)
+            views.clear()                      # no view of a dropped buffer survives
+        view = views[key] = buf[:size].reshape(shape)
     return view
 
 

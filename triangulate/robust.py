@@ -47,10 +47,16 @@ def _medians(err: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
     c = err.shape[1]
     out = np.full((c, n_groups), np.nan)
     finite = np.isfinite(err)
-    pooled = np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+
+    def pooled():                              # only where a camera has too few errors of its own
+        return np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+
     for k in range(c):
         col, ok = err[:, k], finite[:, k]
-        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled
+        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled()
+        if n_groups == 1:                      # the one group is the camera's own median
+            out[k, 0] = own
+            continue
         for g in range(n_groups):
             sel = ok & (group == g)
             out[k, g] = np.median(col[sel]) if sel.sum() >= _MIN_SAMPLES else own
@@ -88,26 +94,41 @@ def _errors(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarra
     return np.where(obs.seen & np.isfinite(err), err, np.inf)
 
 
+_PAIR_BLOCK = 65536  # (pair, point) proposals evaluated at once by the camera-pair search
+
+
 def _best_pair_inliers(cameras, obs, M, terms, gate):
-    """``(n, C)`` inliers of the best camera-pair proposal for each point: most inliers, then least error."""
+    """``(n, C)`` inliers of the best camera-pair proposal for each point: most inliers, then least error, then
+    the first pair (in ``itertools.combinations`` order). All pairs of a block of points are evaluated at once."""
     n, c = obs.w.shape
-    best_count = np.zeros(n, dtype=int)
-    best_cost = np.full(n, np.inf)
+    pairs = np.array(list(itertools.combinations(range(c), 2))).reshape(-1, 2)
     best = np.zeros((n, c), dtype=bool)
-    for i, j in itertools.combinations(range(c), 2):
-        both = obs.seen[:, i] & obs.seen[:, j]
-        if not both.any():
-            continue
-        X = solve_normal(terms[:, i] + terms[:, j])
-        err = _errors(cameras, X, obs, M)
-        inlier = (err <= gate) & both[:, None]
-        count = inlier.sum(1)
-        cost = np.where(inlier, err * err, 0.0).sum(1)
-        better = (count > best_count) | ((count == best_count) & (cost < best_cost) & (count > 0))
-        best_count = np.where(better, count, best_count)
-        best_cost = np.where(better, cost, best_cost)
-        best[better] = inlier[better]
+    if not len(pairs):
+        return best
+    step = max(1, _PAIR_BLOCK // len(pairs))
+    for start in range(0, n, step):
+        block = slice(start, start + step)
+        best[block] = _best_pair_block(cameras, obs.take(np.arange(n)[block]), M[block], terms[block],
+                                       gate[block], pairs)
     return best
+
+
+def _best_pair_block(cameras, obs, M, terms, gate, pairs):
+    """:func:`_best_pair_inliers` of one block of ``k`` points, the ``P`` pairs side by side."""
+    k, c = obs.w.shape
+    i, j = pairs[:, 0], pairs[:, 1]
+    both = obs.seen[:, i] & obs.seen[:, j]                                      # (k, P)
+    X = solve_normal((terms[:, i] + terms[:, j]).reshape(-1, 9))               # (k P, 3)
+    rep = np.repeat(np.arange(k), len(pairs))
+    err = _errors(cameras, X, obs.take(rep), M[rep]).reshape(k, len(pairs), c)
+    inlier = (err <= gate[:, None, :]) & both[..., None]                       # (k, P, C)
+    count = inlier.sum(-1)
+    cost = np.where(inlier, err * err, 0.0).sum(-1)
+    top = count.max(1, keepdims=True)
+    choice = np.argmin(np.where(count == top, cost, np.inf), axis=1)          # first of the cheapest
+    chosen = inlier[np.arange(k), choice]
+    chosen[top[:, 0] == 0] = False
+    return chosen
 
 
 def _resolve(cameras, obs, M, terms, inliers, gate):
