@@ -199,11 +199,12 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None) -> 
     np.multiply(xd, start, out=x)
     np.multiply(yd, start, out=y)
     previous = np.inf
-    for _ in range(_NEWTON_STEPS):
-        step = lens.step(x, y, xd, yd, buf)
-        if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
-            break
-        previous = step
+    with np.errstate(invalid="ignore", over="ignore"):      # non-finite pixels stay NaN, silently
+        for _ in range(_NEWTON_STEPS):
+            step = lens.step(x, y, xd, yd, buf)
+            if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+                break
+            previous = step
     return x, y
 
 
