@@ -175,6 +175,38 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
     return lines
 
 
+def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
+    """The Pose2Sim demo's shipped OpenPose JSON (4 cameras x 100 frames x 25 joints, the most confident person)
+    with the Qualisys calibration, its frames tiled to ``n_points``: points/s of the plain DLT, the default
+    and aniposelib (observations of score 0 are missing for all three; aniposelib ignores the scores)."""
+    import pose2sim_data as data
+
+    from capture.cameras.group import load_qualisys
+    from capture.keypoints import read_detections, tracks_from_detections
+
+    cams = load_qualisys(data.qualisys_file())
+    folders = data.openpose_folders()
+    dets = [read_detections(p, layout="BODY_25B") for p in folders.values()]
+    tracks = tracks_from_detections(dets, tuple(folders), 60.0)
+    c, f, j = tracks.score.shape
+    reps = -(-n_points // (f * j))
+    xy, score = np.tile(tracks.xy, (1, reps, 1, 1)), np.tile(tracks.score, (1, reps, 1))
+    xy[score <= 0] = np.nan
+    n = xy[0, ..., 0].size
+    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 1)
+    X, t_def = timed(lambda: triangulate(cams, xy, score), 1)
+    flat = xy.reshape(c, -1, 2)
+    theirs = _anipose_sweep(anipose_python, cams, X.reshape(-1, 3), flat, [n]) or {}
+    line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} "
+    if n in theirs:
+        t_ani, e_ani = theirs[n]
+        line += f"{n / t_ani:>17,.0f} {t_ani / t_def:>17.1f} {'':>10} {1000 * e_ani:>10.2f}"
+    else:
+        line += f"{'not installed':>17}"
+    return [f"Real-data size: the Pose2Sim demo ({c} cameras x {f} frames x {j} joints, OpenPose, Qualisys "
+            f"calibration) tiled {reps}x; anipose mm: its mean distance to mitori's default", line]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000)
@@ -185,10 +217,15 @@ def main() -> None:
     parser.add_argument("--anipose-python", default="/work/venv-anipose/bin/python",
                         help="python of a virtual environment with aniposelib installed")
     parser.add_argument("--sweep-only", action="store_true", help="only the size sweep")
+    parser.add_argument("--no-real", action="store_true",
+                        help="no real-data row in the sweep (it reads the cached Pose2Sim demo)")
     args = parser.parse_args()
     if args.sweep:
         sizes = [int(float(v)) for v in args.sweep.split(",")]
-        print("\n".join(sweep(ring_rig(args.cameras, seed=0, k1=-0.2), sizes, args.anipose_python)), end="\n\n")
+        lines = sweep(ring_rig(args.cameras, seed=0, k1=-0.2), sizes, args.anipose_python)
+        if not args.no_real:
+            lines += real_row(args.anipose_python)
+        print("\n".join(lines), end="\n\n")
     if args.sweep_only:
         return
     rig = ring_rig(args.cameras, seed=0, k1=-0.2)

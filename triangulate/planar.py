@@ -143,10 +143,14 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
     """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
     :func:`triangulate.observations.prepare` then :func:`~triangulate.observations.whitening`."""
     shape = xy.shape[:2]
-    px, py, w = _work(shape)[11], _work(shape)[12], scratch("w", shape)
+    px, py = _work(shape)[11], _work(shape)[12]
     np.copyto(px, xy[..., 0])
     np.copyto(py, xy[..., 1])
-    np.copyto(w, 1.0 if score is None else score)
+    if score is None or not (isinstance(score, np.ndarray) and score.dtype == float and score.strides[-1] == 8):
+        w = scratch("w", shape)
+        np.copyto(w, 1.0 if score is None else score)
+    else:
+        w = score                                     # not written to: a masked copy is made below if needed
     if cameras.fisheye:
         u = cameras.undistort(xy)
         x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
@@ -158,7 +162,7 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
     ok &= np.greater(w, 0, out=t)
     if not ok.all():
         np.logical_not(ok, out=t)
-        np.copyto(w, 0.0, where=t)
+        w = np.where(ok, w, 0.0)
         np.copyto(x, 0.0, where=t)
         np.copyto(y, 0.0, where=t)
     return Planar(x, y, w, _metric(cameras, x, y), ok)

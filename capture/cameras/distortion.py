@@ -290,5 +290,6 @@ class PlanarLenses:
             dy /= det
         x += dx
         y += dy
-        step = max(float(np.abs(dx).max(initial=0.0)), float(np.abs(dy).max(initial=0.0)))
+        step = max(float(dx.max(initial=0.0)), -float(dx.min(initial=0.0)),        # no |.| pass written
+                   float(dy.max(initial=0.0)), -float(dy.min(initial=0.0)))
         return step if np.isfinite(step) else _max_step(dx, dy)
