@@ -8,8 +8,8 @@ agree with theirs to float round-off; what differs is the layout. There each qua
 temporaries; here ``x``, ``y``, the weights and the metric are ``(C, n)`` rows, the Newton inversion of the
 lens runs in place, the per-camera sums of the normal equations are ``(k, kC) @ (kC, n)`` products, the 3x3
 solves read nine contiguous rows, and the reprojection of the linear points is computed once and reused by
-the gate and by the Gauss-Newton step. Only the few points the gate doubts go through the camera-pair search
-of :mod:`triangulate.robust`, points first.
+the gate and by the Gauss-Newton step. The chunk-level steps built on these kernels are
+:mod:`triangulate.chunks`'.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 from capture.cameras.distortion import PlanarLenses, undistort_pinhole_planar
 from capture.cameras.group import CameraGroup
 from triangulate.dlt import _DEGENERATE, _basis
-from triangulate.observations import _BLOCK_FLOPS, Observations, _rotation_basis, whitening
+from triangulate.observations import _BLOCK_FLOPS, _rotation_basis, whitening
 
 _POOL: contextvars.ContextVar[tuple[dict, dict] | None] = contextvars.ContextVar("planar_pool", default=None)
 _KEPT = threading.local()  # each thread's buffers, kept between calls up to _KEEP_BYTES
@@ -130,13 +130,6 @@ class Planar:
     w: np.ndarray
     M: np.ndarray
     seen: np.ndarray
-
-    def points_first(self, idx: np.ndarray) -> tuple[Observations, np.ndarray]:
-        """The observations and metric ``(k, C, 3)`` of the points ``idx`` in :mod:`triangulate.observations`'
-        points-first layout (copies)."""
-        u = np.stack([self.x[:, idx].T, self.y[:, idx].T], axis=-1)
-        M = np.ascontiguousarray(np.transpose(self.M[:, :, idx], (2, 1, 0)))
-        return Observations(u, self.w[:, idx].T.copy(), (len(idx),)), M
 
 
 def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None) -> Planar:
@@ -348,114 +341,3 @@ def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Res
     np.copyto(out, X)
     np.add(X, delta, out=out, where=np.isfinite(delta))
     return out
-
-
-def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray:
-    """``(3, n)`` weighted DLT points; NaN with fewer than ``max(min_cameras, 2)`` cameras
-    (:func:`triangulate.dlt.dlt_points`)."""
-    X = solve_rows(dlt_terms(cameras, obs))
-    X[:, obs.seen.sum(0) < max(min_cameras, 2)] = np.nan
-    return X
-
-
-def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residuals, used: np.ndarray,
-                 iterations: int, min_cameras: int) -> np.ndarray:
-    """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
-    at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
-    weight2 = np.multiply(obs.w, used, out=scratch("weight2", used.shape))
-    weight2 *= weight2
-    for step in range(iterations):
-        if step:
-            res = residuals(cameras, X, obs.x, obs.y, obs.M)
-        X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
-    X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
-    return X
-
-
-@dataclass(frozen=True, eq=False)
-class Doubtful:
-    """Points whose all-camera fit has a camera beyond the gate, points first: their indices ``idx (k,)``, the
-    observations, metric ``M (k, C, 3)`` and gate ``limit (k, C)`` (px)."""
-
-    idx: np.ndarray
-    obs: Observations
-    M: np.ndarray
-    limit: np.ndarray
-
-    @staticmethod
-    def concat(parts: list["Doubtful"], offsets: list[int]) -> "Doubtful":
-        idx = np.concatenate([p.idx + o for p, o in zip(parts, offsets)])
-        u, w = (np.concatenate([getattr(p.obs, k) for p in parts]) for k in ("u", "w"))
-        return Doubtful(idx, Observations(u, w, (len(idx),)), np.concatenate([p.M for p in parts]),
-                        np.concatenate([p.limit for p in parts]))
-
-
-def _linear(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None):
-    """Prepared observations, the all-camera DLT points ``(3, n)`` (NaN below 2 cameras), their residuals and
-    pixel errors ``(C, n)`` (inf where unobserved or not finite)."""
-    obs = prepare_planar(cameras, xy, score)
-    X = solve_rows(dlt_terms(cameras, obs))
-    X[:, obs.seen.sum(0) < 2] = np.nan
-    res = residuals(cameras, X, obs.x, obs.y, obs.M)
-    with np.errstate(invalid="ignore"):
-        err = np.sqrt(res.err2, out=scratch("err", res.err2.shape))
-    return obs, X, res, err
-
-
-def _inf_unseen(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """``err`` with inf where unobserved or not finite (never an inlier, never in a median)."""
-    return np.where(seen & np.isfinite(err), err, np.inf)
-
-
-def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
-                 batch: tuple[int, ...]) -> np.ndarray:
-    """:func:`triangulate.robust.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
-    from triangulate.robust import gate_from_errors
-
-    obs, _, _, err = _linear(cameras, xy, score)
-    return gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf)
-
-
-def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
-                 batch: tuple[int, ...]) -> tuple[np.ndarray, Doubtful]:
-    """:func:`triangulate.robust.robust_points` of ``xy (C, n, 2)`` (``n`` flattens ``batch``) but for the
-    doubtful points: ``(n, 3)`` points, whose rows ``Doubtful.idx`` :func:`settle` must replace.
-
-    The camera-pair search costs the same fixed Python overhead for 5 points as for 5000, so
-    :func:`triangulate.points.triangulate` collects the doubtful points of all its chunks and settles them at once.
-    """
-    from triangulate.robust import gate_from_errors, joint_groups
-
-    obs, X, res, err = _linear(cameras, xy, score)
-    n_seen = obs.seen.sum(0)
-    if gate is None:
-        gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
-            np.full((len(cameras), 1), conf.max_reproj_error_px)
-    gate = np.asarray(gate, dtype=float)
-    if gate.shape[1] == 1:
-        limit = np.broadcast_to(gate, err.shape)                      # (C, n) px
-    else:
-        limit = gate[:, joint_groups(batch)[0] % gate.shape[1]]
-    used = np.less_equal(err, limit, out=scratch("used", err.shape, bool))   # NaN: False
-    used &= obs.seen
-    doubtful = np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2))
-    sub, sub_M = obs.points_first(doubtful)
-    X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))
-    return X.T, Doubtful(doubtful, sub, sub_M, np.ascontiguousarray(limit[:, doubtful].T))
-
-
-def settle(cameras: CameraGroup, d: Doubtful, conf) -> np.ndarray:
-    """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
-    them, NaN below ``min_cameras`` (:func:`triangulate.robust.robust_points`, points first)."""
-    from triangulate.dlt import camera_terms, gauss_newton_points
-    from triangulate.robust import _best_pair_inliers, _resolve
-
-    if not d.idx.size:
-        return np.empty((0, 3))
-    terms = camera_terms(cameras, d.obs)
-    inliers = _best_pair_inliers(cameras, d.obs, d.M, terms, d.limit)
-    for _ in range(2):
-        X, inliers = _resolve(cameras, d.obs, d.M, terms, inliers, d.limit)
-    X = gauss_newton_points(cameras, X, d.obs, d.M, np.where(inliers, d.obs.w, 0.0), conf.gauss_newton_iters)
-    X[(inliers.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
-    return X

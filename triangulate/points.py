@@ -10,19 +10,10 @@ import numpy as np
 
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
+from triangulate.chunks import Doubtful, dlt_chunk, measure_gate, refine_chunk, robust_chunk, settle
 from triangulate.config import TriangulateConfig
 from triangulate.observations import check_xy
-from triangulate.planar import (
-    Doubtful,
-    dlt_chunk,
-    measure_gate,
-    prepare_planar,
-    refine_chunk,
-    residuals,
-    robust_chunk,
-    scratch_pool,
-    settle,
-)
+from triangulate.planar import prepare_planar, residuals, scratch_pool
 
 _CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
@@ -77,9 +68,9 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
             rows = slice(start, start + per)
             out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
             offsets.append(start * joints)
-    if doubtful:
-        d = Doubtful.concat(doubtful, offsets)
-        out.reshape(-1, 3)[d.idx] = settle(cameras, d, conf)
+        if doubtful:
+            d = Doubtful.concat(doubtful, offsets)
+            out.reshape(-1, 3)[d.idx] = settle(cameras, d, conf)
     return out.reshape(batch + (3,))
 
 

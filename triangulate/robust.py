@@ -25,7 +25,7 @@ import numpy as np
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import Triangulation, camera_terms, finish_points, gauss_newton_points, solve_normal
-from triangulate.observations import Observations, prepare, squared_errors, whitening
+from triangulate.observations import Observations, matmul_rows, prepare, squared_errors, whitening
 
 log = logging.getLogger(__name__)
 
@@ -119,8 +119,7 @@ def _best_pair_block(cameras, obs, M, terms, gate, pairs):
     i, j = pairs[:, 0], pairs[:, 1]
     both = obs.seen[:, i] & obs.seen[:, j]                                      # (k, P)
     X = solve_normal((terms[:, i] + terms[:, j]).reshape(-1, 9))               # (k P, 3)
-    rep = np.repeat(np.arange(k), len(pairs))
-    err = _errors(cameras, X, obs.take(rep), M[rep]).reshape(k, len(pairs), c)
+    err = _pair_errors(cameras, X.reshape(k, len(pairs), 3), obs, M)          # (k, P, C)
     inlier = (err <= gate[:, None, :]) & both[..., None]                       # (k, P, C)
     count = inlier.sum(-1)
     cost = np.where(inlier, err * err, 0.0).sum(-1)
@@ -129,6 +128,23 @@ def _best_pair_block(cameras, obs, M, terms, gate, pairs):
     chosen = inlier[np.arange(k), choice]
     chosen[top[:, 0] == 0] = False
     return chosen
+
+
+def _pair_errors(cameras, X, obs, M):
+    """``(k, P, C)`` pixel errors of the proposals ``X (k, P, 3)`` against each point's observations (as
+    :func:`_errors`, broadcast over the proposals instead of copying the observations)."""
+    k, n_pairs, _ = X.shape
+    c = len(cameras)
+    p = matmul_rows(X.reshape(-1, 3), cameras.R.transpose(2, 0, 1).reshape(3, 3 * c)).reshape(k, n_pairs, c, 3)
+    p += cameras.t
+    z = p[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.where(z > 0, 1.0 / z, np.nan)
+        dx = p[..., 0] * inv_z - obs.u[:, None, :, 0]
+        dy = p[..., 1] * inv_z - obs.u[:, None, :, 1]
+        m = M[:, None]
+        err = np.sqrt(m[..., 0] * dx * dx + 2 * m[..., 1] * dx * dy + m[..., 2] * dy * dy)
+    return np.where(obs.seen[:, None] & np.isfinite(err), err, np.inf)
 
 
 def _resolve(cameras, obs, M, terms, inliers, gate):

@@ -1,0 +1,157 @@
+"""The chunk steps of :func:`triangulate.points.triangulate`, on :mod:`triangulate.planar`'s kernels.
+
+A chunk is ``xy (C, n, 2)`` flattening a batch ``(rows, J)``. :func:`robust_chunk` is
+:func:`triangulate.robust.robust_points` but for the points whose all-camera fit has a camera beyond the gate
+("doubtful"): those are collected over all chunks and settled together at the end (:func:`settle`) with the same
+camera-pair search (most inliers, then least squared error, then the first pair), two re-solves on the inliers
+and the Gauss-Newton step, so that its fixed Python cost is paid once per call and not once per chunk.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from capture.cameras.group import CameraGroup
+from triangulate.planar import Planar, dlt_terms, gauss_newton_step, prepare_planar, residuals, scratch, solve_rows
+
+
+def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray:
+    """``(3, n)`` weighted DLT points; NaN with fewer than ``max(min_cameras, 2)`` cameras
+    (:func:`triangulate.dlt.dlt_points`)."""
+    X = solve_rows(dlt_terms(cameras, obs))
+    X[:, obs.seen.sum(0) < max(min_cameras, 2)] = np.nan
+    return X
+
+
+def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np.ndarray,
+                 iterations: int, min_cameras: int) -> np.ndarray:
+    """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
+    at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
+    weight2 = np.multiply(obs.w, used, out=scratch("weight2", used.shape))
+    weight2 *= weight2
+    for step in range(iterations):
+        if step:
+            res = residuals(cameras, X, obs.x, obs.y, obs.M)
+        X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
+    X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
+    return X
+
+
+@dataclass(frozen=True, eq=False)
+class Doubtful:
+    """Doubtful points (see the module docstring): their indices ``idx (k,)`` in the call's flat batch, their
+    observations (copies) and their gate ``limit (C, k)``, px."""
+
+    idx: np.ndarray
+    obs: Planar
+    limit: np.ndarray
+
+    @staticmethod
+    def of(obs: Planar, idx: np.ndarray, limit: np.ndarray) -> "Doubtful":
+        sub = Planar(obs.x[:, idx], obs.y[:, idx], obs.w[:, idx], obs.M[:, :, idx], obs.seen[:, idx])
+        return Doubtful(idx, sub, limit[:, idx])
+
+    @staticmethod
+    def concat(parts: list["Doubtful"], offsets: list[int]) -> "Doubtful":
+        def cat(get):
+            return np.concatenate([get(p) for p in parts], axis=-1)
+
+        obs = Planar(*(cat(lambda p, k=k: getattr(p.obs, k)) for k in ("x", "y", "w", "M", "seen")))
+        return Doubtful(np.concatenate([p.idx + o for p, o in zip(parts, offsets)]), obs, cat(lambda p: p.limit))
+
+
+def _linear(cameras: CameraGroup, obs: Planar):
+    """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below 2 cameras), their residuals and pixel errors
+    ``(C, n)`` (NaN where not finite)."""
+    X = solve_rows(dlt_terms(cameras, obs))
+    X[:, obs.seen.sum(0) < 2] = np.nan
+    res = residuals(cameras, X, obs.x, obs.y, obs.M)
+    with np.errstate(invalid="ignore"):
+        err = np.sqrt(res.err2, out=scratch("err", res.err2.shape))
+    return X, res, err
+
+
+def _inf_unseen(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """``err`` with inf where unobserved or not finite (never an inlier, never in a median)."""
+    return np.where(seen & np.isfinite(err), err, np.inf)
+
+
+def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
+                 batch: tuple[int, ...]) -> np.ndarray:
+    """:func:`triangulate.robust.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
+    from triangulate.robust import gate_from_errors
+
+    obs = prepare_planar(cameras, xy, score)
+    return gate_from_errors(_inf_unseen(_linear(cameras, obs)[2], obs.seen).T, batch, conf)
+
+
+def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
+                 batch: tuple[int, ...]) -> tuple[np.ndarray, Doubtful]:
+    """``(n, 3)`` points of ``xy (C, n, 2)`` (``n`` flattens ``batch``) but for the doubtful ones, whose rows
+    :func:`settle` must replace; ``gate (C, G)`` px, None: measured on this chunk (``conf.gate = "noise"``)."""
+    from triangulate.robust import gate_from_errors, joint_groups
+
+    obs = prepare_planar(cameras, xy, score)
+    X, res, err = _linear(cameras, obs)
+    n_seen = obs.seen.sum(0)
+    if gate is None:
+        gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
+            np.full((len(cameras), 1), conf.max_reproj_error_px)
+    gate = np.asarray(gate, dtype=float)
+    if gate.shape[1] == 1:
+        limit = np.broadcast_to(gate, err.shape)                      # (C, n) px
+    else:
+        limit = gate[:, joint_groups(batch)[0] % gate.shape[1]]
+    used = np.less_equal(err, limit, out=scratch("used", err.shape, bool))   # NaN: False
+    used &= obs.seen
+    doubtful = Doubtful.of(obs, np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2)), limit)
+    X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))
+    return X.T, doubtful
+
+
+def _inliers(cameras: CameraGroup, X: np.ndarray, obs: Planar, limit: np.ndarray):
+    """Residuals of ``X (3, k)`` and its inliers ``(C, k)``: observed, finite error within ``limit``."""
+    res = residuals(cameras, X, obs.x, obs.y, obs.M)
+    with np.errstate(invalid="ignore"):
+        err = np.sqrt(res.err2)
+    return res, err, (err <= limit) & obs.seen
+
+
+def _with_weights(obs: Planar, keep: np.ndarray) -> Planar:
+    return Planar(obs.x, obs.y, np.where(keep, obs.w, 0.0), obs.M, obs.seen & keep)
+
+
+def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.ndarray:
+    """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
+    them, NaN below ``min_cameras`` (:func:`triangulate.robust.robust_points` for these points); in blocks of
+    ``block`` points, as the chunks."""
+    out = np.empty((len(d.idx), 3))
+    for start in range(0, len(d.idx), block):
+        part = slice(start, start + block)
+        obs = Planar(d.obs.x[:, part], d.obs.y[:, part], d.obs.w[:, part], d.obs.M[:, :, part], d.obs.seen[:, part])
+        out[part] = _settle_block(cameras, obs, d.limit[:, part], conf)
+    return out
+
+
+def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray, conf) -> np.ndarray:
+    c, k = obs.w.shape
+    best_count, best_cost, best = np.zeros(k, dtype=int), np.full(k, np.inf), np.zeros((c, k), dtype=bool)
+    for i, j in itertools.combinations(range(c), 2):
+        pair = np.zeros((c, 1), dtype=bool)
+        pair[[i, j]] = True
+        both = obs.seen[i] & obs.seen[j]
+        if not both.any():
+            continue
+        _, err, inlier = _inliers(cameras, solve_rows(dlt_terms(cameras, _with_weights(obs, pair))), obs, limit)
+        inlier &= both
+        count, cost = inlier.sum(0), np.where(inlier, err * err, 0.0).sum(0)
+        better = (count > best_count) | ((count == best_count) & (cost < best_cost) & (count > 0))
+        best_count, best_cost = np.where(better, count, best_count), np.where(better, cost, best_cost)
+        best[:, better] = inlier[:, better]
+    for _ in range(2):
+        X = solve_rows(dlt_terms(cameras, _with_weights(obs, best))).copy()
+        res, _, best = _inliers(cameras, X, obs, limit)
+    return refine_chunk(cameras, X, obs, res, best, conf.gauss_newton_iters, max(conf.min_cameras, 2)).T.copy()
