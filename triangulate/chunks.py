@@ -128,12 +128,35 @@ def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.nda
     """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
     them, NaN below ``min_cameras`` (:func:`triangulate.robust.robust_points` for these points); in blocks of
     ``block`` points, as the chunks."""
+    if len(d.idx) < _FEW:
+        return _settle_points_first(cameras, d, conf)
     out = np.empty((len(d.idx), 3))
     for start in range(0, len(d.idx), block):
         part = slice(start, start + block)
         obs = Planar(d.obs.x[:, part], d.obs.y[:, part], d.obs.w[:, part], d.obs.M[:, :, part], d.obs.seen[:, part])
         out[part] = _settle_block(cameras, obs, d.limit[:, part], conf)
     return out
+
+
+_FEW = 2048  # fewer doubtful points go through triangulate.robust's points-first search: fewer numpy calls
+
+
+def _settle_points_first(cameras: CameraGroup, d: Doubtful, conf) -> np.ndarray:
+    """:func:`settle` by :mod:`triangulate.robust`'s functions (all camera pairs in one pass), points first."""
+    from triangulate.dlt import camera_terms, gauss_newton_points
+    from triangulate.observations import Observations
+    from triangulate.robust import _best_pair_inliers, _resolve
+
+    o = d.obs
+    obs = Observations(np.stack([o.x.T, o.y.T], axis=-1), o.w.T.copy(), (len(d.idx),))
+    M, limit = np.ascontiguousarray(np.transpose(o.M, (2, 1, 0))), np.ascontiguousarray(d.limit.T)
+    terms = camera_terms(cameras, obs)
+    inliers = _best_pair_inliers(cameras, obs, M, terms, limit)
+    for _ in range(2):
+        X, inliers = _resolve(cameras, obs, M, terms, inliers, limit)
+    X = gauss_newton_points(cameras, X, obs, M, np.where(inliers, obs.w, 0.0), conf.gauss_newton_iters)
+    X[(inliers.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
+    return X
 
 
 def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray, conf) -> np.ndarray:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from rigs import look_at, make_rig
 
+import triangulate.chunks as chunks
 import triangulate.points as points
 from capture.cameras.group import CameraGroup
 from triangulate import triangulate
@@ -116,15 +117,27 @@ def test_default_path_as_robust_points(outliers):
     assert np.nanmedian(np.linalg.norm(X - pts, axis=-1)) < 3e-3  # the gate drops the outliers: 1.1 mm
 
 
-def test_chunks_and_sampled_gate_as_robust_points(outliers, monkeypatch):
-    """Many chunks (doubtful points settled together at the end) and a gate measured on a row sample."""
+@pytest.mark.parametrize("few", [0, 2048], ids=["planar settle", "points-first settle"])
+def test_chunks_and_sampled_gate_as_robust_points(outliers, monkeypatch, few):
+    """Many chunks (doubtful points settled together at the end, in blocks) and a gate measured on a row
+    sample."""
     rig, _, xy = outliers
+    monkeypatch.setattr(chunks, "_FEW", few)
+    monkeypatch.setattr(chunks, "_settle_block", _count(chunks._settle_block, calls := []))
     monkeypatch.setattr(points, "_WHOLE", 100)
     monkeypatch.setattr(points, "_CHUNK", 60)
     monkeypatch.setattr(points, "_SAMPLE", 200)
     X = triangulate(rig, xy)
     gate = measure_gate(rig, xy[:, ::3], None, TriangulateConfig())   # ceil(425 / 200) = every 3rd row
     np.testing.assert_allclose(X, robust_points(rig, xy, None, TriangulateConfig(), gate), atol=1e-12)
+    assert (len(calls) > 0) == (few == 0)
+
+
+def _count(fn, calls):
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return fn(*args, **kwargs)
+    return counted
 
 
 @pytest.mark.parametrize("kind", ["fisheye", "skew", "no distortion"])
