@@ -4,8 +4,9 @@
         [--sweep 10000,100000,1000000,4000000] [--anipose-python /work/venv-anipose/bin/python]
 
 Rows: a per-point numpy SVD DLT loop (the baseline a user would write), mitori's plain DLT (undistortion
-included), DLT + Gauss-Newton, robust, temporal refinement (on a 10 000-frame clip), and aniposelib's
-``triangulate`` / ``triangulate_ransac`` when aniposelib is importable. Data: a 4-camera ring with lens
+included), DLT + Gauss-Newton, ``triangulate_robust`` (points with errors, inliers and covariances) and
+the default ``triangulate()`` (points only) on 5 % outliers, temporal refinement (on a 10 000-frame clip), and
+aniposelib's ``triangulate`` / ``triangulate_ransac`` when aniposelib is importable. Data: a 4-camera ring with lens
 distortion, 17 joints of a batting swing, 1 px noise, 5 % gross outliers for the robust rows. Prints a table:
 points/s, mean and p95 3D error, and the speed ratio to the baseline.
 
@@ -14,13 +15,15 @@ plain DLT and by its default ``triangulate()`` (noise gate, one Gauss-Newton ste
 ``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
 same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
 (``time.process_time``, all threads), best of 2 below 1 M points; points/s, the ratio to aniposelib and to the
-smallest size (1.0 = linear cost).
+smallest size (1.0 = linear cost). A real-data row follows (``--no-real``: none): the Pose2Sim demo's
+shipped OpenPose tracks with its Qualisys calibration, frames tiled to 1 M points.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import subprocess
 import tempfile
@@ -187,7 +190,11 @@ def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
     cams = load_qualisys(data.qualisys_file())
     folders = data.openpose_folders()
     dets = [read_detections(p, layout="BODY_25B") for p in folders.values()]
-    tracks = tracks_from_detections(dets, tuple(folders), 60.0)
+    logging.disable(logging.WARNING)            # "several people in a frame ...": the most confident is kept
+    try:
+        tracks = tracks_from_detections(dets, tuple(folders), 60.0)
+    finally:
+        logging.disable(logging.NOTSET)
     c, f, j = tracks.score.shape
     reps = -(-n_points // (f * j))
     xy, score = np.tile(tracks.xy, (1, reps, 1, 1)), np.tile(tracks.score, (1, reps, 1))
@@ -245,6 +252,8 @@ def main() -> None:
     rows.append(("mitori DLT, 5 % outliers", n / dt, *errors_mm(X, truth)))
     R, dt = timed(lambda: triangulate_robust(rig, dirty.xy, dirty.score))
     rows.append(("mitori robust, 5 % outliers", n / dt, *errors_mm(R.xyz, truth)))
+    X, dt = timed(lambda: triangulate(rig, dirty.xy, dirty.score))
+    rows.append(("mitori default triangulate(), 5 % outliers", n / dt, *errors_mm(X, truth)))
     long_motion, long_tracks = clip(rig, args.long_frames, 1, 0.0)
     tri = triangulate_robust(rig, long_tracks.xy, long_tracks.score)
     rows.append(("  (robust DLT on the long clip)", None, *errors_mm(tri.xyz, long_motion.xyz)))
