@@ -18,6 +18,7 @@ from triangulate.planar import prepare_planar, residuals, scratch_pool
 _CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
 _SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
+_SETTLE = 32768   # doubtful points collected over chunks before they are settled together (bounded memory)
 
 
 def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
@@ -57,6 +58,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     gate = None
     per = n_rows if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)
     out = np.empty((n_rows, joints, 3))
+    flat = out.reshape(-1, 3)
     doubtful, offsets = [], []
     with scratch_pool():
         if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
@@ -68,9 +70,12 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
             rows = slice(start, start + per)
             out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
             offsets.append(start * joints)
-        if doubtful:
-            d = Doubtful.concat(doubtful, offsets)
-            out.reshape(-1, 3)[d.idx] = settle(cameras, d, conf)
+            last = start + per >= n_rows
+            if doubtful and (last or sum(len(d.idx) for d in doubtful) >= _SETTLE):
+                d = Doubtful.concat(doubtful, offsets)
+                flat[d.idx] = settle(cameras, d, conf)
+                doubtful.clear()
+                offsets.clear()
     return out.reshape(batch + (3,))
 
 

@@ -127,6 +127,7 @@ def test_chunks_and_sampled_gate_as_robust_points(outliers, monkeypatch, few):
     monkeypatch.setattr(points, "_WHOLE", 100)
     monkeypatch.setattr(points, "_CHUNK", 60)
     monkeypatch.setattr(points, "_SAMPLE", 200)
+    monkeypatch.setattr(points, "_SETTLE", 50)                   # settled every few chunks
     X = triangulate(rig, xy)
     gate = measure_gate(rig, xy[:, ::3], None, TriangulateConfig())   # ceil(425 / 200) = every 3rd row
     np.testing.assert_allclose(X, robust_points(rig, xy, None, TriangulateConfig(), gate), atol=1e-12)
