@@ -14,9 +14,9 @@ The size sweep (``--sweep``): the same clip repeated and re-noised up to each si
 plain DLT and by its default ``triangulate()`` (noise gate, one Gauss-Newton step), and by aniposelib's
 ``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
 same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
-(``time.process_time``, all threads), best of 2 below 1 M points; points/s, the ratio to aniposelib and to the
-smallest size (1.0 = linear cost). A real-data row follows (``--no-real``: none): the Pose2Sim demo's
-shipped OpenPose tracks with its Qualisys calibration, frames tiled to 1 M points.
+(``time.process_time``, all threads), best of 2 at every size, for both (the machine is shared); points/s,
+the ratio to aniposelib and to the smallest size (1.0 = linear cost). A real-data row follows (``--no-real``:
+none): the Pose2Sim demo's shipped OpenPose tracks with its Qualisys calibration, frames tiled to 1 M points.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ out = {}
 for n in json.loads(sys.argv[2]):
     pts = d["xy"][:, :n]
     best = float("inf")
-    for _ in range(1 if n >= 1_000_000 else 2):
+    for _ in range(2):
         start = time.process_time()
         X = group.triangulate(pts, undistort=True, progress=False)
         best = min(best, time.process_time() - start)
@@ -163,7 +163,7 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
              f"{'aniposelib pts/s':>17} {'default / anipose':>17} {'default mm':>10} {'anipose mm':>10}"]
     first = None
     for n in sizes:
-        repeats = 1 if n >= 1_000_000 else 2
+        repeats = 2
         _, t_dlt = timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
         X, t_def = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
         first = first or (n / t_dlt, n / t_def)
@@ -200,8 +200,8 @@ def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
     xy, score = np.tile(tracks.xy, (1, reps, 1, 1)), np.tile(tracks.score, (1, reps, 1))
     xy[score <= 0] = np.nan
     n = xy[0, ..., 0].size
-    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 1)
-    X, t_def = timed(lambda: triangulate(cams, xy, score), 1)
+    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 2)
+    X, t_def = timed(lambda: triangulate(cams, xy, score), 2)
     flat = xy.reshape(c, -1, 2)
     theirs = _anipose_sweep(anipose_python, cams, X.reshape(-1, 3), flat, [n]) or {}
     line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} "
