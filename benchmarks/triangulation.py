@@ -4,8 +4,9 @@
         [--sweep 10000,100000,1000000,4000000] [--anipose-python /work/venv-anipose/bin/python]
 
 Rows: a per-point numpy SVD DLT loop (the baseline a user would write), mitori's plain DLT (undistortion
-included), DLT + Gauss-Newton, robust, temporal refinement (on a 10 000-frame clip), and aniposelib's
-``triangulate`` / ``triangulate_ransac`` when aniposelib is importable. Data: a 4-camera ring with lens
+included), DLT + Gauss-Newton, ``triangulate_robust`` (points with errors, inliers and covariances) and
+the default ``triangulate()`` (points only) on 5 % outliers, temporal refinement (on a 10 000-frame clip), and
+aniposelib's ``triangulate`` / ``triangulate_ransac`` when aniposelib is importable. Data: a 4-camera ring with lens
 distortion, 17 joints of a batting swing, 1 px noise, 5 % gross outliers for the robust rows. Prints a table:
 points/s, mean and p95 3D error, and the speed ratio to the baseline.
 
@@ -13,14 +14,16 @@ The size sweep (``--sweep``): the same clip repeated and re-noised up to each si
 plain DLT and by its default ``triangulate()`` (noise gate, one Gauss-Newton step), and by aniposelib's
 ``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
 same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
-(``time.process_time``, all threads), best of 2 below 1 M points; points/s, the ratio to aniposelib and to the
-smallest size (1.0 = linear cost).
+(``time.process_time``, all threads), best of 2 at every size, for both (the machine is shared); points/s,
+the ratio to aniposelib and to the smallest size (1.0 = linear cost). A real-data row follows (``--no-real``:
+none): the Pose2Sim demo's shipped OpenPose tracks with its Qualisys calibration, frames tiled to 1 M points.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import subprocess
 import tempfile
@@ -115,7 +118,7 @@ out = {}
 for n in json.loads(sys.argv[2]):
     pts = d["xy"][:, :n]
     best = float("inf")
-    for _ in range(1 if n >= 1_000_000 else 2):
+    for _ in range(2):
         start = time.process_time()
         X = group.triangulate(pts, undistort=True, progress=False)
         best = min(best, time.process_time() - start)
@@ -160,7 +163,7 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
              f"{'aniposelib pts/s':>17} {'default / anipose':>17} {'default mm':>10} {'anipose mm':>10}"]
     first = None
     for n in sizes:
-        repeats = 1 if n >= 1_000_000 else 2
+        repeats = 2
         _, t_dlt = timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
         X, t_def = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
         first = first or (n / t_dlt, n / t_def)
@@ -175,6 +178,42 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
     return lines
 
 
+def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
+    """The Pose2Sim demo's shipped OpenPose JSON (4 cameras x 100 frames x 25 joints, the most confident person)
+    with the Qualisys calibration, its frames tiled to ``n_points``: points/s of the plain DLT, the default
+    and aniposelib (observations of score 0 are missing for all three; aniposelib ignores the scores)."""
+    import pose2sim_data as data
+
+    from capture.cameras.group import load_qualisys
+    from capture.keypoints import read_detections, tracks_from_detections
+
+    cams = load_qualisys(data.qualisys_file())
+    folders = data.openpose_folders()
+    dets = [read_detections(p, layout="BODY_25B") for p in folders.values()]
+    logging.disable(logging.WARNING)            # "several people in a frame ...": the most confident is kept
+    try:
+        tracks = tracks_from_detections(dets, tuple(folders), 60.0)
+    finally:
+        logging.disable(logging.NOTSET)
+    c, f, j = tracks.score.shape
+    reps = -(-n_points // (f * j))
+    xy, score = np.tile(tracks.xy, (1, reps, 1, 1)), np.tile(tracks.score, (1, reps, 1))
+    xy[score <= 0] = np.nan
+    n = xy[0, ..., 0].size
+    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 2)
+    X, t_def = timed(lambda: triangulate(cams, xy, score), 2)
+    flat = xy.reshape(c, -1, 2)
+    theirs = _anipose_sweep(anipose_python, cams, X.reshape(-1, 3), flat, [n]) or {}
+    line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} "
+    if n in theirs:
+        t_ani, e_ani = theirs[n]
+        line += f"{n / t_ani:>17,.0f} {t_ani / t_def:>17.1f} {'':>10} {1000 * e_ani:>10.2f}"
+    else:
+        line += f"{'not installed':>17}"
+    return [f"Real-data size: the Pose2Sim demo ({c} cameras x {f} frames x {j} joints, OpenPose, Qualisys "
+            f"calibration) tiled {reps}x; anipose mm: its mean distance to mitori's default", line]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000)
@@ -185,10 +224,15 @@ def main() -> None:
     parser.add_argument("--anipose-python", default="/work/venv-anipose/bin/python",
                         help="python of a virtual environment with aniposelib installed")
     parser.add_argument("--sweep-only", action="store_true", help="only the size sweep")
+    parser.add_argument("--no-real", action="store_true",
+                        help="no real-data row in the sweep (it reads the cached Pose2Sim demo)")
     args = parser.parse_args()
     if args.sweep:
         sizes = [int(float(v)) for v in args.sweep.split(",")]
-        print("\n".join(sweep(ring_rig(args.cameras, seed=0, k1=-0.2), sizes, args.anipose_python)), end="\n\n")
+        lines = sweep(ring_rig(args.cameras, seed=0, k1=-0.2), sizes, args.anipose_python)
+        if not args.no_real:
+            lines += real_row(args.anipose_python)
+        print("\n".join(lines), end="\n\n")
     if args.sweep_only:
         return
     rig = ring_rig(args.cameras, seed=0, k1=-0.2)
@@ -208,6 +252,8 @@ def main() -> None:
     rows.append(("mitori DLT, 5 % outliers", n / dt, *errors_mm(X, truth)))
     R, dt = timed(lambda: triangulate_robust(rig, dirty.xy, dirty.score))
     rows.append(("mitori robust, 5 % outliers", n / dt, *errors_mm(R.xyz, truth)))
+    X, dt = timed(lambda: triangulate(rig, dirty.xy, dirty.score))
+    rows.append(("mitori default triangulate(), 5 % outliers", n / dt, *errors_mm(X, truth)))
     long_motion, long_tracks = clip(rig, args.long_frames, 1, 0.0)
     tri = triangulate_robust(rig, long_tracks.xy, long_tracks.score)
     rows.append(("  (robust DLT on the long clip)", None, *errors_mm(tri.xyz, long_motion.xyz)))

@@ -10,13 +10,15 @@ import numpy as np
 
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
+from triangulate.chunks import Doubtful, dlt_chunk, measure_gate, refine_chunk, robust_chunk, settle
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import dlt_points, triangulate_points
-from triangulate.observations import check_xy, prepare
-from triangulate.robust import measure_gate, robust_points
+from triangulate.observations import check_xy
+from triangulate.planar import prepare_planar, residuals, scratch_pool
 
-_CHUNK = 32768    # points solved at once: the temporaries (~50 arrays of C x 32768) stay in cache
+_CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
+_WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
 _SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
+_SETTLE = 32768   # doubtful points collected over chunks before they are settled together (bounded memory)
 
 
 def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
@@ -30,9 +32,9 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     ``gate_sigmas`` times each camera's measured noise per joint, the last batch axis).
     ``TriangulateConfig(robust=False, gauss_newton_iters=0)`` is the plain DLT.
 
-    The points are solved in chunks of ``_CHUNK``, so the cost is linear in their number; the noise gate of a
-    batch is measured once for all chunks, on an evenly spaced sample of whole rows (all joints) of at most
-    ``_SAMPLE`` points.
+    The points are solved in chunks of ``_CHUNK`` (a batch of at most ``_WHOLE`` in one), so the cost is linear
+    in their number; the noise gate of a larger batch is measured once for all chunks, on an evenly spaced
+    sample of whole rows (all joints) of at most ``_SAMPLE`` points.
 
     Args:
         cameras: the C calibrated cameras.
@@ -54,26 +56,46 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     rows_xy, rows_score = xy.reshape(c, -1, joints, 2), score.reshape(c, -1, joints)
     n_rows = rows_xy.shape[1]
     gate = None
-    per = max(1, _CHUNK // joints)
-    if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
-        every = -(-n_rows * joints // _SAMPLE)
-        gate = measure_gate(cameras, rows_xy[:, ::every], rows_score[:, ::every], conf)
+    per = n_rows if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)
     out = np.empty((n_rows, joints, 3))
-    for start in range(0, n_rows, per):
-        rows = slice(start, start + per)
-        out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate)
+    flat = out.reshape(-1, 3)
+    doubtful, offsets = [], []
+    with scratch_pool():
+        if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
+            every = -(-n_rows * joints // _SAMPLE)
+            sample_xy, sample_score = rows_xy[:, ::every], rows_score[:, ::every]
+            gate = measure_gate(cameras, sample_xy.reshape(c, -1, 2), sample_score.reshape(c, -1), conf,
+                                sample_xy.shape[1:-1])
+        for start in range(0, n_rows, per):
+            rows = slice(start, start + per)
+            out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
+            offsets.append(start * joints)
+            last = start + per >= n_rows
+            if doubtful and (last or sum(len(d.idx) for d in doubtful) >= _SETTLE):
+                d = Doubtful.concat(doubtful, offsets)
+                flat[d.idx] = settle(cameras, d, conf)
+                doubtful.clear()
+                offsets.clear()
     return out.reshape(batch + (3,))
 
 
 def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
-           gate: np.ndarray | None) -> np.ndarray:
+           gate: np.ndarray | None, doubtful: list) -> np.ndarray:
+    """One chunk ``xy (C, rows, J, 2)`` -> ``(rows, J, 3)``, through :mod:`triangulate.planar`; robust: the
+    chunk's doubtful points are appended to ``doubtful`` (rows to replace)."""
+    c, batch = len(cameras), xy.shape[1:-1]
+    flat_xy, flat_score = xy.reshape(c, -1, 2), score.reshape(c, -1)
     if conf.robust:
-        return robust_points(cameras, xy, score, conf, gate)
+        X, chunk_doubtful = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
+        doubtful.append(chunk_doubtful)
+        return X.reshape(batch + (3,))
+    obs = prepare_planar(cameras, flat_xy, flat_score)
+    X = dlt_chunk(cameras, obs, conf.min_cameras)
     if conf.gauss_newton_iters > 0:
-        return triangulate_points(cameras, xy, score, min_cameras=conf.min_cameras,
-                                  gauss_newton_iters=conf.gauss_newton_iters).xyz
-    obs = prepare(cameras, xy, score)
-    return dlt_points(cameras, obs, conf.min_cameras).reshape(obs.batch + (3,))
+        used = obs.seen & np.isfinite(X).all(0)
+        X = refine_chunk(cameras, X, obs, residuals(cameras, X, obs.x, obs.y, obs.M), used,
+                         conf.gauss_newton_iters, conf.min_cameras)
+    return X.T.reshape(batch + (3,))
 
 
 def reprojection_error(cameras: CameraGroup, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:

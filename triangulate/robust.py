@@ -25,7 +25,7 @@ import numpy as np
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import Triangulation, camera_terms, finish_points, gauss_newton_points, solve_normal
-from triangulate.observations import Observations, prepare, squared_errors, whitening
+from triangulate.observations import Observations, matmul_rows, prepare, squared_errors, whitening
 
 log = logging.getLogger(__name__)
 
@@ -47,10 +47,16 @@ def _medians(err: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
     c = err.shape[1]
     out = np.full((c, n_groups), np.nan)
     finite = np.isfinite(err)
-    pooled = np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+
+    def pooled():                              # only where a camera has too few errors of its own
+        return np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+
     for k in range(c):
         col, ok = err[:, k], finite[:, k]
-        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled
+        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled()
+        if n_groups == 1:                      # the one group is the camera's own median
+            out[k, 0] = own
+            continue
         for g in range(n_groups):
             sel = ok & (group == g)
             out[k, g] = np.median(col[sel]) if sel.sum() >= _MIN_SAMPLES else own
@@ -61,9 +67,13 @@ def noise_gate(cameras: CameraGroup, obs: Observations, M: np.ndarray, X: np.nda
                conf: TriangulateConfig) -> np.ndarray:
     """``(C, G)`` the noise gate (px) per camera and joint, from the errors of the all-camera points ``X (N, 3)``
     (module docstring); ``max_reproj_error_px`` where nothing could be measured."""
-    group, n_groups = joint_groups(obs.batch)
-    err = np.where(obs.seen, _errors(cameras, X, obs, M), np.nan)
-    err[~np.isfinite(err)] = np.nan
+    return gate_from_errors(np.where(obs.seen, _errors(cameras, X, obs, M), np.nan), obs.batch, conf)
+
+
+def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateConfig) -> np.ndarray:
+    """:func:`noise_gate` from the errors ``err (N, C)`` of the all-camera points (NaN or inf: unobserved)."""
+    group, n_groups = joint_groups(batch)
+    err = np.where(np.isfinite(err), err, np.nan)
     sigma = _medians(err, group, n_groups) / RAYLEIGH_MEDIAN
     gate = np.maximum(conf.gate_sigmas * sigma, conf.min_gate_px)
     return np.where(np.isfinite(gate), gate, conf.max_reproj_error_px)
@@ -84,26 +94,57 @@ def _errors(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarra
     return np.where(obs.seen & np.isfinite(err), err, np.inf)
 
 
+_PAIR_BLOCK = 65536  # (pair, point) proposals evaluated at once by the camera-pair search
+
+
 def _best_pair_inliers(cameras, obs, M, terms, gate):
-    """``(n, C)`` inliers of the best camera-pair proposal for each point: most inliers, then least error."""
+    """``(n, C)`` inliers of the best camera-pair proposal for each point: most inliers, then least error, then
+    the first pair (in ``itertools.combinations`` order). All pairs of a block of points are evaluated at once."""
     n, c = obs.w.shape
-    best_count = np.zeros(n, dtype=int)
-    best_cost = np.full(n, np.inf)
+    pairs = np.array(list(itertools.combinations(range(c), 2))).reshape(-1, 2)
     best = np.zeros((n, c), dtype=bool)
-    for i, j in itertools.combinations(range(c), 2):
-        both = obs.seen[:, i] & obs.seen[:, j]
-        if not both.any():
-            continue
-        X = solve_normal(terms[:, i] + terms[:, j])
-        err = _errors(cameras, X, obs, M)
-        inlier = (err <= gate) & both[:, None]
-        count = inlier.sum(1)
-        cost = np.where(inlier, err * err, 0.0).sum(1)
-        better = (count > best_count) | ((count == best_count) & (cost < best_cost) & (count > 0))
-        best_count = np.where(better, count, best_count)
-        best_cost = np.where(better, cost, best_cost)
-        best[better] = inlier[better]
+    if not len(pairs):
+        return best
+    step = max(1, _PAIR_BLOCK // len(pairs))
+    for start in range(0, n, step):
+        block = slice(start, start + step)
+        best[block] = _best_pair_block(cameras, obs.take(np.arange(n)[block]), M[block], terms[block],
+                                       gate[block], pairs)
     return best
+
+
+def _best_pair_block(cameras, obs, M, terms, gate, pairs):
+    """:func:`_best_pair_inliers` of one block of ``k`` points, the ``P`` pairs side by side."""
+    k, c = obs.w.shape
+    i, j = pairs[:, 0], pairs[:, 1]
+    both = obs.seen[:, i] & obs.seen[:, j]                                      # (k, P)
+    X = solve_normal((terms[:, i] + terms[:, j]).reshape(-1, 9))               # (k P, 3)
+    err = _pair_errors(cameras, X.reshape(k, len(pairs), 3), obs, M)          # (k, P, C)
+    inlier = (err <= gate[:, None, :]) & both[..., None]                       # (k, P, C)
+    count = inlier.sum(-1)
+    cost = np.where(inlier, err * err, 0.0).sum(-1)
+    top = count.max(1, keepdims=True)
+    choice = np.argmin(np.where(count == top, cost, np.inf), axis=1)          # first of the cheapest
+    chosen = inlier[np.arange(k), choice]
+    chosen[top[:, 0] == 0] = False
+    return chosen
+
+
+def _pair_errors(cameras, X, obs, M):
+    """``(k, P, C)`` pixel errors of the proposals ``X (k, P, 3)`` against each point's observations (as
+    :func:`_errors`, broadcast over the proposals instead of copying the observations)."""
+    k, n_pairs, _ = X.shape
+    c = len(cameras)
+    p = matmul_rows(X.reshape(-1, 3), cameras.R.transpose(2, 0, 1).reshape(3, 3 * c)).reshape(k, n_pairs, c, 3)
+    p += cameras.t
+    z = p[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.where(z > 0, 1.0 / z, np.nan)
+        dx = p[..., 0] * inv_z - obs.u[:, None, :, 0]
+        dy = p[..., 1] * inv_z - obs.u[:, None, :, 1]
+        m = M[:, None]
+        err = np.sqrt(m[..., 0] * dx * dx + 2 * m[..., 1] * dx * dy + m[..., 2] * dy * dy)
+    return np.where(obs.seen[:, None] & np.isfinite(err), err, np.inf)
 
 
 def _resolve(cameras, obs, M, terms, inliers, gate):

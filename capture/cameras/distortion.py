@@ -174,3 +174,122 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(theta_d > 1e-12, np.tan(theta) / theta_d, 1.0)
     return xy_d * scale[..., None]
+
+
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row, or a
+    :class:`PlanarLenses`): the same start and stopping test (one test for the whole ``(C, n)``), the Newton
+    step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN.
+
+    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)`` (None: new)."""
+    lens = dist if isinstance(dist, PlanarLenses) else PlanarLenses(np.asarray(dist, dtype=float))
+    x, y, buf = (np.empty(xd.shape), np.empty(xd.shape), np.empty((9,) + xd.shape)) if out is None else out
+    if not lens.distorted:
+        np.copyto(x, xd)
+        np.copyto(y, yd)
+        return x, y
+    r2, start = buf[0], buf[1]
+    np.multiply(xd, xd, out=r2)
+    np.multiply(yd, yd, out=start)
+    r2 += start
+    np.multiply(lens.start2, r2, out=start)
+    start -= lens.k1
+    start *= r2
+    start += 1
+    np.multiply(xd, start, out=x)
+    np.multiply(yd, start, out=y)
+    previous = np.inf
+    with np.errstate(invalid="ignore", over="ignore"):      # non-finite pixels stay NaN, silently
+        for _ in range(_NEWTON_STEPS):
+            step = lens.step(x, y, xd, yd, buf)
+            if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+                break
+            previous = step
+    return x, y
+
+
+class PlanarLenses:
+    """C pinhole lenses, for in-place arithmetic over ``(C, n)`` rows: each coefficient a ``(C, 1)`` column.
+
+    The model is written ``distort(x, y) = (x S + p2 r^2, y S + p1 r^2)`` with ``S = radial + 2 p1 y + 2 p2 x``
+    (the tangential terms factored), whose Jacobian is ``(S + x (x R' + 4 p2), x (y R' + 2 p1) + 2 p2 y;
+    same, S + y (y R' + 4 p1))`` with ``R' = 2 d radial / d r^2``: the function of
+    :func:`_pinhole_newton_step`, a Newton step in 56 array operations instead of 67.
+    """
+
+    def __init__(self, dist: np.ndarray):
+        k1, k2, p1, p2, k3 = (dist[:, k, None].copy() for k in range(5))
+        self.distorted = bool(np.any(dist))
+        self.k1, self.k2, self.k3, self.p1, self.p2 = k1, k2, k3, p1, p2
+        self.start2 = 3 * k1 * k1 - k2
+        self.k3_6, self.k2_4, self.k1_2 = 6 * k3, 4 * k2, 2 * k1
+        self.p1_2, self.p2_2, self.p1_4, self.p2_4 = 2 * p1, 2 * p2, 4 * p1, 4 * p2
+
+    def jacobian(self, x, y, buf=None):
+        """``S, a, b, d, r2`` at ``x, y (C, n)``, written into rows of ``buf (>= 7, C, n)`` (None: new)."""
+        buf = np.empty((7,) + x.shape) if buf is None else buf
+        r2, S, dr, t, a, b, d = buf[:7]
+        np.multiply(x, x, out=r2)
+        np.multiply(y, y, out=t)
+        r2 += t
+        np.multiply(self.k3, r2, out=S)                    # radial
+        S += self.k2
+        S *= r2
+        S += self.k1
+        S *= r2
+        S += 1
+        np.multiply(self.k3_6, r2, out=dr)                 # 2 d radial / d r2
+        dr += self.k2_4
+        dr *= r2
+        dr += self.k1_2
+        np.multiply(self.p1_2, y, out=t)
+        S += t
+        np.multiply(self.p2_2, x, out=t)
+        S += t
+        np.multiply(x, dr, out=a)
+        a += self.p2_4
+        a *= x
+        a += S
+        np.multiply(y, dr, out=d)
+        d += self.p1_4
+        d *= y
+        d += S
+        np.multiply(y, dr, out=b)
+        b += self.p1_2
+        b *= x
+        np.multiply(self.p2_2, y, out=t)
+        b += t
+        return S, a, b, d, r2
+
+    def step(self, x, y, xd, yd, buf) -> float:
+        """One Newton step of ``distort(x, y) = (xd, yd)``: ``x, y`` updated in place, ``buf (9, C, n)`` the
+        scratch rows; returns the largest finite absolute step."""
+        S, a, b, d, r2 = self.jacobian(x, y, buf)
+        ex, ey = buf[7], buf[8]
+        t, det = buf[2], buf[3]                            # dr and t are spent
+        np.multiply(x, S, out=ex)
+        np.subtract(xd, ex, out=ex)
+        np.multiply(self.p2, r2, out=t)
+        ex -= t
+        np.multiply(y, S, out=ey)
+        np.subtract(yd, ey, out=ey)
+        np.multiply(self.p1, r2, out=t)
+        ey -= t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.multiply(a, d, out=det)
+            np.multiply(b, b, out=t)
+            det -= t
+            dx, dy = S, r2
+            np.multiply(d, ex, out=dx)
+            np.multiply(b, ey, out=t)
+            dx -= t
+            dx /= det
+            np.multiply(a, ey, out=dy)
+            np.multiply(b, ex, out=t)
+            dy -= t
+            dy /= det
+        x += dx
+        y += dy
+        step = max(float(dx.max(initial=0.0)), -float(dx.min(initial=0.0)),        # no |.| pass written
+                   float(dy.max(initial=0.0)), -float(dy.min(initial=0.0)))
+        return step if np.isfinite(step) else _max_step(dx, dy)
