@@ -6,7 +6,7 @@ the teaching frame to advance by ``delta = (q_t - q_{t-1}) * fps_motion / clip_f
 ``clip_fps`` None, an annotation file without ``fps``: ``delta = q_t - q_{t-1}``, the teaching rate assumed);
 ``c = jump_px * max(0, |advance - delta| - slack)`` with ``slack = slack_frames + speed_tolerance * delta``.
 Going backwards in time and changing motion are not allowed, so a path stays within one motion. Only rows with
-a finite score take part (the coarse index's candidates for large libraries).
+a finite score take part (a shortlist's proposals, shared by the clip's frames: :func:`clip_candidates`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from base.errors import InputError
 from match.config import DEFAULT, MatchConfig, ViterbiConfig, applied_smoothing
-from match.matcher import AMBIGUITY_WINDOW, choose, readings, rerank, score_frames
+from match.matcher import AMBIGUITY_WINDOW, choose, proposals, rerank, score_frames
 from match.result import Clicks, MatchResult
 from teaching.library import Library
 
@@ -160,7 +160,7 @@ def clip_candidates(library: Library, frames: list[Clicks], clip_fps: float | No
     own = []
     for c in frames:
         try:
-            own.append(index.candidates(readings(c, conf), conf.index.candidates))
+            own.append(proposals(index, c, conf))
         except InputError as exc:
             raise InputError(f"frame {c.frame}{_of(clip)}: {exc.detail}") from None
     out = []
@@ -193,7 +193,8 @@ def match_clip(library: Library, frames: list[Clicks], clip_fps: float | None, c
         clip_fps: the clip's frame rate (the annotation file's ``fps``); None: the teaching motions' own (the
             caller warns).
         conf: as for :func:`match.matcher.match_clicks`.
-        index: a :class:`match.index.CoarseIndex` of ``library``, or None.
+        index: a shortlist of ``library`` (:class:`match.shortlist.Shortlist` or
+            :class:`match.index.CoarseIndex`), or None.
         clip: the clip id recorded in the results.
 
     Returns:

@@ -104,23 +104,33 @@ class FitConfig(StageConfig):
 
 
 class IndexConfig(StageConfig):
-    """The coarse index for large libraries (:mod:`match.index`)."""
+    """Which rows the full fit sees: every row, or a shortlist (:mod:`match.shortlist`: the cascade of cheap exact
+    fits of every row; :mod:`match.index`: the older similarity index of virtual views)."""
 
-    mode: Literal["auto", "on", "off"] = Field("auto", description="auto: use it from min_frames on; on; off: fit "
-                                                                   "every teaching frame")
-    min_frames: int = Field(2000, ge=0, description="auto: libraries with at least this many frames use the index "
-                                                    "(below, every row is fitted: the index is faster from ~400 "
-                                                    "rows but misses the exact choice in 12-22 % of queries, "
-                                                    "docs/matching.md)")
-    candidates: int = Field(32, ge=1, le=100000, description="frames the index proposes per clicked frame and label "
-                                                             "reading")
-    views: int = Field(64, ge=8, le=2000, description="virtual viewing directions of the index, evenly spread over "
+    mode: Literal["auto", "on", "off"] = Field("auto", description="auto: a shortlist from min_frames rows on; on; "
+                                                                   "off: fit every teaching frame")
+    kind: Literal["cascade", "similarity"] = Field("cascade", description="cascade: cheap closed-form fits of every "
+                                                                          "row, the best go to the full fit "
+                                                                          "(recall 100 % measured, "
+                                                                          "docs/matching.md); similarity: the "
+                                                                          "virtual-view index (misses the exact "
+                                                                          "choice in 10-25 % of queries)")
+    min_frames: int = Field(100, ge=0, description="auto: libraries with at least this many frames use the "
+                                                   "shortlist (below, every row is fitted; the cascade is faster "
+                                                   "from ~100 rows, docs/matching.md)")
+    candidates: int = Field(32, ge=1, le=100000, description="cascade: (row, label reading) pairs proposed per "
+                                                             "clicked frame; similarity: rows per reading")
+    prefilter: int = Field(3000, ge=1, description="cascade: above this many rows, an affine fit of every row "
+                                                   "first keeps this many (row, reading) pairs for the robust "
+                                                   "stage")
+    views: int = Field(64, ge=8, le=2000, description="similarity: virtual viewing directions, evenly spread over "
                                                       "the sphere")
-    cache: bool = Field(True, description="keep the index in $XDG_CACHE_HOME/mitori/index (else ~/.cache/mitori/"
-                                          "index), keyed by the set's content; nothing is written beside the set")
+    cache: bool = Field(True, description="similarity: keep the index in $XDG_CACHE_HOME/mitori/index (else "
+                                          "~/.cache/mitori/index), keyed by the set's content; nothing is written "
+                                          "beside the set (the cascade needs no cache)")
 
     def use(self, n_frames: int) -> bool:
-        """Whether a library of ``n_frames`` is searched through the index."""
+        """Whether a library of ``n_frames`` is searched through a shortlist."""
         return self.mode == "on" or (self.mode == "auto" and n_frames >= self.min_frames)
 
 
@@ -234,7 +244,8 @@ class MatchConfig(StageConfig):
                                                                                         "scale) (~ x/÷ 1.08)")
     fit: FitConfig = Field(default_factory=FitConfig, description="the viewpoint fit: camera model, priors, robust "
                                                                   "loss, iterations")
-    index: IndexConfig = Field(default_factory=IndexConfig, description="the coarse index for large libraries")
+    index: IndexConfig = Field(default_factory=IndexConfig, description="the shortlist of rows the full "
+                                                                              "fit sees (cascade or index)")
     viterbi: ViterbiConfig = Field(default_factory=ViterbiConfig, description="smoothing = viterbi: the clip path's "
                                                                               "transition cost")
 

@@ -164,6 +164,13 @@ class CoarseIndex:
         return np.unique(np.concatenate(out))
 
 
+    def propose(self, targets, conf, fit=None) -> list[np.ndarray]:
+        """Per reading, its ``conf.index.candidates`` most similar rows (:meth:`candidates`), from one similarity
+        pass; ``fit`` is unused (the interface of :meth:`match.shortlist.Shortlist.propose`)."""
+        sims = self.similarity([(t.joint_names, t.xy) for t in targets])
+        return [self.candidates((t,), conf.index.candidates, sims[r:r + 1]) for r, t in enumerate(targets)]
+
+
 def _top(score: np.ndarray, n: int) -> np.ndarray:
     """Indices of the ``n`` highest scores, best first, ties broken by index (deterministic)."""
     n = min(n, len(score))

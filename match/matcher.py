@@ -4,8 +4,8 @@ A score per teaching frame from :func:`match.viewpoint.fit_viewpoint`: the paper
 ``rss = sqrt(cost)``, the root of the fit's own objective (with ``swap``: the lower of the clicks as labelled and
 left/right-swapped, the latter plus ``swap_penalty_px``), then (paper) the 3-tap mean
 ``e_w(n) = (e(n-1) + e(n) + e(n+1)) / 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and
-never win. With a coarse index (:mod:`match.index`) only its candidates and their neighbours are fitted, and only
-candidates may win.
+never win. With a shortlist (the cascade of :mod:`match.shortlist`, or the similarity index of :mod:`match.index`)
+only its proposals and their neighbours are fitted, and only proposals may win.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 #: Frames within this many library rows of the choice (same motion) do not count as rivals for ``ambiguity``.
 AMBIGUITY_WINDOW = 3
-NOT_PROPOSED = "not proposed by the coarse index"
+NOT_PROPOSED = "not proposed by the coarse index"      # the cascade's and the index's (figures.py reads it)
 
 
 def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None = None) -> np.ndarray:
@@ -154,8 +154,10 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
         clicks: one broadcast frame's clicked joints, pixels.
         conf: parts, residual, swap, fit and smoothing.
-        index: a :class:`match.index.CoarseIndex` of ``library`` to search through, or None to fit every frame.
-        proposed_rows: with an index, the rows to fit and let win instead of its own candidates (a clip's
+        index: a shortlist of ``library`` (:class:`match.shortlist.Shortlist`, the cascade, or
+            :class:`match.index.CoarseIndex`) whose proposals (and their neighbours) are the only rows fitted, or None
+            to fit every frame.
+        proposed_rows: with an index, the rows to fit and let win instead of its own proposals (a clip's
             frames share their candidates, :func:`match.clip.match_clip`).
 
     Raises:
@@ -170,16 +172,15 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     n = len(library)
     eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
     fits, e_r, reasons_r, pos_r = [], np.full((len(targets), n), np.inf), [], np.full((len(targets), n), -1)
-    sims = None if index is None or proposed_rows is not None else index.similarity(
-        [(t.joint_names, t.xy) for t in targets])
+    if index is not None:
+        proposals = (index.propose(targets, conf, fit_conf) if proposed_rows is None
+                     else [np.asarray(proposed_rows, int)] * len(targets))
     for r, t in enumerate(targets):
         if index is None:
             rows = np.arange(n)
         else:
-            proposed = (index.candidates((t,), conf.index.candidates, sims[r:r + 1]) if proposed_rows is None
-                        else np.asarray(proposed_rows, int))
-            rows = _with_neighbours(library, proposed, conf.smoothing in ("3tap", "auto"))
-            eligible[proposed] = True           # a neighbour's 3-tap mean lacks its own unfitted neighbour
+            rows = _with_neighbours(library, proposals[r], conf.smoothing in ("3tap", "auto"))
+            eligible[proposals[r]] = True       # a neighbour's 3-tap mean lacks its own unfitted neighbour
 
         fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
                             fit_conf)
@@ -198,6 +199,17 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
                        tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))
+
+
+def proposals(index, clicks: Clicks, conf: MatchConfig) -> np.ndarray:
+    """The rows ``index`` proposes for ``clicks`` over every label reading, sorted, unique.
+
+    Raises:
+        InputError: fewer than 3 usable parts.
+    """
+    fit_conf = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
+    rows = index.propose(readings(clicks, conf), conf, fit_conf)
+    return np.unique(np.concatenate(rows)) if rows else np.zeros(0, int)
 
 
 def rerank(library: Library, scores: FrameScores, conf: MatchConfig) -> FrameScores:
@@ -297,7 +309,8 @@ def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         conf: the ``[match]`` table, :data:`match.config.DEFAULT` (ours, when None) or :data:`match.config.PAPER`
             or any other :class:`~match.config.MatchConfig`; ``"viterbi"`` smoothing acts as ``"none"`` on a single
             frame, ``"auto"`` as ``"3tap"``.
-        index: a :class:`match.index.CoarseIndex` of ``library``, or None to fit every frame.
+        index: a shortlist of ``library`` (:class:`match.shortlist.Shortlist` or :class:`match.index.CoarseIndex`),
+            or None to fit every frame.
         clip: the clip id to record in the result.
 
     Returns:

@@ -43,10 +43,15 @@ RESULTS_VERSION = 2
 
 
 def prepare_index(library: Library, conf: MatchConfig, cache: Path | None = None):
-    """The coarse index when ``conf.index`` asks for one on a library this size (cached in the directory
-    ``cache``, see :func:`match.index.load_or_build`), else None."""
+    """The shortlist when ``conf.index`` asks for one on a library this size, else None: the cascade
+    (:class:`match.shortlist.Shortlist`), or with ``kind = "similarity"`` the coarse index (cached in the
+    directory ``cache``, see :func:`match.index.load_or_build`)."""
     if not conf.index.use(len(library)):
         return None
+    if conf.index.kind == "cascade":
+        from match.shortlist import Shortlist
+
+        return Shortlist.build(library)
     return load_or_build(library, conf.index.views, cache)
 
 
@@ -71,11 +76,15 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
         with TeachingSet(teaching) as ts:
             library = ts.library()
     notes = annotations if isinstance(annotations, Annotations) else load_annotations(annotations)
-    index = prepare_index(library, conf, cache_dir() if conf.index.cache else None)
-    if index is not None:
+    index = prepare_index(library, conf, cache_dir() if conf.index.cache and conf.index.kind == "similarity" else None)
+    if index is not None and conf.index.kind == "similarity":
         log.warning("%d teaching frames: the coarse index proposes %d per clicked frame and only those are fitted "
                     "(it can miss the exact search's choice; results record index_used and rows_scored; "
                     "--set match.index.mode=off fits every frame)", len(library), conf.index.candidates)
+    elif index is not None:
+        log.info("%d teaching frames: cheap fits of every row choose %d per clicked frame for the full fit "
+                 "(results record index_used and rows_scored; --set match.index.mode=off fits every row)",
+                 len(library), conf.index.candidates)
     clips: dict[str, list[int]] = {}
     for i, f in enumerate(notes.frames):
         clips.setdefault(f.clip, []).append(i)

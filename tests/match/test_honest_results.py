@@ -88,7 +88,7 @@ def test_read_only_match_writes_nothing_beside_the_set_and_a_limb_only_motion_ma
     out = tmp_path / "out" / "r.json"
     (data / "set.h5").chmod(0o444)
     assert main(["match", str(data / "set.h5"), str(data / "clicks.json"), "-o", str(out),
-                 "--set", "match.index.mode=on"]) == 0
+                 "--set", "match.index.mode=on", "--set", "match.index.kind=similarity"]) == 0
     assert {p.name: p.stat().st_mtime_ns for p in data.iterdir()} == before
     assert len(list((tmp_path / "xdg" / "mitori" / "index").glob("*.npz"))) == 1
     import json

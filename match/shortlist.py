@@ -1,0 +1,237 @@
+"""The cascade's first stages: a cheap, exact, vectorised camera fit of every teaching row, whose best rows (and
+their neighbours) are the only ones the full fit (:func:`match.viewpoint.fit_viewpoint`) then fits.
+
+Two closed-form stages, both over all rows at once (numpy, no per-row Python):
+
+1. **affine** (only when the library has more than ``[match.index] prefilter`` rows): the least-squares affine
+   camera ``u = M X + t`` (8 DOF) of the clicked joints, solved in closed form from each row's 3 x 3 moment
+   matrix; its residual is a lower bound of any weak-perspective fit's, so it only discards rows that no camera
+   could fit well. Its ``prefilter`` best rows (per label reading) go on.
+2. **robust weak perspective**: iteratively reweighted (the fit's own robust loss, ``[match.fit] loss``) scaled
+   orthographic fits: per reweighting, the weighted moments, then the rotation's two rows by majorise-minimise
+   steps ``R2 <- polar(R2 (I - G / L) + B^T / (s L))`` (``G`` the weighted moment matrix of the centred joints, ``B``
+   their moments with the centred clicks, ``L >= lambda_max(G)``, ``polar`` the nearest orthonormal rows, in closed
+   form) and the optimal scale ``s = tr(R2 B) / tr(R2 G R2^T)``. For a perspective fit (``camera`` resolved to
+   perspective) each reweighting first moves the clicks to the weak-perspective plane by the current depth ratios
+   ``D = 1 + s (r3 . X) / f`` (POSIT, DeMenthon & Davis 1995), with ``f`` the focal prior. Its score is
+   ``sqrt(sum rho(r))``, px, as the full fit's ``rss`` without the prior.
+
+Per clicked frame the ``[match.index] candidates`` best (row, reading) pairs by the 3-tap mean of these scores
+(swapped readings plus ``swap_penalty_px``) are proposed. The recall of the proposal (the exact search's choice is
+among it) is measured by ``benchmarks/match_accuracy.py`` (docs/matching.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from base.errors import InputError
+from base.joints import LIMB_JOINTS
+from base.losses import irls_weights, rho
+from teaching.library import Library
+
+#: Reweightings and rotation steps per reweighting of the robust stage (measured: docs/matching.md).
+REWEIGHTINGS = 3
+ROTATION_STEPS = 4
+_CHUNK = 1 << 13                # rows per vectorised block: keeps the (3, K, rows) temporaries in cache (~2 MB)
+
+
+def _polar(m):
+    """Rows ``m = (a1, a2, a3, b1, b2, b3)`` of ``(..., 2, 3)`` matrices, each entry an array -> the nearest matrices
+    with orthonormal rows, ``(M M^T)^(-1/2) M``, in closed form (``sqrt(A) = (A + sqrt(det A) I) / sqrt(tr A + 2
+    sqrt(det A))`` for a 2 x 2 ``A``)."""
+    a1, a2, a3, b1, b2, b3 = m
+    p, q, r = a1 * a1 + a2 * a2 + a3 * a3, a1 * b1 + a2 * b2 + a3 * b3, b1 * b1 + b2 * b2 + b3 * b3
+    sd = np.sqrt(np.maximum(p * r - q * q, 0.0))
+    st = np.sqrt(np.maximum(p + r + 2 * sd, 1e-300))
+    x, y, z = (p + sd) / st, q / st, (r + sd) / st                   # sqrt(A) = [[x, y], [y, z]]
+    det = x * z - y * y
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    ix, iy, iz = z / det, -y / det, x / det
+    return (ix * a1 + iy * b1, ix * a2 + iy * b2, ix * a3 + iy * b3,
+            iy * a1 + iz * b1, iy * a2 + iz * b2, iy * a3 + iz * b3)
+
+
+def _sym_inverse(g):
+    """The 6 entries ``(xx, yy, zz, xy, xz, yz)`` of symmetric 3 x 3 matrices -> those of their inverses."""
+    xx, yy, zz, xy, xz, yz = g
+    c_xx, c_yy, c_zz = yy * zz - yz * yz, xx * zz - xz * xz, xx * yy - xy * xy
+    c_xy, c_xz, c_yz = xz * yz - xy * zz, xy * yz - xz * yy, xy * xz - xx * yz
+    det = xx * c_xx + xy * c_xy + xz * c_xz
+    det = np.where(np.abs(det) > 1e-300, det, np.nan)
+    return tuple(c / det for c in (c_xx, c_yy, c_zz, c_xy, c_xz, c_yz))
+
+
+def _sym_apply(g, v):
+    """Symmetric ``g`` (6 entries) times 3-vectors ``v`` (3 arrays)."""
+    xx, yy, zz, xy, xz, yz = g
+    return (xx * v[0] + xy * v[1] + xz * v[2], xy * v[0] + yy * v[1] + yz * v[2], xz * v[0] + yz * v[1] + zz * v[2])
+
+
+def _moments(P, u, w):
+    """Weighted centred moments of joints ``P (3, K, N)`` and clicks ``u (2, K, N)`` (or ``(2, K, 1)``) with
+    weights ``w (K, N)`` (None: 1) -> ``(Pc, uc, G (6 entries, each (N,)), B (B[i][c], each (N,)))``."""
+    if w is None:
+        Pc, uc, wP = P - P.mean(1, keepdims=True), u - u.mean(1, keepdims=True), None
+    else:
+        sw = w.sum(0)
+        Pc = P - (P * w).sum(1, keepdims=True) / sw
+        uc = u - (u * w).sum(1, keepdims=True) / sw
+    wP = Pc if w is None else Pc * w
+    X, Y, Z = Pc
+    g = ((wP[0] * X).sum(0), (wP[1] * Y).sum(0), (wP[2] * Z).sum(0), (wP[0] * Y).sum(0), (wP[0] * Z).sum(0),
+         (wP[1] * Z).sum(0))
+    if uc.shape[-1] == 1:                                          # shared clicks: vector-matrix products
+        b = [[uc[c, :, 0] @ wP[i] for c in range(2)] for i in range(3)]
+    else:
+        b = [[(wP[i] * uc[c]).sum(0) for c in range(2)] for i in range(3)]
+    return Pc, uc, g, b
+
+
+def _affine_rows(g, b):
+    """The affine camera's rows ``M = B^T G^-1`` as 6 entries (row u then row v)."""
+    gi = _sym_inverse(g)
+    mu = _sym_apply(gi, (b[0][0], b[1][0], b[2][0]))
+    mv = _sym_apply(gi, (b[0][1], b[1][1], b[2][1]))
+    return mu + mv
+
+
+def affine_scores(P: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """``P (3, K, N)`` model joints (``targets.joint_names`` order), ``xy (K, 2)`` clicks -> ``(N,)`` root of the
+    least-squares affine fit's residual sum of squares, px (inf for degenerate rows).
+
+    (One robust reweighting of it changed no worst-case rank in the benchmark, at 2.5x the cost.)"""
+    with np.errstate(all="ignore"):
+        _, uc, g, b = _moments(P, xy.T[:, :, None], None)
+        m = _affine_rows(g, b)
+        rss = (uc ** 2).sum() - sum(m[i] * b[i][0] + m[3 + i] * b[i][1] for i in range(3))
+    return np.where(np.isfinite(rss), np.sqrt(np.maximum(rss, 0.0)), np.inf)
+
+
+def robust_scores(P: np.ndarray, xy: np.ndarray, loss: str, loss_scale_px: float,
+                  focal_px: float | None = None, principal_px: np.ndarray | None = None) -> np.ndarray:
+    """``P (3, K, N)`` model joints, ``xy (K, 2)`` clicks -> ``(N,)`` ``sqrt(sum rho(r))`` of a reweighted scaled
+    orthographic fit (perspective-corrected when ``focal_px`` is given), px; inf for degenerate rows."""
+    with np.errstate(all="ignore"):
+        out = _robust_block(P, xy, loss, loss_scale_px, focal_px, principal_px)
+    return np.where(np.isfinite(out), out, np.inf)
+
+
+def _robust_block(P, xy, loss, scale, focal, principal):
+    clicks = xy.T[:, :, None]                                      # (2, K, 1)
+    u, w = clicks, None
+    for it in range(REWEIGHTINGS + 1):
+        Pc, uc, g, b = _moments(P, u, w)
+        if it == 0:
+            m = _polar(_affine_rows(g, b))
+        lip = g[0] + g[1] + g[2]                                  # trace >= the largest eigenvalue
+        for _ in range(ROTATION_STEPS if it else 1):
+            s = _scale(m, g, b)
+            mg = _sym_apply(g, m[:3]) + _sym_apply(g, m[3:])
+            m = _polar(tuple(m[i] - mg[i] / lip + b[i % 3][i // 3] / (s * lip) for i in range(6)))
+        s = _scale(m, g, b)
+        r = [uc[c] - s * (m[3 * c] * Pc[0] + m[3 * c + 1] * Pc[1] + m[3 * c + 2] * Pc[2]) for c in range(2)]
+        if focal is not None:
+            n3 = (m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3])
+            depth = np.maximum(1.0 + s * (n3[0] * Pc[0] + n3[1] * Pc[1] + n3[2] * Pc[2]) / focal, 1e-3)
+            r = [rc / depth for rc in r]                                  # image-plane residuals
+            u = principal[:, None, None] + (clicks - principal[:, None, None]) * depth    # to the weak plane
+        w = irls_weights(np.sqrt((r[0] ** 2 + r[1] ** 2) / 2), loss, scale)
+        if focal is not None:
+            w = w / depth ** 2
+    return np.sqrt((rho(r[0], loss, scale) + rho(r[1], loss, scale)).sum(0))
+
+
+def _scale(m, g, b):
+    """Optimal scale ``tr(R2 B) / tr(R2 G R2^T)`` for rows ``m``."""
+    num = sum(m[i] * b[i][0] + m[3 + i] * b[i][1] for i in range(3))
+    gu, gv = _sym_apply(g, m[:3]), _sym_apply(g, m[3:])
+    den = sum(m[i] * gu[i] + m[3 + i] * gv[i] for i in range(3))
+    return num / den
+
+
+@dataclass(frozen=True, eq=False)
+class Shortlist:
+    """The limb joints of every teaching row, for the cascade's cheap stages (no cache: building is a copy).
+
+    Attributes:
+        joint_names: ``(K,)`` the limb joints the set has (library order of :data:`LIMB_JOINTS`).
+        xyz: ``(3, K, N)`` float64 metres, coordinate- and joint-major (NaN rows are never proposed).
+        motion_index: ``(N,)`` each row's motion (3-tap means stay within a motion).
+        valid: ``(N,)`` rows whose joints are all finite.
+    """
+
+    joint_names: tuple[str, ...]
+    xyz: np.ndarray
+    motion_index: np.ndarray
+    valid: np.ndarray
+
+    @classmethod
+    def build(cls, library: Library) -> "Shortlist":
+        joints = tuple(j for j in LIMB_JOINTS if j in library.joint_names)
+        if len(joints) < 3:
+            raise InputError(f"teaching set has only {list(joints)} of the limb joints; the cascade needs 3")
+        xyz = library.xyz[:, [library.joint_names.index(j) for j in joints]].astype(float)
+        valid = np.isfinite(xyz).all(axis=(1, 2))
+        xyz = np.ascontiguousarray(np.where(valid[:, None, None], xyz, 0.0).transpose(2, 1, 0))
+        return cls(joints, xyz, np.asarray(library.motion_index), valid)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.valid)
+
+    @property
+    def nbytes(self) -> int:
+        return self.xyz.nbytes
+
+    def scores(self, targets, fit, rows: np.ndarray | None = None, stage: str = "robust") -> np.ndarray:
+        """``(R, len(rows))`` one stage's score of each row for each reading (``match.residuals.Targets``), px.
+
+        Args:
+            fit: the resolved ``[match.fit]`` table (its loss, and for perspective its focal prior).
+            stage: ``"affine"`` or ``"robust"``.
+        """
+        every = rows is None
+        rows = np.arange(self.n_frames) if every else np.asarray(rows)
+        out = np.empty((len(targets), len(rows)))
+        for r, t in enumerate(targets):
+            cols = np.array([self.joint_names.index(j) for j in t.joint_names])
+            principal = t.xy.mean(0) if t.image_wh is None else (t.image_wh - 1.0) / 2.0
+            focal = fit.focal_prior_px if fit.camera == "perspective" else None
+            for a in range(0, len(rows), _CHUNK):
+                X = (self.xyz[:, cols, a:a + _CHUNK] if every                         # (3, K, chunk)
+                     else np.take(self.xyz, rows[a:a + _CHUNK], axis=2)[:, cols])
+                out[r, a:a + _CHUNK] = (affine_scores(X, t.xy) if stage == "affine"
+                                        else robust_scores(X, t.xy, fit.loss, fit.loss_scale_px, focal, principal))
+        return np.where(self.valid[rows], out, np.inf)
+
+    def propose(self, targets, conf, fit) -> list[np.ndarray]:
+        """Per reading (``targets``: ``match.residuals.Targets``), the rows of the ``conf.index.candidates`` best
+        (row, reading) pairs by the 3-tap mean of the robust stage's scores (swapped readings plus
+        ``conf.swap_penalty_px``), sorted; above ``conf.index.prefilter`` rows only the pairs the affine stage keeps
+        are scored robustly. ``fit``: the ``[match.fit]`` table resolved for these clicks."""
+        penalty = np.array([conf.swap_penalty_px if r == 1 else 0.0 for r in range(len(targets))])[:, None]
+        n, keep = self.n_frames, conf.index.prefilter
+        if n * len(targets) > keep:
+            coarse = (self.scores(targets, fit, stage="affine") + penalty).ravel()
+            pairs = np.argpartition(coarse, keep - 1)[:keep]
+            rows = [np.sort(pairs[pairs // n == r] % n) for r in range(len(targets))]
+        else:
+            rows = [np.arange(n)] * len(targets)
+        e = np.full((len(targets), n), np.inf)
+        for r, t in enumerate(targets):
+            if len(rows[r]):
+                e[r, rows[r]] = self.scores((t,), fit, rows[r])[0] + penalty[r, 0]
+        flat = np.stack([_three_tap(x, self.motion_index) for x in e]).ravel()
+        k = min(conf.index.candidates, int(np.isfinite(flat).sum()))
+        best = np.argpartition(flat, k - 1)[:k] if k else np.zeros(0, int)
+        return [np.sort(best[best // n == r] % n) for r in range(len(targets))]
+
+
+def _three_tap(e: np.ndarray, motion_index: np.ndarray) -> np.ndarray:
+    """The mean of the finite scores among rows n-1, n, n+1 of the same motion; inf where ``e`` is."""
+    from match.matcher import smooth_scores
+
+    return smooth_scores(e, motion_index, "3tap")
