@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tracemalloc
 import zlib
 from pathlib import Path
 
@@ -35,12 +34,13 @@ import numpy as np
 from base.errors import InputError
 from base.joints import LIMB_JOINTS, mirror_name, parts_for
 from base.poses import rotation_angle_deg
-from match.config import DEFAULT, PAPER
+from match.config import DEFAULT, PAPER, applied_smoothing
 from match.index import CoarseIndex
-from match.matcher import match_clicks, readings, score_frames
+from match.matcher import frame_score, match_clicks, readings, score_frames, smooth_scores
 from match.residuals import build_targets
 from match.result import Clicks
-from match.viewpoint import closed_form_start, project_centred
+from match.shortlist import Shortlist
+from match.viewpoint import closed_form_start, fit_viewpoint, project_centred, resolve_camera
 from mitori.synthetic import body_proportions, broadcast_camera
 from mitori.synthetic.broadcast import QUERY_SEGMENTS, performances
 from mitori.synthetic.posing import REFERENCE_BODY
@@ -53,6 +53,8 @@ MODES = {
     "default, weak camera": DEFAULT.model_copy(update={"fit.camera": "weak"}),
     "default, index off": DEFAULT.model_copy(update={"index.mode": "off"}),
 }
+#: First-stage sizes whose recall is tabulated: the exact search's best (row, reading) among the K best pairs.
+RECALL_K = (4, 8, 16, 24, 32, 48, 64, 128)
 CAMERA_OK_DEG = 5.0
 DISTANCES = {"far": ((30.0, 100.0), (300.0, 600.0)), "near": ((3.0, 10.0), (500.0, 950.0))}
 SCALE_RANGE = (0.88, 1.12)
@@ -217,13 +219,18 @@ def limb_cols(library):
     return [library.joint_names.index(j) for j in LIMB_JOINTS]
 
 
-def evaluate(library, queries, conf, index):
+def shortlist_for(conf, indexes: dict):
+    """The shortlist ``conf`` uses on this library (``indexes``: kind -> built shortlist), or None."""
+    return indexes[conf.index.kind] if conf.index.use(len(indexes["cascade"].valid)) else None
+
+
+def evaluate(library, queries, conf, indexes):
     cols, rows = limb_cols(library), []
     t0 = time.process_time()
     for m, body, k, clicks, rotation, *_ in queries:
         truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
         try:
-            r = match_clicks(library, clicks, conf, index if conf.index.use(len(library)) else None)
+            r = match_clicks(library, clicks, conf, shortlist_for(conf, indexes))
         except InputError:
             rows.append((False, False, False, np.nan, False, np.nan))
             continue
@@ -238,17 +245,39 @@ def evaluate(library, queries, conf, index):
             "camera": h[:, 4].mean(), "turn": np.nanmedian(h[:, 5]), "ms": ms}
 
 
-def oracle_and_recall(library, queries, index):
-    """Oracle PA-MPJPE (mm, limb joints) and the index's recall: the exact search's choice among its candidates."""
-    cols, errs, recall = limb_cols(library), [], []
+def cascade_rank(shortlist: Shortlist, clicks: Clicks, best: int, reading: int, conf=DEFAULT) -> int:
+    """How many (row, reading) pairs the cascade ranks before the exact search's best pair (0: first); the
+    cascade proposes it when this is below ``conf.index.candidates``."""
+    ranked = shortlist.ranked(readings(clicks, conf), conf, resolve_camera(conf.fit, clicks.xy, clicks.image_wh,
+                                                                            clicks.focal_px))
+    return int((ranked.ravel() < ranked[reading, best]).sum()) if np.isfinite(ranked[reading, best]) else 10 ** 9
+
+
+def oracle_and_recall(library, queries, indexes):
+    """Oracle PA-MPJPE (mm, limb joints); the similarity index's recall (the exact search's choice among its
+    candidates); and per query the cascade's rank of the exact search's best pair (:func:`cascade_rank`)."""
+    cols, errs, recall, ranks = limb_cols(library), [], [], []
     for m, body, k, clicks, rotation, *_ in queries:
         truth = body.xyz[k, [body.joint_names.index(j) for j in LIMB_JOINTS]]
         errs.append(np.nanmin(batched_pa_mpjpe(library.xyz[:, cols], truth)))
         exact = score_frames(library, clicks, DEFAULT, None)
         best = int(np.argmin(exact.ranked))
-        cand = index.candidates(readings(clicks, DEFAULT), DEFAULT.index.candidates)
+        cand = indexes["similarity"].candidates(readings(clicks, DEFAULT), DEFAULT.index.candidates)
         recall.append(best in cand)
-    return 1000 * float(np.mean(errs)), float(np.mean(recall))
+        ranks.append(cascade_rank(indexes["cascade"], clicks, best, int(exact.reading[best])))
+    return 1000 * float(np.mean(errs)), float(np.mean(recall)), ranks
+
+
+def recall_line(label: str, ranks) -> str:
+    ranks = np.asarray(ranks)
+    cells = " | ".join(f"{100 * np.mean(ranks < k):.1f} %" for k in RECALL_K)
+    return f"| {label} | {len(ranks)} | {cells} | {ranks.max()} |"
+
+
+def recall_header() -> list[str]:
+    return ["", "| cascade first stages: the exact search's best (row, reading) among the K best pairs | queries | "
+            + " | ".join(f"K = {k}" for k in RECALL_K) + " | worst rank |",
+            "|---|---|" + "---|" * len(RECALL_K) + "---|"]
 
 
 MESSY = {"max_missing": 2, "swap_rate": 0.05}
@@ -256,25 +285,31 @@ MESSY = {"max_missing": 2, "swap_rate": 0.05}
 
 def accuracy_table(n_queries: int) -> list[str]:
     lines = ["| scene | camera | mode | right motion | ±1 frame | ±1 (pose) | ideal ±1 (pose) | PA-MPJPE mm "
-             "| oracle mm | camera ≤ 5° | median camera error ° | index recall | ms/query |",
+             "| oracle mm | camera ≤ 5° | median camera error ° | cascade recall (similarity index's) | ms/query |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    recall_lines, every = recall_header(), []
     for scene_name in ("synthetic", "mocap"):
         for distance, messy in (("far", None), ("near", None), ("far", MESSY)):
             library, queries = draw_queries(scene_name, distance, n_queries, messy)
-            index = CoarseIndex.build(library)
-            oracle, recall = oracle_and_recall(library, queries, index)
+            indexes = {"cascade": Shortlist.build(library), "similarity": CoarseIndex.build(library)}
+            oracle, recall, ranks = oracle_and_recall(library, queries, indexes)
+            cascade = np.mean(np.array(ranks) < DEFAULT.index.candidates)
             ideal = np.mean([ideal_hit(q) for q in queries], axis=0)
             modes = MODES if messy is None else {"default": DEFAULT}
             label = distance + (", 0-2 missing, 5 % swapped" if messy else "")
+            recall_lines.append(recall_line(f"{scene_name} ({len(library)} rows), {label}", ranks))
+            every += ranks
             for name, conf in modes.items():
-                r = evaluate(library, queries, conf, index)
-                used = f"{100 * recall:.1f} %" if conf.index.use(len(library)) else "(off)"
+                r = evaluate(library, queries, conf, indexes)
+                used = f"{100 * cascade:.1f} % ({100 * recall:.1f} %)" if conf.index.use(len(library)) else "(off)"
                 lines.append(f"| {scene_name} ({len(library)} rows) | {label} | {name} | {100 * r['right']:.1f} % "
                              f"| {100 * r['strict']:.1f} % | {100 * r['pose']:.1f} % "
                              f"| {100 * ideal[0]:.0f} ({100 * ideal[1]:.0f}) % | {r['pa']:.1f} | {oracle:.1f} "
                              f"| {100 * r['camera']:.1f} % | {r['turn']:.1f} | {used} | {r['ms']:.0f} |")
                 print(lines[-1], flush=True)
-    return lines
+    recall_lines.append(recall_line("all of the above", every))
+    print("\n".join(recall_lines), flush=True)
+    return lines + recall_lines
 
 
 def ceiling_table(n_queries: int) -> list[str]:
@@ -312,7 +347,7 @@ def clip_table(n_clips: int) -> list[str]:
 
     for scene_name in ("synthetic", "mocap"):
         library, motions, perform, frames = scene(scene_name)
-        index = CoarseIndex.build(library)
+        indexes = {"cascade": Shortlist.build(library), "similarity": CoarseIndex.build(library)}
         for distance in DISTANCES:
             for name, conf, clip in modes:
                 rng = np.random.default_rng(zlib.crc32(f"clips:{scene_name}:{distance}".encode()))
@@ -327,8 +362,7 @@ def clip_table(n_clips: int) -> list[str]:
                     camera = draw_camera(rng, hips(body, start), distance)
                     qs = [clicks_of(rng, body, start + step * i, camera, swap_rate=0.0)[0] for i in range(6)]
                     try:
-                        res = match_clip(library, qs, body.fps, conf, index if conf.index.use(len(library)) else None,
-                                         clip)
+                        res = match_clip(library, qs, body.fps, conf, shortlist_for(conf, indexes), clip)
                     except InputError:
                         res = [None] * 6
                     for q, r in zip(qs, res):
@@ -415,62 +449,65 @@ def _timed(library, clicks, conf, index):
     return found, 1000 * (time.process_time() - t0) / len(clicks)
 
 
+def exact_search(library: Library, clicks: Clicks, conf=DEFAULT, block: int = 5000) -> tuple[int, int, float]:
+    """The exact search (every row fitted, as :func:`match.matcher.score_frames` without a shortlist), in blocks
+    of rows to bound memory: ``(best row, its reading, CPU ms)``."""
+    t0 = time.process_time()
+    conf = applied_smoothing(conf)
+    targets = readings(clicks, conf)
+    fit = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
+    e = np.full((len(targets), len(library)), np.inf)
+    for r, t in enumerate(targets):
+        cols = [library.joint_names.index(j) for j in t.joint_names]
+        for a in range(0, len(library), block):
+            done = fit_viewpoint(library.xyz[a:a + block][:, cols], t, fit)
+            e[r, a:a + block] = frame_score(done, conf.score) + (conf.swap_penalty_px if r == 1 else 0.0)
+    reading = np.argmin(e, axis=0)
+    ranked = smooth_scores(e[reading, np.arange(len(library))], library.motion_index, conf.smoothing)
+    best = int(np.argmin(ranked))
+    return best, int(reading[best]), 1000 * (time.process_time() - t0)
+
+
+def cached_exact(name: str, library: Library, clicks: list[Clicks]) -> list[tuple[int, int, float]]:
+    """:func:`exact_search` of each query, cached under :data:`CACHE` by ``name`` (30 s a query at 100 000 rows)."""
+    import pickle
+
+    path = CACHE / f"exact_{name}_{len(clicks)}q.pkl"
+    if path.is_file():
+        return pickle.loads(path.read_bytes())
+    out = [exact_search(library, c) for c in clicks]
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(pickle.dumps(out))
+    return out
+
+
 def crossover_lines(n_queries: int) -> list[str]:
-    lines = ["", "| library rows | every row (index off) ms | index ms | off / index | index finds the exact "
-             "choice |", "|---|---|---|---|---|"]
+    """Where a shortlist pays: every row vs the cascade vs the similarity index on subsets of the mocap library."""
+    lines = ["", "| library rows | every row (index off) ms | cascade ms | off / cascade | cascade finds the exact "
+             "choice | similarity index ms | it finds the exact choice |", "|---|---|---|---|---|---|---|"]
     library, queries = draw_queries("mocap", "far", n_queries)
     off, on = DEFAULT.model_copy(update={"index.mode": "off"}), DEFAULT.model_copy(update={"index.mode": "on"})
-    for n in (100, 200, 400, 800, 2324):
+    similar = on.model_copy(update={"index.kind": "similarity"})
+    for n in (50, 100, 200, 400, 800, 2324):
         rows = np.unique(np.linspace(0, len(library) - 1, n).astype(int))
         sub = Library(library.xyz[rows], library.joint_names, library.motion_names, library.motion_index[rows],
                       library.frame_index[rows], library.fps)
-        index = CoarseIndex.build(sub)
         clicks = [q[3] for q in queries]
         exact, t_off = _timed(sub, clicks, off, None)
-        via, t_on = _timed(sub, clicks, on, index)
+        via, t_on = _timed(sub, clicks, on, Shortlist.build(sub))
+        old, t_old = _timed(sub, clicks, similar, CoarseIndex.build(sub))
         same = np.mean([a.library_index == b.library_index for a, b in zip(exact, via)])
-        lines.append(f"| {len(sub)} | {t_off:.0f} | {t_on:.0f} | {t_off / t_on:.1f}x | {100 * same:.0f} % |")
+        same_old = np.mean([a.library_index == b.library_index for a, b in zip(exact, old)])
+        lines.append(f"| {len(sub)} | {t_off:.0f} | {t_on:.0f} | {t_off / t_on:.1f}x | {100 * same:.0f} % "
+                     f"| {t_old:.0f} | {100 * same_old:.0f} % |")
         print(lines[-1], flush=True)
     return lines
 
 
-def speed_table(n_queries: int, big: int) -> list[str]:
-    lines = ["", "| library | method | ms/query | vs scipy loop | index build s | index MB | right answer |",
-             "|---|---|---|---|---|---|---|"]
-    rng = np.random.default_rng(3)
-    for n_frames in (1000, big):
-        library = big_library(n_frames)
-        t0 = time.process_time()
-        tracemalloc.start()
-        index = CoarseIndex.build(library) if DEFAULT.index.use(n_frames) else None
-        peak = tracemalloc.get_traced_memory()[1] / 1e6
-        tracemalloc.stop()
-        build_s = time.process_time() - t0
-        ks = rng.integers(0, n_frames, n_queries)
-        motion = _as_motion(library)
-        clicks = [clicks_of(rng, motion, int(k), draw_camera(rng, hips(motion, int(k)), "far"), swap_rate=0)[0]
-                  for k in ks]
-        match_clicks(library, clicks[0], DEFAULT, index)              # warm-up
-        found, ours = _timed(library, clicks, DEFAULT, index)
-        # every pose recurs in turned copies: the queried pose counts when found (PA-MPJPE < 10 mm)
-        hit = np.mean([batched_pa_mpjpe(library.xyz[[f.library_index]], library.xyz[k])[0] < 0.010
-                       for f, k in zip(found, ks)])
-        mb = f"{index.nbytes / 1e6:.0f} (peak build {peak:.0f})" if index is not None else "-"
-        lines.append(f"| {n_frames} | default ({'index' if index is not None else 'every row'}) | {ours:.1f} | "
-                     f"| {build_s:.1f} | {mb} | {100 * hit:.0f} % |")
-        print(lines[-1], flush=True)
-        if n_frames == 1000:
-            t0 = time.process_time()
-            for c in clicks[:2]:
-                scipy_loop(library, c)
-            base = 1000 * (time.process_time() - t0) / 2
-            lines.append(f"| 1000 | scipy least_squares loop (1 reading, 1 start) | {base:.0f} | {base / ours:.0f}x "
-                         "slower | | | |")
-            print(lines[-1], flush=True)
+def bodies_queries(n_queries: int):
+    """The many-bodies library (:func:`bodies_library`) and queries: an excerpt performed by yet another body,
+    seen by a far camera."""
     library, excerpts = bodies_library()
-    t0 = time.process_time()
-    index = CoarseIndex.build(library)
-    build_s = time.process_time() - t0
     qrng = np.random.default_rng(5)
     queries = []
     for _ in range(n_queries):
@@ -478,32 +515,84 @@ def speed_table(n_queries: int, big: int) -> list[str]:
         body = Motion3D(retarget(e.xyz, e.joint_names, other_scales(qrng)), e.joint_names, e.fps, e.name)
         k = int(qrng.integers(1, e.n_frames - 1))
         queries.append((body, k, clicks_of(qrng, body, k, draw_camera(qrng, hips(body, k), "far"))[0]))
-    match_clicks(library, queries[0][2], DEFAULT, index)
-    found, ours = _timed(library, [q[2] for q in queries], DEFAULT, index)
-    right = np.mean([r.motion.rsplit("_b", 1)[0] == b.name and abs(r.teaching_frame - k) <= 1
-                     for r, (b, k, _) in zip(found, queries)])
-    exact = [int(np.argmin(score_frames(library, q[2], DEFAULT.model_copy(update={"smoothing": "3tap"})).ranked))
-             for q in queries[:3]]
-    recall = np.mean([e in index.candidates(readings(q[2], DEFAULT), DEFAULT.index.candidates)
-                      for e, q in zip(exact, queries)])
-    lines.append(f"| {len(library)} ({len(excerpts)} mocap motions x 100 bodies) | default (index) | {ours:.1f} | "
-                 f"| {build_s:.1f} | {index.nbytes / 1e6:.0f} | {100 * right:.0f} % right motion and ±1 frame; "
-                 f"exact choice among the candidates {100 * recall:.0f} % (of {len(exact)}) |")
-    print(lines[-1], flush=True)
-    return lines
+    return library, excerpts, queries
+
+
+def speed_table(n_queries: int, sizes: tuple[int, ...], n_exact_big: int) -> list[str]:
+    """ms/query of the exact search (every row) vs the default cascade vs the similarity index, and how often each
+    shortlist holds the exact search's choice; libraries of turned copies of the synthetic motions, and the
+    many-bodies library. On the turned copies above 10 000 rows the exact search runs on ``n_exact_big`` queries;
+    results cached."""
+    lines = ["", "| library | every row ms (queries) | cascade ms | every row / cascade | cascade finds the exact "
+             "choice | right answer: every row / cascade | similarity index ms (build s) | it finds the exact "
+             "choice | cascade arrays MB |", "|---|---|---|---|---|---|---|---|---|"]
+    rng = np.random.default_rng(3)
+    cases = []
+    for n_frames in sizes:
+        library = big_library(n_frames)
+        motion = _as_motion(library)
+        ks = rng.integers(0, n_frames, n_queries)
+        clicks = [clicks_of(rng, motion, int(k), draw_camera(rng, hips(motion, int(k)), "far"), swap_rate=0)[0]
+                  for k in ks]
+        # every pose recurs in turned copies: the queried pose counts when found (PA-MPJPE < 10 mm)
+        right = lambda rows, ks=ks, lib=library: np.mean([batched_pa_mpjpe(lib.xyz[[r]], lib.xyz[k])[0] < 0.010  # noqa: E731
+                                                          for r, k in zip(rows, ks)])
+        cases.append((f"{n_frames}", library, clicks, right))
+    library, excerpts, queries = bodies_queries(n_queries)
+    ks = [(b, k) for b, k, _ in queries]
+    right = lambda rows, ks=ks, lib=library: np.mean([  # noqa: E731
+        lib.motion_names[lib.motion_index[r]].rsplit("_b", 1)[0] == b.name and abs(lib.frame_index[r] - k) <= 1
+        for r, (b, k) in zip(rows, ks)])
+    cases.append((f"{len(library)} ({len(excerpts)} mocap motions x 100 bodies)", library, [q[2] for q in queries],
+                  right))
+    recall_lines = recall_header()
+    for name, library, clicks, right in cases:
+        n_exact = n_queries if len(library) <= 10_000 or "bodies" in name else n_exact_big
+        exact = cached_exact(name.split()[0] + ("b" if "bodies" in name else ""), library, clicks[:n_exact])
+        shortlist = Shortlist.build(library)
+        match_clicks(library, clicks[0], DEFAULT, shortlist)                  # warm-up
+        found, ours = _timed(library, clicks, DEFAULT, shortlist)
+        ranks = [cascade_rank(shortlist, c, b, r) for c, (b, r, _) in zip(clicks, exact)]
+        t_every = np.mean([ms for *_, ms in exact])
+        t0 = time.process_time()
+        index = CoarseIndex.build(library)
+        build_s = time.process_time() - t0
+        similar = DEFAULT.model_copy(update={"index.kind": "similarity", "index.mode": "on"})
+        old, t_old = _timed(library, clicks, similar, index)
+        old_hit = np.mean([o.library_index == b for o, (b, *_) in zip(old, exact)])
+        hit = np.mean(np.array(ranks) < DEFAULT.index.candidates)
+        lines.append(f"| {name} | {t_every:.0f} ({len(exact)}) | {ours:.1f} | {t_every / ours:.0f}x "
+                     f"| {100 * hit:.0f} % ({len(exact)}) | {100 * right([b for b, *_ in exact]):.0f} % / "
+                     f"{100 * right([f.library_index for f in found]):.0f} % | {t_old:.0f} ({build_s:.1f}) "
+                     f"| {100 * old_hit:.0f} % | {shortlist.nbytes / 1e6:.0f} |")
+        print(lines[-1], flush=True)
+        recall_lines.append(recall_line(name, ranks))
+        if name == "1000":
+            t0 = time.process_time()
+            for c in clicks[:2]:
+                scipy_loop(library, c)
+            base = 1000 * (time.process_time() - t0) / 2
+            lines.append(f"| 1000: scipy least_squares loop (1 reading, 1 start) | {base:.0f} | | {base / ours:.0f}x "
+                         "| | | | | |")
+            print(lines[-1], flush=True)
+    print("\n".join(recall_lines), flush=True)
+    return lines + recall_lines
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer queries and a 20 000-frame big library")
-    parser.add_argument("--queries", type=int, help="queries per table row (default 60, quick 20)")
+    parser.add_argument("--quick", action="store_true", help="fewer queries, big libraries up to 10 000 rows (and the "
+                                                             "many-bodies one)")
+    parser.add_argument("--queries", type=int, help="queries per table row (default 60, quick 20; the speed table: 16, "
+                                                    "quick 5)")
     parser.add_argument("--only", choices=("accuracy", "ceilings", "clips", "crossover", "speed"), help="one table")
     args = parser.parse_args(argv)
     n = args.queries or (20 if args.quick else 60)
     tables = {"accuracy": lambda: accuracy_table(n), "ceilings": lambda: ceiling_table(n),
               "clips": lambda: clip_table(8 if args.quick else 20),
               "crossover": lambda: crossover_lines(5 if args.quick else 10),
-              "speed": lambda: speed_table(5 if args.quick else 10, 20_000 if args.quick else 100_000)}
+              "speed": lambda: speed_table(5 if args.quick else 16, (100, 1000, 10_000) if args.quick
+                                           else (100, 1000, 10_000, 100_000), 2)}
     lines = []
     for name, table in tables.items():
         if args.only in (None, name):

@@ -120,8 +120,8 @@ class IndexConfig(StageConfig):
                                                    "from ~100 rows, docs/matching.md)")
     candidates: int = Field(32, ge=1, le=100000, description="cascade: (row, label reading) pairs proposed per "
                                                              "clicked frame; similarity: rows per reading")
-    prefilter: int = Field(3000, ge=1, description="cascade: above this many rows, an affine fit of every row "
-                                                   "first keeps this many (row, reading) pairs for the robust "
+    prefilter: int = Field(1000, ge=1, description="cascade: with more (row, label reading) pairs than this, an "
+                                                   "affine fit of every row first keeps this many for the robust "
                                                    "stage")
     views: int = Field(64, ge=8, le=2000, description="similarity: virtual viewing directions, evenly spread over "
                                                       "the sphere")

@@ -207,11 +207,11 @@ class Shortlist:
                                         else robust_scores(X, t.xy, fit.loss, fit.loss_scale_px, focal, principal))
         return np.where(self.valid[rows], out, np.inf)
 
-    def propose(self, targets, conf, fit) -> list[np.ndarray]:
-        """Per reading (``targets``: ``match.residuals.Targets``), the rows of the ``conf.index.candidates`` best
-        (row, reading) pairs by the 3-tap mean of the robust stage's scores (swapped readings plus
-        ``conf.swap_penalty_px``), sorted; above ``conf.index.prefilter`` rows only the pairs the affine stage keeps
-        are scored robustly. ``fit``: the ``[match.fit]`` table resolved for these clicks."""
+    def ranked(self, targets, conf, fit) -> np.ndarray:
+        """``(R, N)`` what :meth:`propose` ranks: per reading (``targets``: ``match.residuals.Targets``) the 3-tap
+        mean of the robust stage's scores, plus ``conf.swap_penalty_px`` for the swapped reading, px; inf for the
+        pairs the affine stage dropped (above ``conf.index.prefilter`` pairs) and invalid rows. ``fit``: the
+        ``[match.fit]`` table resolved for these clicks."""
         penalty = np.array([conf.swap_penalty_px if r == 1 else 0.0 for r in range(len(targets))])[:, None]
         n, keep = self.n_frames, conf.index.prefilter
         if n * len(targets) > keep:
@@ -224,7 +224,12 @@ class Shortlist:
         for r, t in enumerate(targets):
             if len(rows[r]):
                 e[r, rows[r]] = self.scores((t,), fit, rows[r])[0] + penalty[r, 0]
-        flat = np.stack([_three_tap(x, self.motion_index) for x in e]).ravel()
+        return np.stack([_three_tap(x, self.motion_index) for x in e])
+
+    def propose(self, targets, conf, fit) -> list[np.ndarray]:
+        """Per reading, the rows of the ``conf.index.candidates`` best (row, reading) pairs of :meth:`ranked`,
+        sorted."""
+        n, flat = self.n_frames, self.ranked(targets, conf, fit).ravel()
         k = min(conf.index.candidates, int(np.isfinite(flat).sum()))
         best = np.argpartition(flat, k - 1)[:k] if k else np.zeros(0, int)
         return [np.sort(best[best // n == r] % n) for r in range(len(targets))]

@@ -10,8 +10,9 @@ from test_matcher import IMAGE_WH, broadcast_view, make_library, noisy_clip, syn
 from match.clip import clip_candidates, match_clip, shifted_rows
 from match.config import DEFAULT, IndexConfig
 from match.index import CoarseIndex
-from match.matcher import match_clicks, readings
+from match.matcher import match_clicks, proposals
 from match.result import Clicks
+from match.shortlist import Shortlist
 
 VITERBI = DEFAULT.model_copy(update={"smoothing": "viterbi"})
 
@@ -39,18 +40,19 @@ def test_result_records_the_index_and_the_rows_scored():
     full = match_clicks(library, clicks, DEFAULT)
     assert (full.index_used, full.rows_scored) == (False, len(library))
     on = DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=4)})
-    via = match_clicks(library, clicks, on, CoarseIndex.build(library, 32))
+    via = match_clicks(library, clicks, on, Shortlist.build(library))
     assert via.index_used and 4 <= via.rows_scored < len(library) / 2
+    assert via.library_index == full.library_index
     entry = via.to_entry()
     assert entry["index_used"] is True and entry["rows_scored"] == via.rows_scored
 
 
 def test_clip_candidates_cover_every_frame_of_the_clip(clip_scene):
     library, frames = clip_scene
-    index = CoarseIndex.build(library, 32)
+    index = Shortlist.build(library)
     conf = VITERBI.model_copy(update={"index": IndexConfig(mode="on", candidates=3)})
     shared = clip_candidates(library, frames, 60.0, conf, index)
-    own = [index.candidates(readings(c, conf), 3) for c in frames]
+    own = [proposals(index, c, conf) for c in frames]
     # rows step by 2 teaching frames at 30 fps: 8 clip frames at 60 fps = 4 teaching frames = 2 rows
     for u in range(len(frames)):
         for t in range(len(frames)):
