@@ -336,11 +336,22 @@ def ceiling_table(n_queries: int) -> list[str]:
     return lines
 
 
+def ideal_clip_hits(body, frames, clicks: list[Clicks], camera, step: int) -> list[tuple[bool, bool]]:
+    """The ideal observer of a clip: knows the camera, the performer's body and the clip's tempo, and picks the
+    start frame whose 6 true projections (``step`` apart) are nearest the clicks; per frame ``frame_hit``."""
+    cols = [body.joint_names.index(j) for j in clicks[0].joint_names]
+    proj = camera.project(body.xyz[:, cols])[0]                                   # (F, K, 2)
+    starts = [s for s in frames if s + step * (len(clicks) - 1) < body.n_frames]
+    cost = [sum(((proj[s + step * i] - c.xy) ** 2).sum() for i, c in enumerate(clicks)) for s in starts]
+    best = int(starts[int(np.argmin(cost))])
+    return [frame_hit(body, c.frame, best + step * i) for i, c in enumerate(clicks)]
+
+
 def clip_table(n_clips: int) -> list[str]:
     """Clips of 6 frames 2 apart, one camera, σ 5 px, another body: frame by frame (3-tap) vs jointly (the
-    default for frames sharing a clip id)."""
+    default for frames sharing a clip id), and the ideal observer of the clip (:func:`ideal_clip_hits`)."""
     lines = ["", "| clips (6 frames 2 apart, one camera, σ 5 px) | scene | camera | right motion | ±1 frame "
-             "| ±1 (pose) | ms/clip |", "|---|---|---|---|---|---|---|"]
+             "| ±1 (pose) | ideal observer ±1 (pose) | ms/clip |", "|---|---|---|---|---|---|---|---|"]
     modes = (("frame by frame (3tap)", DEFAULT.model_copy(update={"smoothing": "3tap"}), ""),
              ("jointly (default: a clip id)", DEFAULT, "clip"))
     from match.clip import match_clip
@@ -351,7 +362,7 @@ def clip_table(n_clips: int) -> list[str]:
         for distance in DISTANCES:
             for name, conf, clip in modes:
                 rng = np.random.default_rng(zlib.crc32(f"clips:{scene_name}:{distance}".encode()))
-                tally, n, t0 = np.zeros(3), 0, time.process_time()
+                tally, n, spent, ideal = np.zeros(3), 0, 0.0, []
                 for _ in range(n_clips):
                     m = int(rng.integers(len(motions)))
                     body = perform(m, rng)
@@ -361,19 +372,21 @@ def clip_table(n_clips: int) -> list[str]:
                     start -= (start - f[0]) % (f[1] - f[0])
                     camera = draw_camera(rng, hips(body, start), distance)
                     qs = [clicks_of(rng, body, start + step * i, camera, swap_rate=0.0)[0] for i in range(6)]
+                    ideal += ideal_clip_hits(body, f, qs, camera, step)
+                    t0 = time.process_time()
                     try:
                         res = match_clip(library, qs, body.fps, conf, shortlist_for(conf, indexes), clip)
                     except InputError:
                         res = [None] * 6
+                    spent += time.process_time() - t0
                     for q, r in zip(qs, res):
                         right = r is not None and r.motion == body.name
                         s, p = frame_hit(body, q.frame, r.teaching_frame) if right else (False, False)
                         tally += (right, s, p)
                         n += 1
-                t = 100 * tally / n
-                ms = 1000 * (time.process_time() - t0) / n_clips
+                t, best = 100 * tally / n, 100 * np.mean(ideal, axis=0)
                 lines.append(f"| {name} | {scene_name} | {distance} | {t[0]:.1f} % | {t[1]:.1f} % | {t[2]:.1f} % "
-                             f"| {ms:.0f} |")
+                             f"| {best[0]:.0f} ({best[1]:.0f}) % | {1000 * spent / n_clips:.0f} |")
                 print(lines[-1], flush=True)
     return lines
 

@@ -96,9 +96,9 @@ class FrameScores:
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
         scores: ``(N,)`` each row's score (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not
             fitted); smoothed: ``(N,)`` after ``conf.smoothing`` (the paper's 3-tap ``e_w``).
-        eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
+        eligible: ``(N,)`` rows allowed to win (all fitted rows, or the shortlist's proposals).
         reasons: ``(N,)`` why a row has no score.
-        index_used: the coarse index chose the fitted rows; rows_scored: how many rows were fitted (any reading).
+        index_used: a shortlist chose the fitted rows; rows_scored: how many rows were fitted (any reading).
         reranked: :class:`match.rerank.Reranked` per reading when the best rows were re-ranked (:func:`rerank`);
             reranked_scores: ``(N,)`` their scores, px (inf elsewhere), or None.
     """
@@ -148,7 +148,7 @@ def readings(clicks: Clicks, conf: MatchConfig) -> tuple[Targets, ...]:
 
 def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None,
                  proposed_rows: np.ndarray | None = None) -> FrameScores:
-    """Fit the teaching frames (all, or the index's candidates and their neighbours) to ``clicks``.
+    """Fit the teaching frames (all, or a shortlist's proposals and their neighbours) to ``clicks``.
 
     Args:
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.

@@ -147,8 +147,9 @@ class MatchResult:
         runner_up: the best rival, or None.
         residual, smoothing: the settings used (smoothing as applied: ``"viterbi"`` for a clip matched jointly);
             query_frame: the clicked (broadcast) frame, ``Clicks.frame``; clip: the annotation's clip id.
-        index_used: True when the coarse index chose which rows were fitted; rows_scored: how many library rows
-            were fitted (all of them without the index).
+        index_used: True when a shortlist (the cascade's cheap fits of every row, or the similarity index) chose
+            which rows the full fit saw; rows_scored: how many library rows the full fit saw (all of them without
+            a shortlist).
         segment_scales: when the choice was re-ranked (``[match] rerank``), the length scale of each limb segment
             that fitted the clicked person best (``{"thigh": 1.06, ...}``; ``score`` is then the re-ranked fit's);
             else None.

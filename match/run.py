@@ -61,8 +61,9 @@ def match_annotations(conf: MatchConfig, teaching: Path, annotations: Path | Ann
 
     Args:
         conf: the ``[match]`` table.
-        teaching: the teaching set (.h5), only read; its coarse index is cached in :func:`match.index.cache_dir`
-            when ``conf.index.cache``.
+        teaching: the teaching set (.h5), only read; with ``[match.index] kind = "similarity"`` its coarse index
+            is cached in :func:`match.index.cache_dir` when ``conf.index.cache`` (the default cascade needs no
+            cache).
         annotations: an annotation file, or already loaded annotations.
         library: the set's library when already read (skips reading ``teaching``).
 
