@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from base.errors import InputError
-from base.joints import LIMB_JOINTS, parts_for
+from base.joints import LIMB_JOINTS, mirror_name, parts_for
 from match.config import DEFAULT, SMOOTHING, MatchConfig, applied_smoothing
 from match.rerank import SEGMENTS
 from match.residuals import Targets, build_targets
@@ -91,7 +91,8 @@ class FrameScores:
     Attributes:
         clicks: the clicked frame.
         targets: ``(plain,)`` or ``(plain, swapped)`` readings of the clicks.
-        fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
+        fits: one :class:`ViewpointFit` per reading (one and the same: the readings are fitted as one batch, the
+            swapped one as the plain clicks against the model with left and right relabelled).
         pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
         scores: ``(N,)`` each row's score (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not
@@ -166,36 +167,40 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     conf = applied_smoothing(DEFAULT if conf is None else conf)
     targets = readings(clicks, conf)
     fit_conf = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
-    absent = [j for j in targets[0].joint_names if j not in library.joint_names]
+    # reading r fits the plain clicks with the model's left and right relabelled (r = 1): the same pairs of model
+    # joint and click as fitting the swapped clicks, so both readings are one batch (agrees to 1e-10 px^2)
+    names = [[mirror_name(j) if r == 1 else j for j in targets[0].joint_names] for r in range(len(targets))]
+    absent = sorted({j for js in names for j in js if j not in library.joint_names})
     if absent:
         raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
     n = len(library)
     eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
-    fits, e_r, reasons_r, pos_r = [], np.full((len(targets), n), np.inf), [], np.full((len(targets), n), -1)
+    e_r, pos_r = np.full((len(targets), n), np.inf), np.full((len(targets), n), -1)
+    reasons_r = np.full((len(targets), n), NOT_PROPOSED if index is not None else "", dtype=object)
+    rows = np.arange(n)
     if index is not None:
-        proposals = (index.propose(targets, conf, fit_conf) if proposed_rows is None
-                     else [np.asarray(proposed_rows, int)] * len(targets))
-    for r, t in enumerate(targets):
-        if index is None:
-            rows = np.arange(n)
-        else:
-            rows = _with_neighbours(library, proposals[r], conf.smoothing in ("3tap", "auto"))
-            eligible[proposals[r]] = True       # a neighbour's 3-tap mean lacks its own unfitted neighbour
-
-        fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
-                            fit_conf)
-        fits.append(fit)
-        e_r[r, rows] = frame_score(fit, conf.score) + (conf.swap_penalty_px if r == 1 else 0.0)
-        pos_r[r, rows] = np.arange(len(rows))
-        reasons = np.full(n, NOT_PROPOSED if index is not None else "", dtype=object)
-        reasons[rows] = np.array(fit.reasons, dtype=object)
-        reasons_r.append(reasons)
+        proposed = (index.propose(targets, conf, fit_conf) if proposed_rows is None
+                    else [np.asarray(proposed_rows, int)])
+        proposed = np.unique(np.concatenate(proposed))
+        eligible[proposed] = True               # a neighbour's 3-tap mean lacks its own unfitted neighbour
+        # every reading fits every proposed row and its neighbours: their scores (the lower reading's) and 3-tap
+        # means are then the exact search's
+        rows = _with_neighbours(library, proposed, conf.smoothing in ("3tap", "auto"))
+    xyz, m = library.xyz[rows], len(rows)
+    fit = fit_viewpoint(np.concatenate([xyz[:, [library.joint_names.index(j) for j in js]] for js in names]),
+                        targets[0], fit_conf)
+    score = frame_score(fit, conf.score).reshape(len(targets), m)
+    for r in range(len(targets)):
+        e_r[r, rows] = score[r] + (conf.swap_penalty_px if r == 1 else 0.0)
+        pos_r[r, rows] = r * m + np.arange(m)
+        reasons_r[r, rows] = np.array(fit.reasons[r * m:(r + 1) * m], dtype=object)
+    fits = [fit] * len(targets)
     reading = np.argmin(e_r, axis=0)
     cols = np.arange(n)
     e, pos = e_r[reading, cols], pos_r[reading, cols]
     reading = np.where(pos >= 0, reading, 0)
     pos = pos_r[reading, cols]
-    reasons = np.array(reasons_r, dtype=object)[reading, cols]
+    reasons = reasons_r[reading, cols]
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
                        tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))

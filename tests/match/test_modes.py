@@ -10,7 +10,7 @@ from test_matcher import IMAGE_WH, broadcast_view, make_library, synthetic_motio
 from base.joints import COCO17, LIMB_JOINTS, PARTS_4, mirror_name
 from base.poses import rotation_angle_deg
 from match.config import DEFAULT, PAPER, MatchConfig
-from match.matcher import match_clicks
+from match.matcher import match_clicks, score_frames
 from match.residuals import hesse_line
 from match.result import Clicks
 from match.viewpoint import closed_form_start, mirror_rotation, plane_normal
@@ -171,16 +171,20 @@ def test_swap_penalty_keeps_the_labels_and_the_camera_of_a_symmetric_pose(penalt
     library = make_library(np.stack([_symmetric(x) for x in motion]))
     rng = np.random.default_rng(3)
     swapped, wrong_side = 0, 0
-    for seed in range(20):
+    conf = DEFAULT.model_copy(update={"swap_penalty_px": penalty, "smoothing": "none"})
+    for seed in range(20 if penalty else 3):
         camera, clicks = broadcast_view(pose, seed=seed)
         noisy = Clicks(clicks.joint_names, clicks.xy + rng.normal(0, 2.0, clicks.xy.shape), IMAGE_WH)
-        r = match_clicks(library, noisy, DEFAULT.model_copy(update={"swap_penalty_px": penalty, "smoothing": "none"}))
+        if most_swapped is None:
+            # Without a penalty the two readings of a symmetric pose tie: the swapped one is the camera behind the
+            # body, explaining the clicks exactly as well (both readings are one batch: equal to 1e-9 px^2)
+            fit = score_frames(library, noisy, conf).fits[0]
+            assert np.allclose(fit.cost[:len(library)], fit.cost[len(library):], rtol=1e-9)
+            continue
+        r = match_clicks(library, noisy, conf)
         swapped += r.swapped
         wrong_side += rotation_angle_deg(r.camera.R, camera.R) > 15
-    # Without a penalty the two readings of a symmetric pose tie up to the noise, and the swapped one (the camera
-    # behind the body) wins about half the time (measured 10 of 20, all 10 on the wrong side); 2 px keeps the labels
-    # as given (measured 0 swapped, 0 on the wrong side), and the chosen frames are the same either way.
-    if most_swapped is None:
-        assert 4 <= swapped <= 16 and wrong_side >= swapped - 2
-    else:
+    # 2 px keeps the labels as given (measured 0 swapped, 0 on the wrong side), and the chosen frames are the same
+    # either way.
+    if most_swapped is not None:
         assert swapped == most_swapped and wrong_side == 0
