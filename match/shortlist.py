@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from base.errors import InputError
-from base.joints import LIMB_JOINTS
+from base.joints import LIMB_JOINTS, mirror_name
 from base.losses import irls_weights, rho
 from teaching.library import Library
 
@@ -186,25 +186,40 @@ class Shortlist:
     def nbytes(self) -> int:
         return self.xyz.nbytes
 
-    def scores(self, targets, fit, rows: np.ndarray | None = None, stage: str = "robust") -> np.ndarray:
-        """``(R, len(rows))`` one stage's score of each row for each reading (``match.residuals.Targets``), px.
+    def scores(self, targets, fit, pairs: np.ndarray | None = None, stage: str = "robust") -> np.ndarray:
+        """``(len(pairs),)`` one stage's score of each (row, reading) pair, px (inf for invalid rows).
 
         Args:
+            targets: the readings (``match.residuals.Targets``): plain, and optionally left/right-swapped.
             fit: the resolved ``[match.fit]`` table (its loss, and for perspective its focal prior).
+            pairs: sorted pair numbers ``reading * N + row``; None: every pair.
             stage: ``"affine"`` or ``"robust"``.
+
+        Both readings are one batch: the swapped one scores the plain clicks against the row with left and right
+        relabelled (the same pairs of model joint and click).
         """
-        every = rows is None
-        rows = np.arange(self.n_frames) if every else np.asarray(rows)
-        out = np.empty((len(targets), len(rows)))
-        for r, t in enumerate(targets):
-            cols = np.array([self.joint_names.index(j) for j in t.joint_names])
-            principal = t.xy.mean(0) if t.image_wh is None else (t.image_wh - 1.0) / 2.0
-            focal = fit.focal_prior_px if fit.camera == "perspective" else None
-            for a in range(0, len(rows), _CHUNK):
-                X = (self.xyz[:, cols, a:a + _CHUNK] if every                         # (3, K, chunk)
-                     else np.take(self.xyz, rows[a:a + _CHUNK], axis=2)[:, cols])
-                out[r, a:a + _CHUNK] = (affine_scores(X, t.xy) if stage == "affine"
-                                        else robust_scores(X, t.xy, fit.loss, fit.loss_scale_px, focal, principal))
+        n, t = self.n_frames, targets[0]
+        names = [[mirror_name(j) if r == 1 else j for j in t.joint_names] for r in range(len(targets))]
+        absent = sorted({j for js in names for j in js if j not in self.joint_names})
+        if absent:
+            raise InputError(f"teaching set has no joints {absent}; it has {list(self.joint_names)}")
+        cols = [np.array([self.joint_names.index(j) for j in js]) for js in names]
+        pairs = np.arange(len(targets) * n) if pairs is None else np.asarray(pairs)
+        reading, rows = pairs // n, pairs % n
+        principal = t.xy.mean(0) if t.image_wh is None else (t.image_wh - 1.0) / 2.0
+        focal = fit.focal_prior_px if fit.camera == "perspective" else None
+        out = np.empty(len(pairs))
+        for a in range(0, len(pairs), _CHUNK):
+            r, i = reading[a:a + _CHUNK], rows[a:a + _CHUNK]
+            X = np.empty((3, len(cols[0]), len(i)))
+            for k, c in enumerate(cols):
+                seg = np.flatnonzero(r == k)
+                if len(seg):
+                    ii = i[seg]
+                    X[:, :, seg] = (self.xyz[:, c, ii[0]:ii[-1] + 1] if ii[-1] - ii[0] + 1 == len(ii)
+                                    else np.take(self.xyz, ii, axis=2)[:, c])
+            out[a:a + _CHUNK] = (affine_scores(X, t.xy) if stage == "affine"
+                                 else robust_scores(X, t.xy, fit.loss, fit.loss_scale_px, focal, principal))
         return np.where(self.valid[rows], out, np.inf)
 
     def ranked(self, targets, conf, fit) -> np.ndarray:
@@ -212,19 +227,15 @@ class Shortlist:
         mean of the robust stage's scores, plus ``conf.swap_penalty_px`` for the swapped reading, px; inf for the
         pairs the affine stage dropped (above ``conf.index.prefilter`` pairs) and invalid rows. ``fit``: the
         ``[match.fit]`` table resolved for these clicks."""
-        penalty = np.array([conf.swap_penalty_px if r == 1 else 0.0 for r in range(len(targets))])[:, None]
         n, keep = self.n_frames, conf.index.prefilter
-        if n * len(targets) > keep:
-            coarse = (self.scores(targets, fit, stage="affine") + penalty).ravel()
-            pairs = np.argpartition(coarse, keep - 1)[:keep]
-            rows = [np.sort(pairs[pairs // n == r] % n) for r in range(len(targets))]
-        else:
-            rows = [np.arange(n)] * len(targets)
-        e = np.full((len(targets), n), np.inf)
-        for r, t in enumerate(targets):
-            if len(rows[r]):
-                e[r, rows[r]] = self.scores((t,), fit, rows[r])[0] + penalty[r, 0]
-        return np.stack([_three_tap(x, self.motion_index) for x in e])
+        penalty = np.repeat([conf.swap_penalty_px if r == 1 else 0.0 for r in range(len(targets))], n)
+        pairs = np.arange(len(targets) * n)
+        if len(pairs) > keep:
+            coarse = self.scores(targets, fit, stage="affine") + penalty
+            pairs = np.sort(np.argpartition(coarse, keep - 1)[:keep])
+        e = np.full(len(targets) * n, np.inf)
+        e[pairs] = self.scores(targets, fit, pairs) + penalty[pairs]
+        return np.stack([_three_tap(x, self.motion_index) for x in e.reshape(len(targets), n)])
 
     def propose(self, targets, conf, fit) -> list[np.ndarray]:
         """Per reading, the rows of the ``conf.index.candidates`` best (row, reading) pairs of :meth:`ranked`,
