@@ -8,13 +8,15 @@ Two closed-form stages, both over all rows at once (numpy, no per-row Python):
    matrix; its residual is a lower bound of any weak-perspective fit's, so it only discards rows that no camera
    could fit well. Its ``prefilter`` best rows (per label reading) go on.
 2. **robust weak perspective**: iteratively reweighted (the fit's own robust loss, ``[match.fit] loss``) scaled
-   orthographic fits: per reweighting, the weighted moments, then the rotation's two rows by majorise-minimise
-   steps ``R2 <- polar(R2 (I - G / L) + B^T / (s L))`` (``G`` the weighted moment matrix of the centred joints, ``B``
-   their moments with the centred clicks, ``L >= lambda_max(G)``, ``polar`` the nearest orthonormal rows, in closed
-   form) and the optimal scale ``s = tr(R2 B) / tr(R2 G R2^T)``. For a perspective fit (``camera`` resolved to
-   perspective) each reweighting first moves the clicks to the weak-perspective plane by the current depth ratios
-   ``D = 1 + s (r3 . X) / f`` (POSIT, DeMenthon & Davis 1995), with ``f`` the focal prior. Its score is
-   ``sqrt(sum rho(r))``, px, as the full fit's ``rss`` without the prior.
+   orthographic fits from the affine camera's nearest rotation (its polar, in closed form): per reweighting the
+   weighted moments of the centred joints ``G`` (3 x 3) and with the centred clicks ``B`` (3 x 2), then
+   Levenberg-Marquardt steps in the rotation with the optimal scale ``s = tr(R2 B) / tr(R2 G R2^T)`` (variable
+   projection). The Jacobian's products are quadratic in the rotated joints, so every step is built from
+   ``R G R^T`` and ``R B`` alone: no per-joint work inside the steps. For a perspective fit (``camera`` resolved
+   to perspective) each reweighting first moves the clicks to the weak-perspective plane by the current depth
+   ratios ``D = 1 + s (r3 . X) / f`` (POSIT, DeMenthon & Davis 1995), with ``f`` the focal prior. Its score is
+   ``sqrt(sum rho(r))``, px: the full fit's ``rss`` without the prior (they agree to ~0.05 px where both
+   converge). The depth-flipped start of the full fit changed no rank in the benchmark here, so it is left out.
 
 Per clicked frame the ``[match.index] candidates`` best (row, reading) pairs by the 3-tap mean of these scores
 (swapped readings plus ``swap_penalty_px``) are proposed. The recall of the proposal (the exact search's choice is
@@ -32,9 +34,10 @@ from base.joints import LIMB_JOINTS, mirror_name
 from base.losses import irls_weights, rho
 from teaching.library import Library
 
-#: Reweightings and rotation steps per reweighting of the robust stage (measured: docs/matching.md).
-REWEIGHTINGS = 3
-ROTATION_STEPS = 4
+#: Reweightings and Levenberg-Marquardt steps per reweighting of the robust stage (3 and 4 majorise-minimise
+#: rotation steps instead left rows 10 px above their optimum; these agree with the full fit to ~0.05 px).
+REWEIGHTINGS = 2
+GN_STEPS = 3
 _CHUNK = 1 << 13                # rows per vectorised block: keeps the (3, K, rows) temporaries in cache (~2 MB)
 
 
@@ -120,36 +123,84 @@ def robust_scores(P: np.ndarray, xy: np.ndarray, loss: str, loss_scale_px: float
 
 
 def _robust_block(P, xy, loss, scale, focal, principal):
-    clicks = xy.T[:, :, None]                                      # (2, K, 1)
-    u, w = clicks, None
-    for it in range(REWEIGHTINGS + 1):
+    n, clicks = P.shape[-1], xy.T[:, :, None]                      # clicks (2, K, 1)
+    _, _, g, b = _moments(P, clicks, None)
+    m = _polar(_affine_rows(g, b))
+    R = (m[:3], m[3:], (m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3]))
+    u, w, s, lam = clicks, None, None, np.full(n, 0.1)
+    for _ in range(REWEIGHTINGS + 1):
         Pc, uc, g, b = _moments(P, u, w)
-        if it == 0:
-            m = _polar(_affine_rows(g, b))
-        lip = g[0] + g[1] + g[2]                                  # trace >= the largest eigenvalue
-        for _ in range(ROTATION_STEPS if it else 1):
-            s = _scale(m, g, b)
-            mg = _sym_apply(g, m[:3]) + _sym_apply(g, m[3:])
-            m = _polar(tuple(m[i] - mg[i] / lip + b[i % 3][i // 3] / (s * lip) for i in range(6)))
-        s = _scale(m, g, b)
-        r = [uc[c] - s * (m[3 * c] * Pc[0] + m[3 * c + 1] * Pc[1] + m[3 * c + 2] * Pc[2]) for c in range(2)]
+        uu = ((uc ** 2).sum(0) * (1.0 if w is None else w)).sum(0)
+        R, s, lam = _gauss_newton(R, s, lam, g, b, uu)
+        r = [uc[c] - s * (R[c][0] * Pc[0] + R[c][1] * Pc[1] + R[c][2] * Pc[2]) for c in range(2)]
         if focal is not None:
-            n3 = (m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3])
-            depth = np.maximum(1.0 + s * (n3[0] * Pc[0] + n3[1] * Pc[1] + n3[2] * Pc[2]) / focal, 1e-3)
+            depth = np.maximum(1.0 + s * (R[2][0] * Pc[0] + R[2][1] * Pc[1] + R[2][2] * Pc[2]) / focal, 1e-3)
             r = [rc / depth for rc in r]                                  # image-plane residuals
             u = principal[:, None, None] + (clicks - principal[:, None, None]) * depth    # to the weak plane
         w = irls_weights(np.sqrt((r[0] ** 2 + r[1] ** 2) / 2), loss, scale)
         if focal is not None:
             w = w / depth ** 2
-    return np.sqrt((rho(r[0], loss, scale) + rho(r[1], loss, scale)).sum(0))
+    cost = np.sqrt((rho(r[0], loss, scale) + rho(r[1], loss, scale)).sum(0))
+    return cost
 
 
-def _scale(m, g, b):
-    """Optimal scale ``tr(R2 B) / tr(R2 G R2^T)`` for rows ``m``."""
-    num = sum(m[i] * b[i][0] + m[3 + i] * b[i][1] for i in range(3))
-    gu, gv = _sym_apply(g, m[:3]), _sym_apply(g, m[3:])
-    den = sum(m[i] * gu[i] + m[3 + i] * gv[i] for i in range(3))
-    return num / den
+def _rotated(R, g, b):
+    """Rotated moments from rotations ``R`` (``R[i][j]`` arrays), ``g`` (6 entries) and ``b`` (``b[k][c]``):
+    ``Q = R G R^T`` as ``(Q00, Q11, Q22, Q02, Q12)`` and ``C = R B`` as ``C[i][c]``."""
+    xx, yy, zz, xy, xz, yz = g
+    G = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+    GRt = [[G[k][0] * R[j][0] + G[k][1] * R[j][1] + G[k][2] * R[j][2] for j in range(3)] for k in range(3)]
+    q = lambda i, j: R[i][0] * GRt[0][j] + R[i][1] * GRt[1][j] + R[i][2] * GRt[2][j]  # noqa: E731
+    C = [[R[i][0] * b[0][c] + R[i][1] * b[1][c] + R[i][2] * b[2][c] for c in range(2)] for i in range(3)]
+    return (q(0, 0), q(1, 1), q(2, 2), q(0, 2), q(1, 2)), C
+
+
+def _weighted_cost(s, Q, C, uu):
+    """``sum w |uc - s (R X)_xy|^2`` from the rotated moments (:func:`_rotated`)."""
+    return uu - 2 * s * (C[0][0] + C[1][1]) + s ** 2 * (Q[0] + Q[1])
+
+
+def _gauss_newton(R, s, lam, g, b, uu):
+    """:data:`GN_STEPS` Levenberg-Marquardt steps (damping ``lam (N,)``: / 10 on a kept step, x 10 on a rejected
+    one) in the rotation increment of the weighted scaled orthographic fit ``R`` (``R[i][j]`` arrays), the scale
+    ``s`` optimal for each rotation (variable projection), all from the moments ``g``, ``b``: the Jacobian's
+    products are quadratic in the rotated joints, so ``Q = R G R^T`` and ``C = R B`` give them. Returns
+    ``(R, s, lam)``."""
+    Q, C = _rotated(R, g, b)
+    s = (C[0][0] + C[1][1]) / (Q[0] + Q[1])
+    cost = _weighted_cost(s, Q, C, uu)
+    for _ in range(GN_STEPS):
+        qxx, qyy, qzz, qxz, qyz = Q
+        s2, plane = s ** 2, qxx + qyy
+        d = 1 + lam
+        H = (s2 * qzz * d + 1e-9 * s2 * plane, s2 * qzz * d + 1e-9 * s2 * plane, s2 * plane * d, 0 * s,
+             -s2 * qxz, -s2 * qyz)
+        grad = (-s * (s * qyz - C[2][1]), -s * (C[2][0] - s * qxz), -s * (C[0][1] - C[1][0]))
+        h = [-x for x in _sym_apply(_sym_inverse(H), grad)]
+        turn = _rodrigues(np.stack(h, -1))
+        R_new = tuple(tuple(turn[i][0] * R[0][j] + turn[i][1] * R[1][j] + turn[i][2] * R[2][j] for j in range(3))
+                      for i in range(3))
+        Q_new, C_new = _rotated(R_new, g, b)
+        s_new = (C_new[0][0] + C_new[1][1]) / (Q_new[0] + Q_new[1])
+        c_new = _weighted_cost(s_new, Q_new, C_new, uu)
+        ok = c_new < cost
+        lam = np.clip(np.where(ok, lam / 10, lam * 10), 1e-6, 1e6)
+        pick = lambda new, old: np.where(ok, new, old)  # noqa: E731
+        R = tuple(tuple(pick(R_new[i][j], R[i][j]) for j in range(3)) for i in range(3))
+        Q = tuple(pick(a, o) for a, o in zip(Q_new, Q))
+        C = [[pick(C_new[i][c], C[i][c]) for c in range(2)] for i in range(3)]
+        s, cost = pick(s_new, s), np.fmin(c_new, cost)
+    return R, s, lam
+
+
+def _rodrigues(phi):
+    """``(N, 3)`` rotation vectors -> rotations as ``R[i][j]`` arrays."""
+    theta = np.sqrt((phi ** 2).sum(-1))
+    x, y, z = (phi / np.maximum(theta, 1e-300)[:, None]).T
+    sn, cs = np.sin(theta), 1 - np.cos(theta)
+    return ((1 - cs * (y * y + z * z), -sn * z + cs * x * y, sn * y + cs * x * z),
+            (sn * z + cs * x * y, 1 - cs * (x * x + z * z), -sn * x + cs * y * z),
+            (-sn * y + cs * x * z, sn * x + cs * y * z, 1 - cs * (x * x + y * y)))
 
 
 @dataclass(frozen=True, eq=False)
