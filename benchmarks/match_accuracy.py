@@ -537,7 +537,8 @@ def speed_table(n_queries: int, sizes: tuple[int, ...], n_exact_big: int) -> lis
     many-bodies library. On the turned copies above 10 000 rows the exact search runs on ``n_exact_big`` queries;
     results cached."""
     lines = ["", "| library | every row ms (queries) | cascade ms | every row / cascade | cascade finds the exact "
-             "choice | right answer: every row / cascade | similarity index ms (build s) | it finds the exact "
+             "choice | right answer: every row / cascade, same queries | similarity index ms (build s) | it finds "
+             "the exact "
              "choice | cascade arrays MB |", "|---|---|---|---|---|---|---|---|---|"]
     rng = np.random.default_rng(3)
     cases = []
@@ -576,7 +577,9 @@ def speed_table(n_queries: int, sizes: tuple[int, ...], n_exact_big: int) -> lis
         hit = np.mean(np.array(ranks) < DEFAULT.index.candidates)
         lines.append(f"| {name} | {t_every:.0f} ({len(exact)}) | {ours:.1f} | {t_every / ours:.0f}x "
                      f"| {100 * hit:.0f} % ({len(exact)}) | {100 * right([b for b, *_ in exact]):.0f} % / "
-                     f"{100 * right([f.library_index for f in found]):.0f} % | {t_old:.0f} ({build_s:.1f}) "
+                     f"{100 * right([f.library_index for f in found[:len(exact)]]):.0f} % "
+                     f"(all {len(found)}: {100 * right([f.library_index for f in found]):.0f} %) "
+                     f"| {t_old:.0f} ({build_s:.1f}) "
                      f"| {100 * old_hit:.0f} % | {shortlist.nbytes / 1e6:.0f} |")
         print(lines[-1], flush=True)
         recall_lines.append(recall_line(name, ranks))

@@ -117,7 +117,7 @@ class IndexConfig(StageConfig):
                                                                           "choice in 10-25 % of queries)")
     min_frames: int = Field(100, ge=0, description="auto: libraries with at least this many frames use the "
                                                    "shortlist (below, every row is fitted; the cascade is faster "
-                                                   "from ~100 rows, docs/matching.md)")
+                                                   "from ~50 rows, docs/matching.md)")
     candidates: int = Field(32, ge=1, le=100000, description="cascade: (row, label reading) pairs proposed per "
                                                              "clicked frame; similarity: rows per reading")
     prefilter: int = Field(1000, ge=1, description="cascade: with more (row, label reading) pairs than this, an "
