@@ -176,7 +176,6 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     n = len(library)
     eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
     e_r, pos_r = np.full((len(targets), n), np.inf), np.full((len(targets), n), -1)
-    reasons_r = np.full((len(targets), n), NOT_PROPOSED if index is not None else "", dtype=object)
     rows = np.arange(n)
     if index is not None:
         proposed = (index.propose(targets, conf, fit_conf) if proposed_rows is None
@@ -193,17 +192,18 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     for r in range(len(targets)):
         e_r[r, rows] = score[r] + (conf.swap_penalty_px if r == 1 else 0.0)
         pos_r[r, rows] = r * m + np.arange(m)
-        reasons_r[r, rows] = np.array(fit.reasons[r * m:(r + 1) * m], dtype=object)
     fits = [fit] * len(targets)
     reading = np.argmin(e_r, axis=0)
     cols = np.arange(n)
     e, pos = e_r[reading, cols], pos_r[reading, cols]
     reading = np.where(pos >= 0, reading, 0)
     pos = pos_r[reading, cols]
-    reasons = reasons_r[reading, cols]
+    reasons = [NOT_PROPOSED if index is not None else ""] * n           # a list: object arrays of N are slow
+    for row, p in zip(rows.tolist(), pos[rows].tolist()):
+        reasons[row] = fit.reasons[p]
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
-                       tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))
+                       tuple(reasons), index is not None, int((pos_r >= 0).any(0).sum()))
 
 
 def proposals(index, clicks: Clicks, conf: MatchConfig) -> np.ndarray:
@@ -222,10 +222,12 @@ def rerank(library: Library, scores: FrameScores, conf: MatchConfig) -> FrameSco
     length scales), and only those eligible; unchanged when off, or when the set lacks a limb joint."""
     from match.rerank import rerank_rows
 
+    if conf.rerank == 0:
+        return scores
     ranked = scores.ranked
     best = np.argsort(ranked, kind="stable")[:conf.rerank]
     best = best[np.isfinite(ranked[best])]
-    if conf.rerank == 0 or len(best) == 0 or not set(LIMB_JOINTS) <= set(library.joint_names):
+    if len(best) == 0 or not set(LIMB_JOINTS) <= set(library.joint_names):
         return scores
     rows = _with_neighbours(library, best, True)
     rows = rows[np.isfinite(scores.scores[rows])]

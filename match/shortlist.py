@@ -209,15 +209,20 @@ class Shortlist:
 
     Attributes:
         joint_names: ``(K,)`` the limb joints the set has (library order of :data:`LIMB_JOINTS`).
-        xyz: ``(3, K, N)`` float64 metres, coordinate- and joint-major (NaN rows are never proposed).
+        xyz: ``(3, K, N)`` float32 metres, coordinate- and joint-major (NaN rows are never proposed).
         motion_index: ``(N,)`` each row's motion (3-tap means stay within a motion).
         valid: ``(N,)`` rows whose joints are all finite.
+        centred: ``(K, 3 N)`` float32 the joints centred on each row's centroid of all K (columns ``i * N + n``), and
+            inverse: ``(6, N)`` the inverses of their 3 x 3 moment matrices: the affine stage of clicks on all K
+            joints is then one matrix product (:meth:`_affine_all`).
     """
 
     joint_names: tuple[str, ...]
     xyz: np.ndarray
     motion_index: np.ndarray
     valid: np.ndarray
+    centred: np.ndarray
+    inverse: np.ndarray
 
     @classmethod
     def build(cls, library: Library) -> "Shortlist":
@@ -226,8 +231,12 @@ class Shortlist:
             raise InputError(f"teaching set has only {list(joints)} of the limb joints; the cascade needs 3")
         xyz = library.xyz[:, [library.joint_names.index(j) for j in joints]].astype(float)
         valid = np.isfinite(xyz).all(axis=(1, 2))
-        xyz = np.ascontiguousarray(np.where(valid[:, None, None], xyz, 0.0).transpose(2, 1, 0))
-        return cls(joints, xyz, np.asarray(library.motion_index), valid)
+        xyz = np.ascontiguousarray(np.where(valid[:, None, None], xyz, 0.0).transpose(2, 1, 0))     # (3, K, N)
+        Pc, _, g, _ = _moments(xyz, np.zeros((2, len(joints), 1)), None)
+        with np.errstate(all="ignore"):
+            inverse = np.array(_sym_inverse(g), np.float32)
+        centred = np.ascontiguousarray(Pc.transpose(1, 0, 2).reshape(len(joints), -1), np.float32)
+        return cls(joints, xyz.astype(np.float32), np.asarray(library.motion_index), valid, centred, inverse)
 
     @property
     def n_frames(self) -> int:
@@ -235,7 +244,27 @@ class Shortlist:
 
     @property
     def nbytes(self) -> int:
-        return self.xyz.nbytes
+        return self.xyz.nbytes + self.centred.nbytes + self.inverse.nbytes
+
+    def _affine_all(self, targets, cols) -> np.ndarray:
+        """``(R * N,)`` the affine stage for clicks on every joint (each reading's ``cols`` a permutation of the
+        K joints): ``B = Pc^T y_c`` for all rows and readings in one matrix product, then
+        ``rss = |y_c|^2 - tr(B^T G^-1 B)``."""
+        n, k = self.n_frames, len(self.joint_names)
+        yc = targets[0].xy - targets[0].xy.mean(0)
+        U = np.zeros((2 * len(cols), k), np.float32)
+        for r, c in enumerate(cols):
+            U[2 * r:2 * r + 2, c] = yc.T
+        B = (U @ self.centred).reshape(-1, 3, n)                 # float32 B[2 r + c, i, n]: a prefilter's precision
+        out = []
+        with np.errstate(all="ignore"):
+            for r in range(len(cols)):
+                b = [[B[2 * r + c, i] for c in range(2)] for i in range(3)]
+                gb = [_sym_apply(self.inverse, (b[0][c], b[1][c], b[2][c])) for c in range(2)]
+                fit = sum(b[i][c] * gb[c][i] for i in range(3) for c in range(2))
+                rss = np.float32((yc ** 2).sum()) - fit
+                out.append(np.where(np.isfinite(rss), np.sqrt(np.maximum(rss, 0.0)), np.inf))
+        return np.concatenate(out)
 
     def scores(self, targets, fit, pairs: np.ndarray | None = None, stage: str = "robust") -> np.ndarray:
         """``(len(pairs),)`` one stage's score of each (row, reading) pair, px (inf for invalid rows).
@@ -255,6 +284,8 @@ class Shortlist:
         if absent:
             raise InputError(f"teaching set has no joints {absent}; it has {list(self.joint_names)}")
         cols = [np.array([self.joint_names.index(j) for j in js]) for js in names]
+        if pairs is None and stage == "affine" and all(len(c) == len(self.joint_names) for c in cols):
+            return np.where(np.tile(self.valid, len(targets)), self._affine_all(targets, cols), np.inf)
         pairs = np.arange(len(targets) * n) if pairs is None else np.asarray(pairs)
         reading, rows = pairs // n, pairs % n
         principal = t.xy.mean(0) if t.image_wh is None else (t.image_wh - 1.0) / 2.0
@@ -262,7 +293,7 @@ class Shortlist:
         out = np.empty(len(pairs))
         for a in range(0, len(pairs), _CHUNK):
             r, i = reading[a:a + _CHUNK], rows[a:a + _CHUNK]
-            X = np.empty((3, len(cols[0]), len(i)))
+            X = np.empty((3, len(cols[0]), len(i)))                               # float64
             for k, c in enumerate(cols):
                 seg = np.flatnonzero(r == k)
                 if len(seg):

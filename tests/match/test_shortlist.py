@@ -49,10 +49,26 @@ def test_cascade_match_is_the_exact_match():
     motion = synthetic_motion()
     library = make_library(motion, motion[::-1].copy())
     shortlist = Shortlist.build(library)
-    assert shortlist.nbytes == library.xyz.shape[0] * 12 * 3 * 8
+    assert shortlist.nbytes == len(library) * (12 * 3 * 4 * 2 + 6 * 4)          # two float32 copies, the inverses
     for k, seed in ((6, 0), (30, 2), (41, 3)):
         _, clicks = broadcast_view(motion[k], seed=seed)
         exact = match_clicks(library, clicks, DEFAULT)
         via = match_clicks(library, clicks, DEFAULT, shortlist)
         assert via.library_index == exact.library_index and via.score == pytest.approx(exact.score, abs=1e-9)
         assert via.index_used and via.rows_scored < len(library) / 2              # measured 40 of 100
+
+
+def test_precomputed_affine_stage_equals_the_general_one():
+    from match.matcher import readings
+    from match.viewpoint import resolve_camera
+
+    motion = synthetic_motion()
+    library = make_library(motion)
+    shortlist = Shortlist.build(library)
+    _, clicks = broadcast_view(motion[12], seed=1)
+    targets = readings(clicks, DEFAULT)
+    fit = resolve_camera(DEFAULT.fit, clicks.xy, clicks.image_wh)
+    fast = shortlist.scores(targets, fit, stage="affine")                 # all 12 clicked: one matrix product
+    general = shortlist.scores(targets, fit, np.arange(2 * len(library)), stage="affine")
+    # float32 moments: measured within 8e-4 px of the float64 path
+    assert fast == pytest.approx(general, abs=0.01)
