@@ -111,7 +111,7 @@ class IndexConfig(StageConfig):
                                                                    "off: fit every teaching frame")
     kind: Literal["cascade", "similarity"] = Field("cascade", description="cascade: cheap closed-form fits of every "
                                                                           "row, the best go to the full fit "
-                                                                          "(recall 100 % measured, "
+                                                                          "(its recall is measured in "
                                                                           "docs/matching.md); similarity: the "
                                                                           "virtual-view index (misses the exact "
                                                                           "choice in 10-25 % of queries)")
