@@ -4,8 +4,8 @@ A score per teaching frame from :func:`match.viewpoint.fit_viewpoint`: the paper
 ``rss = sqrt(cost)``, the root of the fit's own objective (with ``swap``: the lower of the clicks as labelled and
 left/right-swapped, the latter plus ``swap_penalty_px``), then (paper) the 3-tap mean
 ``e_w(n) = (e(n-1) + e(n) + e(n+1)) / 3`` within each motion, and ``n* = argmin e_w``. Failed fits score +inf and
-never win. With a coarse index (:mod:`match.index`) only its candidates and their neighbours are fitted, and only
-candidates may win.
+never win. With a shortlist (the cascade of :mod:`match.shortlist`, or the similarity index of :mod:`match.index`)
+only its proposals and their neighbours are fitted, and only proposals may win.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from base.errors import InputError
-from base.joints import LIMB_JOINTS, parts_for
+from base.joints import LIMB_JOINTS, mirror_name, parts_for
 from match.config import DEFAULT, SMOOTHING, MatchConfig, applied_smoothing
 from match.rerank import SEGMENTS
 from match.residuals import Targets, build_targets
@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 #: Frames within this many library rows of the choice (same motion) do not count as rivals for ``ambiguity``.
 AMBIGUITY_WINDOW = 3
-NOT_PROPOSED = "not proposed by the coarse index"
+NOT_PROPOSED = "not proposed by the coarse index"      # the cascade's and the index's (figures.py reads it)
 
 
 def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None = None) -> np.ndarray:
@@ -91,14 +91,15 @@ class FrameScores:
     Attributes:
         clicks: the clicked frame.
         targets: ``(plain,)`` or ``(plain, swapped)`` readings of the clicks.
-        fits: one :class:`ViewpointFit` per reading, over the rows that reading fitted.
+        fits: one :class:`ViewpointFit` per reading (one and the same: the readings are fitted as one batch, the
+            swapped one as the plain clicks against the model with left and right relabelled).
         pos: ``(N,)`` each row's position in its reading's fit, or -1 when not fitted.
         reading: ``(N,)`` which reading gave each row's score (0 plain, 1 swapped).
         scores: ``(N,)`` each row's score (``conf.score``: ``e_n`` or ``rss``), pixels (inf: failed or not
             fitted); smoothed: ``(N,)`` after ``conf.smoothing`` (the paper's 3-tap ``e_w``).
-        eligible: ``(N,)`` rows allowed to win (all fitted rows, or the index's candidates).
+        eligible: ``(N,)`` rows allowed to win (all fitted rows, or the shortlist's proposals).
         reasons: ``(N,)`` why a row has no score.
-        index_used: the coarse index chose the fitted rows; rows_scored: how many rows were fitted (any reading).
+        index_used: a shortlist chose the fitted rows; rows_scored: how many rows were fitted (any reading).
         reranked: :class:`match.rerank.Reranked` per reading when the best rows were re-ranked (:func:`rerank`);
             reranked_scores: ``(N,)`` their scores, px (inf elsewhere), or None.
     """
@@ -148,14 +149,16 @@ def readings(clicks: Clicks, conf: MatchConfig) -> tuple[Targets, ...]:
 
 def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = None, index=None,
                  proposed_rows: np.ndarray | None = None) -> FrameScores:
-    """Fit the teaching frames (all, or the index's candidates and their neighbours) to ``clicks``.
+    """Fit the teaching frames (all, or a shortlist's proposals and their neighbours) to ``clicks``.
 
     Args:
         library: N teaching frames ``(N, J, 3)`` metres, concatenated over motions.
         clicks: one broadcast frame's clicked joints, pixels.
         conf: parts, residual, swap, fit and smoothing.
-        index: a :class:`match.index.CoarseIndex` of ``library`` to search through, or None to fit every frame.
-        proposed_rows: with an index, the rows to fit and let win instead of its own candidates (a clip's
+        index: a shortlist of ``library`` (:class:`match.shortlist.Shortlist`, the cascade, or
+            :class:`match.index.CoarseIndex`) whose proposals (and their neighbours) are the only rows fitted, or None
+            to fit every frame.
+        proposed_rows: with an index, the rows to fit and let win instead of its own proposals (a clip's
             frames share their candidates, :func:`match.clip.match_clip`).
 
     Raises:
@@ -164,40 +167,54 @@ def score_frames(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     conf = applied_smoothing(DEFAULT if conf is None else conf)
     targets = readings(clicks, conf)
     fit_conf = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
-    absent = [j for j in targets[0].joint_names if j not in library.joint_names]
+    # reading r fits the plain clicks with the model's left and right relabelled (r = 1): the same pairs of model
+    # joint and click as fitting the swapped clicks, so both readings are one batch (agrees to 1e-10 px^2)
+    names = [[mirror_name(j) if r == 1 else j for j in targets[0].joint_names] for r in range(len(targets))]
+    absent = sorted({j for js in names for j in js if j not in library.joint_names})
     if absent:
         raise InputError(f"teaching set has no joints {absent}; it has {list(library.joint_names)}")
     n = len(library)
     eligible = np.zeros(n, bool) if index is not None else np.ones(n, bool)
-    fits, e_r, reasons_r, pos_r = [], np.full((len(targets), n), np.inf), [], np.full((len(targets), n), -1)
-    sims = None if index is None or proposed_rows is not None else index.similarity(
-        [(t.joint_names, t.xy) for t in targets])
-    for r, t in enumerate(targets):
-        if index is None:
-            rows = np.arange(n)
-        else:
-            proposed = (index.candidates((t,), conf.index.candidates, sims[r:r + 1]) if proposed_rows is None
-                        else np.asarray(proposed_rows, int))
-            rows = _with_neighbours(library, proposed, conf.smoothing in ("3tap", "auto"))
-            eligible[proposed] = True           # a neighbour's 3-tap mean lacks its own unfitted neighbour
-
-        fit = fit_viewpoint(library.xyz[rows][:, [library.joint_names.index(j) for j in t.joint_names]], t,
-                            fit_conf)
-        fits.append(fit)
-        e_r[r, rows] = frame_score(fit, conf.score) + (conf.swap_penalty_px if r == 1 else 0.0)
-        pos_r[r, rows] = np.arange(len(rows))
-        reasons = np.full(n, NOT_PROPOSED if index is not None else "", dtype=object)
-        reasons[rows] = np.array(fit.reasons, dtype=object)
-        reasons_r.append(reasons)
+    e_r, pos_r = np.full((len(targets), n), np.inf), np.full((len(targets), n), -1)
+    rows = np.arange(n)
+    if index is not None:
+        proposed = (index.propose(targets, conf, fit_conf) if proposed_rows is None
+                    else [np.asarray(proposed_rows, int)])
+        proposed = np.unique(np.concatenate(proposed))
+        eligible[proposed] = True               # a neighbour's 3-tap mean lacks its own unfitted neighbour
+        # every reading fits every proposed row and its neighbours: their scores (the lower reading's) and 3-tap
+        # means are then the exact search's
+        rows = _with_neighbours(library, proposed, conf.smoothing in ("3tap", "auto"))
+    xyz, m = library.xyz[rows], len(rows)
+    fit = fit_viewpoint(np.concatenate([xyz[:, [library.joint_names.index(j) for j in js]] for js in names]),
+                        targets[0], fit_conf)
+    score = frame_score(fit, conf.score).reshape(len(targets), m)
+    for r in range(len(targets)):
+        e_r[r, rows] = score[r] + (conf.swap_penalty_px if r == 1 else 0.0)
+        pos_r[r, rows] = r * m + np.arange(m)
+    fits = [fit] * len(targets)
     reading = np.argmin(e_r, axis=0)
     cols = np.arange(n)
     e, pos = e_r[reading, cols], pos_r[reading, cols]
     reading = np.where(pos >= 0, reading, 0)
     pos = pos_r[reading, cols]
-    reasons = np.array(reasons_r, dtype=object)[reading, cols]
+    reasons = [NOT_PROPOSED if index is not None else ""] * n           # a list: object arrays of N are slow
+    for row, p in zip(rows.tolist(), pos[rows].tolist()):
+        reasons[row] = fit.reasons[p]
     e_w = smooth_scores(e, library.motion_index, conf.smoothing)
     return FrameScores(clicks, targets, tuple(fits), pos, reading, e, e_w, eligible & np.isfinite(e_w),
-                       tuple(reasons.tolist()), index is not None, int((pos_r >= 0).any(0).sum()))
+                       tuple(reasons), index is not None, int((pos_r >= 0).any(0).sum()))
+
+
+def proposals(index, clicks: Clicks, conf: MatchConfig) -> np.ndarray:
+    """The rows ``index`` proposes for ``clicks`` over every label reading, sorted, unique.
+
+    Raises:
+        InputError: fewer than 3 usable parts.
+    """
+    fit_conf = resolve_camera(conf.fit, clicks.xy, clicks.image_wh, clicks.focal_px)
+    rows = index.propose(readings(clicks, conf), conf, fit_conf)
+    return np.unique(np.concatenate(rows)) if rows else np.zeros(0, int)
 
 
 def rerank(library: Library, scores: FrameScores, conf: MatchConfig) -> FrameScores:
@@ -205,10 +222,12 @@ def rerank(library: Library, scores: FrameScores, conf: MatchConfig) -> FrameSco
     length scales), and only those eligible; unchanged when off, or when the set lacks a limb joint."""
     from match.rerank import rerank_rows
 
+    if conf.rerank == 0:
+        return scores
     ranked = scores.ranked
     best = np.argsort(ranked, kind="stable")[:conf.rerank]
     best = best[np.isfinite(ranked[best])]
-    if conf.rerank == 0 or len(best) == 0 or not set(LIMB_JOINTS) <= set(library.joint_names):
+    if len(best) == 0 or not set(LIMB_JOINTS) <= set(library.joint_names):
         return scores
     rows = _with_neighbours(library, best, True)
     rows = rows[np.isfinite(scores.scores[rows])]
@@ -297,7 +316,8 @@ def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = No
         conf: the ``[match]`` table, :data:`match.config.DEFAULT` (ours, when None) or :data:`match.config.PAPER`
             or any other :class:`~match.config.MatchConfig`; ``"viterbi"`` smoothing acts as ``"none"`` on a single
             frame, ``"auto"`` as ``"3tap"``.
-        index: a :class:`match.index.CoarseIndex` of ``library``, or None to fit every frame.
+        index: a shortlist of ``library`` (:class:`match.shortlist.Shortlist` or :class:`match.index.CoarseIndex`),
+            or None to fit every frame.
         clip: the clip id to record in the result.
 
     Returns:
