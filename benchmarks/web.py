@@ -14,8 +14,8 @@ decoder away from the warmer and back. Also the frames the warming thread encode
 
 Match round trip: the match button to the answer on the page, for teaching sets of 300, 1 000 and 3 000 rows and
 3 annotated frames, beside ``match_annotations`` called directly (the baseline: the matcher's own time) and the
-HTTP request alone. Target: < 1 s at 1 000 rows. The first match of a set builds its coarse index; it is shown
-apart.
+HTTP request alone. Target: < 1 s at 1 000 rows. The first match of a set reads and prepares it (with
+``kind = "similarity"`` it builds its coarse index); it is shown apart.
 
     python benchmarks/web.py [--quick]
 """

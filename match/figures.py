@@ -72,7 +72,7 @@ def _side(name: str) -> str:
 
 
 def unscored_note(result: MatchResult) -> str:
-    """``"rows without a score: 180 not proposed by the coarse index, 2 missing joint in teaching frame"``, or ""."""
+    """``"rows without a score: 180 not proposed by the shortlist, 2 missing joint in teaching frame"``, or ""."""
     counts = collections.Counter(r for r, s in zip(result.frame_reasons, result.scores) if not np.isfinite(s) and r)
     if not counts:
         return ""

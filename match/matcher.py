@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 #: Frames within this many library rows of the choice (same motion) do not count as rivals for ``ambiguity``.
 AMBIGUITY_WINDOW = 3
-NOT_PROPOSED = "not proposed by the coarse index"      # the cascade's and the index's (figures.py reads it)
+NOT_PROPOSED = "not proposed by the shortlist"      # the cascade's and the similarity index's
 
 
 def smooth_scores(e: np.ndarray, motion_index: np.ndarray, smoothing: str | None = None) -> np.ndarray:

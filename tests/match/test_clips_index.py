@@ -87,7 +87,7 @@ def test_index_match_equals_the_full_match_when_the_truth_is_proposed():
     via = match_clicks(library, clicks, on, index)
     full = match_clicks(library, clicks, DEFAULT)
     assert via.library_index == full.library_index == 30 and via.score == pytest.approx(full.score, abs=1e-9)
-    assert "not proposed by the coarse index" in via.frame_reasons
+    assert "not proposed by the shortlist" in via.frame_reasons
 
 
 def test_cache_is_reused_rebuilt_when_stale_broken_or_tampered_and_bit_identical(tmp_path, monkeypatch):

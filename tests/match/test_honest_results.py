@@ -175,7 +175,7 @@ def test_figures_name_the_motions_explain_gaps_and_write_the_flags(tmp_path):
     conf = DEFAULT.model_copy(update={"index": IndexConfig(mode="on", candidates=4)})
     r = match_clicks(library, swapped, conf, CoarseIndex.build(library, 32))
     assert r.swapped and "SWAPPED" in flags_text(r) and "start won" in flags_text(r)
-    assert "not proposed by the coarse index" in unscored_note(r)
+    assert "not proposed by the shortlist" in unscored_note(r)
     written = save_figures([r], library, Annotations(IMAGE_WH, 60.0, (AnnotatedFrame(swapped),)), tmp_path)
     assert sorted(p.name for p in written) == [f"clip_frame000007_{k}.png" for k in ("clicks", "pose", "scores")]
     assert all(p.stat().st_size > 10_000 for p in written)
