@@ -11,7 +11,9 @@ standard deviation, a monotonic distortion) is a falsy result with a reason.
 
 from __future__ import annotations
 
+import collections
 import logging
+import re
 from dataclasses import dataclass, field
 
 import cv2
@@ -154,15 +156,32 @@ def _view_rms_alone(K, dist, fisheye, obj, img) -> float:
     return _rms(project_board(K, dist, fisheye, pose, obj) - img)
 
 
+def _reason_kind(why: str) -> str:
+    """A rejection reason without its numbers and details, to count views by kind."""
+    kind = re.sub(r"\s*\(.*?\)", "", why)
+    return "too few corners" if kind.startswith("only ") else re.sub(r"\b\d+\b", "N", kind)
+
+
 def log_rejected(rejected: dict, labels, camera: str = "") -> None:
-    """One warning line per reason: the views (up to 5 named) not used and why, after ``camera:`` if given."""
+    """The views not used and why, after ``camera:`` if given: one warning line per reason (up to 5 views
+    named); with more than two reasons, one warning line counting the views of each kind, and the per-reason
+    lines at INFO (``-v``; every view's reason is in the calibration report)."""
+    prefix = f"{camera}: " if camera else ""
     by_reason: dict[str, list[str]] = {}
     for v, why in sorted(rejected.items()):
         by_reason.setdefault(why, []).append(labels[v])
+    level = logging.WARNING
+    if len(by_reason) > 2:
+        kinds = collections.Counter()
+        for why, views in by_reason.items():
+            kinds[_reason_kind(why)] += len(views)
+        log.warning("%s%d of %d views not used: %s (each view's reason: -v, or the calibration report)", prefix,
+                    len(rejected), len(labels), ", ".join(f"{n} {kind}" for kind, n in kinds.most_common()))
+        level = logging.INFO
     for why, views in by_reason.items():
         more = f" and {len(views) - 5} more" if len(views) > 5 else ""
-        log.warning("%sview%s %s%s not used: %s", f"{camera}: " if camera else "", "s" if len(views) > 1 else "",
-                    ", ".join(views[:5]), more, why)
+        log.log(level, "%sview%s %s%s not used: %s", prefix, "s" if len(views) > 1 else "", ", ".join(views[:5]),
+                more, why)
 
 
 def _failed(detections, labels, fisheye, wh, rejected, reason, warnings=(), logged=None, camera: str = ""

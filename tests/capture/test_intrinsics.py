@@ -64,6 +64,20 @@ def test_rejects_views_with_reasons(caplog):
     assert np.isnan(result.view_rms_px[8]) and np.isnan(result.cam_from_board[9]).all()
 
 
+def test_many_kinds_of_rejection_are_one_counted_line(caplog):
+    from capture.calibration.intrinsics import log_rejected
+
+    labels = [f"v{i}" for i in range(10)]
+    rejected = {0: "image has no contrast (blank?)", 1: "image has no contrast (blank?)", 2: "too few corners (6 < 8)",
+                3: "only 3 corners found, need 4", 4: "no ChArUco corners found (0 markers of DICT_4X4_50)"}
+    with caplog.at_level("INFO"):
+        log_rejected(rejected, labels, "cam_2")
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert warnings == ["cam_2: 5 of 10 views not used: 2 image has no contrast, 2 too few corners, 1 no ChArUco "
+                        "corners found (each view's reason: -v, or the calibration report)"]
+    assert "cam_2: view v3 not used: only 3 corners found, need 4" in caplog.text        # the details at INFO
+
+
 def test_outlier_view_rejected():
     camera = _camera(False)
     detections, _ = detect_views(_render(camera, CHARUCO, 8, seed=13), CHARUCO)
