@@ -18,7 +18,7 @@ OUTPUTS = ("motions/swing.npz", "motions/squat.npz", "teaching.h5", "match/broad
 
 
 def test_demo_known_answers(demo_run):
-    # Measured on the default scene: mean 3D error 2.8 mm (1 px noise, 1 % gross outliers, robust DLT on the
+    # Measured on the default scene: mean 3D error 1.5 mm (1 px noise, 1 % gross outliers, robust DLT on the
     # calibrated rig); the query frame (mid-swing) is found within a frame. Bounds are the issue's.
     out, summary = demo_run
     assert summary["steps_run"] == N_STEPS
