@@ -22,7 +22,7 @@ from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
-from match.perspective import depth_ratio, make_project_perspective, project_weak
+from match.perspective import depth_ratio, make_project_perspective, project_weak, rotation_from_rotvec
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
@@ -167,7 +167,7 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
         A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = _rotations(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
+        R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
         c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < cost[idx]
         small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
@@ -196,14 +196,6 @@ def resolve_camera(options: FitConfig, xy: np.ndarray, image_wh=None, focal_px: 
         if span.max() >= options.perspective_share:
             return options.model_copy(update={"camera": "perspective", "focal_prior_px": float(max(image_wh))})
     return options.model_copy(update={"camera": "weak"})
-
-
-def _rotations(phi: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` matrices (scipy; the fitted cameras agree with the former
-    closed-form Rodrigues map to 3e-15, and ties between teaching frames may fall the other way)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_rotvec(phi).as_matrix()
 
 
 def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None = None) -> ViewpointFit:
