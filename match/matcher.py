@@ -326,7 +326,7 @@ def match_clicks(library: Library, clicks: Clicks, conf: MatchConfig | None = No
     Raises:
         InputError: fewer than 3 usable parts, or clicked joints the teaching set does not have.
     """
-    conf = DEFAULT if conf is None else conf
+    conf = applied_smoothing(DEFAULT if conf is None else conf)        # once, not in each step
     return choose(library, rerank(library, score_frames(library, clicks, conf, index), conf), conf, clip=clip)
 
 

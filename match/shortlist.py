@@ -126,7 +126,7 @@ def _robust_block(P, xy, loss, scale, focal, principal):
     n, clicks = P.shape[-1], xy.T[:, :, None]                      # clicks (2, K, 1)
     _, _, g, b = _moments(P, clicks, None)
     m = _polar(_affine_rows(g, b))
-    R = (m[:3], m[3:], (m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3]))
+    R = np.array((m[:3], m[3:], (m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3])))
     u, w, s, lam = clicks, None, None, np.full(n, 0.1)
     for _ in range(REWEIGHTINGS + 1):
         Pc, uc, g, b = _moments(P, u, w)
@@ -144,63 +144,70 @@ def _robust_block(P, xy, loss, scale, focal, principal):
     return cost
 
 
-def _rotated(R, g, b):
-    """Rotated moments from rotations ``R`` (``R[i][j]`` arrays), ``g`` (6 entries) and ``b`` (``b[k][c]``):
-    ``Q = R G R^T`` as ``(Q00, Q11, Q22, Q02, Q12)`` and ``C = R B`` as ``C[i][c]``."""
-    xx, yy, zz, xy, xz, yz = g
-    G = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
-    GRt = [[G[k][0] * R[j][0] + G[k][1] * R[j][1] + G[k][2] * R[j][2] for j in range(3)] for k in range(3)]
-    q = lambda i, j: R[i][0] * GRt[0][j] + R[i][1] * GRt[1][j] + R[i][2] * GRt[2][j]  # noqa: E731
-    C = [[R[i][0] * b[0][c] + R[i][1] * b[1][c] + R[i][2] * b[2][c] for c in range(2)] for i in range(3)]
-    return (q(0, 0), q(1, 1), q(2, 2), q(0, 2), q(1, 2)), C
+def _product(a, b):
+    """Batched matrix products of stacked ``a (I, L, N)`` and ``b (L, J, N)`` -> ``(I, J, N)``, each entry summed
+    over ``l`` in order, as ``a[i][0] * b[0][j] + a[i][1] * b[1][j] + ...`` written out (bit for bit): two numpy
+    calls instead of one per entry."""
+    out = a[:, 0, None] * b[None, 0]
+    for k in range(1, a.shape[1]):
+        out += a[:, k, None] * b[None, k]
+    return out
+
+
+def _rotated(R, G, B):
+    """Rotated moments from stacked rotations ``R (3, 3, N)``, moments ``G (3, 3, N)`` and ``B (3, 2, N)``:
+    ``Q = R G R^T (3, 3, N)`` and ``C = R B (3, 2, N)``."""
+    return _product(R, _product(G, R.transpose(1, 0, 2))), _product(R, B)
 
 
 def _weighted_cost(s, Q, C, uu):
     """``sum w |uc - s (R X)_xy|^2`` from the rotated moments (:func:`_rotated`)."""
-    return uu - 2 * s * (C[0][0] + C[1][1]) + s ** 2 * (Q[0] + Q[1])
+    return uu - 2 * s * (C[0, 0] + C[1, 1]) + s ** 2 * (Q[0, 0] + Q[1, 1])
 
 
 def _gauss_newton(R, s, lam, g, b, uu):
     """:data:`GN_STEPS` Levenberg-Marquardt steps (damping ``lam (N,)``: / 10 on a kept step, x 10 on a rejected
-    one) in the rotation increment of the weighted scaled orthographic fit ``R`` (``R[i][j]`` arrays), the scale
-    ``s`` optimal for each rotation (variable projection), all from the moments ``g``, ``b``: the Jacobian's
-    products are quadratic in the rotated joints, so ``Q = R G R^T`` and ``C = R B`` give them. Returns
-    ``(R, s, lam)``."""
-    Q, C = _rotated(R, g, b)
-    s = (C[0][0] + C[1][1]) / (Q[0] + Q[1])
+    one) in the rotation increment of the weighted scaled orthographic fit ``R (3, 3, N)``, the scale ``s`` optimal
+    for each rotation (variable projection), all from the moments ``g``, ``b``: the Jacobian's products are
+    quadratic in the rotated joints, so ``Q = R G R^T`` and ``C = R B`` give them. Returns ``(R, s, lam)``."""
+    xx, yy, zz, xy, xz, yz = g
+    G, B = np.array(((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))), np.array(b)
+    Q, C = _rotated(R, G, B)
+    s = (C[0, 0] + C[1, 1]) / (Q[0, 0] + Q[1, 1])
     cost = _weighted_cost(s, Q, C, uu)
     for _ in range(GN_STEPS):
-        qxx, qyy, qzz, qxz, qyz = Q
+        qxx, qyy, qzz, qxz, qyz = Q[0, 0], Q[1, 1], Q[2, 2], Q[0, 2], Q[1, 2]
         s2, plane = s ** 2, qxx + qyy
         d = 1 + lam
         H = (s2 * qzz * d + 1e-9 * s2 * plane, s2 * qzz * d + 1e-9 * s2 * plane, s2 * plane * d, 0 * s,
              -s2 * qxz, -s2 * qyz)
-        grad = (-s * (s * qyz - C[2][1]), -s * (C[2][0] - s * qxz), -s * (C[0][1] - C[1][0]))
+        grad = (-s * (s * qyz - C[2, 1]), -s * (C[2, 0] - s * qxz), -s * (C[0, 1] - C[1, 0]))
         h = [-x for x in _sym_apply(_sym_inverse(H), grad)]
-        turn = _rodrigues(np.stack(h, -1))
-        R_new = tuple(tuple(turn[i][0] * R[0][j] + turn[i][1] * R[1][j] + turn[i][2] * R[2][j] for j in range(3))
-                      for i in range(3))
-        Q_new, C_new = _rotated(R_new, g, b)
-        s_new = (C_new[0][0] + C_new[1][1]) / (Q_new[0] + Q_new[1])
+        R_new = _product(_rodrigues(np.array(h)), R)
+        Q_new, C_new = _rotated(R_new, G, B)
+        s_new = (C_new[0, 0] + C_new[1, 1]) / (Q_new[0, 0] + Q_new[1, 1])
         c_new = _weighted_cost(s_new, Q_new, C_new, uu)
         ok = c_new < cost
         lam = np.clip(np.where(ok, lam / 10, lam * 10), 1e-6, 1e6)
-        pick = lambda new, old: np.where(ok, new, old)  # noqa: E731
-        R = tuple(tuple(pick(R_new[i][j], R[i][j]) for j in range(3)) for i in range(3))
-        Q = tuple(pick(a, o) for a, o in zip(Q_new, Q))
-        C = [[pick(C_new[i][c], C[i][c]) for c in range(2)] for i in range(3)]
-        s, cost = pick(s_new, s), np.fmin(c_new, cost)
+        R, Q, C = np.where(ok, R_new, R), np.where(ok, Q_new, Q), np.where(ok, C_new, C)
+        s, cost = np.where(ok, s_new, s), np.fmin(c_new, cost)
     return R, s, lam
 
 
+#: Where the 9 entries of a rotation sit in :func:`_rodrigues`'s (diagonal, minus, plus) rows.
+_RODRIGUES_ORDER = np.array([0, 3, 6, 7, 1, 4, 5, 8, 2])
+
+
 def _rodrigues(phi):
-    """``(N, 3)`` rotation vectors -> rotations as ``R[i][j]`` arrays."""
-    theta = np.sqrt((phi ** 2).sum(-1))
-    x, y, z = (phi / np.maximum(theta, 1e-300)[:, None]).T
+    """``(3, N)`` rotation vectors -> ``(3, 3, N)`` rotations ``I + sin(t) [a]x + (1 - cos(t)) [a]x^2``."""
+    theta = np.sqrt((phi ** 2).sum(0))
+    a = phi / np.maximum(theta, 1e-300)
     sn, cs = np.sin(theta), 1 - np.cos(theta)
-    return ((1 - cs * (y * y + z * z), -sn * z + cs * x * y, sn * y + cs * x * z),
-            (sn * z + cs * x * y, 1 - cs * (x * x + z * z), -sn * x + cs * y * z),
-            (-sn * y + cs * x * z, sn * x + cs * y * z, 1 - cs * (x * x + y * y)))
+    sq, sa, cross = a * a, sn * a, cs * a[[0, 0, 1]] * a[[1, 2, 2]]            # cross: cs (xy, xz, yz)
+    diag = 1 - cs * (sq[[1, 0, 0]] + sq[[2, 2, 1]])
+    minus = cross[[0, 2, 1]] - sa[[2, 0, 1]]                                   # entries 01, 12, 20
+    plus = sa[[1, 2, 0]] + cross[[1, 0, 2]]                                    # entries 02, 10, 21
+    return np.concatenate([diag, minus, plus])[_RODRIGUES_ORDER].reshape(3, 3, -1)
 
 
 @dataclass(frozen=True, eq=False)
