@@ -132,14 +132,15 @@ def _objective(project, xyz_c, targets, R, p, dq, w2, options) -> np.ndarray:
     return np.where(np.isfinite(cost), cost, np.inf)
 
 
-def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig):
-    """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched."""
+def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, prior=None):
+    """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched (``prior``:
+    ``diag(w2)``, precomputed by the caller)."""
     r, J = targets.residuals(u, du)
     Jt = J.transpose(0, 2, 1)
     if options.loss != "linear":
         omega = irls_weights(r, options.loss, options.loss_scale_px)
         J, r = J * omega[..., None], r * omega
-    A = Jt @ J + (1 + lam)[:, None, None] * np.diag(w2)
+    A = Jt @ J + (1 + lam)[:, None, None] * (np.diag(w2) if prior is None else prior)
     g = (Jt @ r[..., None])[..., 0] + w2 * dq
     return A, g
 
@@ -154,27 +155,35 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
 
     Returns:
         ``(R, p, cost)`` after the fit, same shapes; ``cost (N,)`` px^2, inf where non-finite.
+
+    The frames still iterating are kept as compact copies (gathered again only when some converge, and written
+    back then), so each step costs no gathers or scatters of the whole batch.
     """
     R, p = R.copy(), p.copy()
     n, w2 = len(R), options.prior_weights ** 2
-    dq, lam = np.zeros((n, len(w2))), np.full(n, float(options.lambda0))
-    cost = _objective(project, xyz_c, targets, R, p, dq, w2, options)
-    done = ~np.isfinite(cost)
+    prior = np.diag(w2)
+    cost = _objective(project, xyz_c, targets, R, p, np.zeros((n, len(w2))), w2, options)
+    ia = np.flatnonzero(np.isfinite(cost))
+    X, Ra, pa, ca = xyz_c[ia], R[ia], p[ia], cost[ia]
+    dq, lam = np.zeros((len(ia), len(w2))), np.full(len(ia), float(options.lambda0))
     for _ in range(int(options.max_iter)):
-        idx = np.flatnonzero(~done)
-        if idx.size == 0:
+        if ia.size == 0:
             break
-        u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
-        A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
+        u, du = project(X, Ra, pa, jacobian=True)
+        A, g = _normal_equations(targets, u, du, dq, lam, w2, options, prior)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
-        c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
-        acc = c_new < cost[idx]
-        small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
-        a = idx[acc]
-        R[a], p[a], dq[a], cost[a] = R_new[acc], p_new[acc], dq_new[acc], c_new[acc]
-        lam[idx] = np.where(acc, np.maximum(lam[idx] / 10, options.lambda_min), lam[idx] * 10)
-        done[idx] = small | (lam[idx] > options.lambda_max)
+        R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ Ra, pa + h[:, 3:], dq + h
+        c_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
+        acc = c_new < ca
+        small = acc & (ca - c_new <= options.ftol * ca)
+        Ra[acc], pa[acc], dq[acc], ca[acc] = R_new[acc], p_new[acc], dq_new[acc], c_new[acc]
+        lam = np.where(acc, np.maximum(lam / 10, options.lambda_min), lam * 10)
+        done = small | (lam > options.lambda_max)
+        if done.any():
+            R[ia[done]], p[ia[done]], cost[ia[done]] = Ra[done], pa[done], ca[done]
+            keep = ~done
+            ia, X, Ra, pa, ca, dq, lam = ia[keep], X[keep], Ra[keep], pa[keep], ca[keep], dq[keep], lam[keep]
+    R[ia], p[ia], cost[ia] = Ra, pa, ca
     return R, p, cost
 
 
