@@ -310,8 +310,12 @@ def _reasons(missing, degenerate, behind, cost, e, scale, options: FitConfig) ->
     """``(N,)`` failure reasons, most basic first; ``""`` for a good fit."""
     lo, hi = options.min_scale_px_per_m, options.max_scale_px_per_m
     finite = np.isfinite(cost) & np.isfinite(e) & np.isfinite(scale)
-    scale_msg = np.char.mod(f"implausible scale %.3g px/m outside [{lo:g}, {hi:g}]", scale)
-    out = np.select([missing, degenerate, ~finite, behind, ~((scale >= lo) & (scale <= hi))],
-                    ["missing joint in teaching frame", "degenerate teaching frame: the fitted joints coincide",
-                     "non-finite cost", "points behind the camera", scale_msg], default="")
-    return tuple(str(r) for r in out)
+    failed = np.stack([missing, degenerate, ~finite, behind, ~((scale >= lo) & (scale <= hi))])
+    first = np.argmax(failed, axis=0)                                    # the most basic reason of each frame
+    fixed = ("missing joint in teaching frame", "degenerate teaching frame: the fitted joints coincide",
+             "non-finite cost", "points behind the camera")
+    out = [""] * len(scale)                                              # formatted only where a frame failed
+    for i in np.flatnonzero(failed.any(0)).tolist():
+        k = int(first[i])
+        out[i] = fixed[k] if k < 4 else f"implausible scale {'%.3g' % scale[i]} px/m outside [{lo:g}, {hi:g}]"
+    return tuple(out)
