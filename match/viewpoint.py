@@ -176,7 +176,9 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         c_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < ca
         small = acc & (ca - c_new <= options.ftol * ca)
-        Ra[acc], pa[acc], dq[acc], ca[acc] = R_new[acc], p_new[acc], dq_new[acc], c_new[acc]
+        a2 = acc[:, None]
+        Ra, ca = np.where(a2[..., None], R_new, Ra), np.where(acc, c_new, ca)
+        pa, dq = np.where(a2, p_new, pa), np.where(a2, dq_new, dq)
         lam = np.where(acc, np.maximum(lam / 10, options.lambda_min), lam * 10)
         done = small | (lam > options.lambda_max)
         if done.any():
