@@ -20,18 +20,24 @@ from base.poses import skew
 _MIN_DEPTH_RATIO = 1e-3   # D below this counts as behind the camera: the projection is undefined
 
 
-def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool = False):
+def rotated(xyz_c: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``(N, K, 3)`` the points in camera axes, ``P = R @ Xc`` per frame (what both projections start from)."""
+    return xyz_c @ R.transpose(0, 2, 1)
+
+
+def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool = False, P=None):
     """Weak perspective ``u = exp(p0) (R X)_xy + p[1:3]`` for N frames and, optionally, ``du/dq`` at phi = 0.
 
     Args:
         xyz_c: ``(N, K, 3)`` centred model points, metres.
         R: ``(N, 3, 3)``; p: ``(N, 3)`` (log s, t_x px, t_y px).
+        P: ``rotated(xyz_c, R)`` when the caller has it already (None: computed).
 
     Returns:
         ``u (N, K, 2)`` pixels, or ``(u, du)`` with ``du (N, K, 2, 6)`` over (phi, log s, t):
         ``d(R(phi) R X)/dphi = -[R X]x``, ``du/dlog_s = s (R X)_xy``, ``du/dt = I``.
     """
-    P = xyz_c @ R.transpose(0, 2, 1)
+    P = rotated(xyz_c, R) if P is None else P
     s = np.exp(p[:, 0])[:, None, None]
     u = s * P[..., :2] + p[:, None, 1:3]
     if not jacobian:
@@ -70,13 +76,13 @@ def depth_ratio(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
 def make_project_perspective(principal_px: np.ndarray):
     """The perspective projection (see the module docstring) with principal point ``principal_px (2,)``.
 
-    Returns ``project(xyz_c, R, p, jacobian=False)`` like :func:`project_weak`, with ``p (N, 4)`` and
+    Returns ``project(xyz_c, R, p, jacobian=False, P=None)`` like :func:`project_weak`, with ``p (N, 4)`` and
     ``du (N, K, 2, 7)`` over (phi, log s, t, log f); points with ``D <= 1e-3`` project to NaN.
     """
     c_img = np.asarray(principal_px, dtype=float)
 
-    def project(xyz_c, R, p, jacobian=False):
-        P = xyz_c @ R.transpose(0, 2, 1)
+    def project(xyz_c, R, p, jacobian=False, P=None):
+        P = rotated(xyz_c, R) if P is None else P
         s, inv_f = np.exp(p[:, 0])[:, None, None], np.exp(-p[:, 3])[:, None, None]
         D = 1.0 + s[..., 0] * inv_f[..., 0] * P[..., 2]                    # (N, K)
         D = np.where(D > _MIN_DEPTH_RATIO, D, np.nan)[..., None]

@@ -22,7 +22,7 @@ from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
-from match.perspective import depth_ratio, make_project_perspective, project_weak, rotation_from_rotvec
+from match.perspective import depth_ratio, make_project_perspective, project_weak, rotated, rotation_from_rotvec
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
@@ -126,11 +126,12 @@ def project_centred(xyz_c, R, log_s, t_c, jacobian=False):
     return project_weak(xyz_c, R, np.concatenate([log_s[:, None], t_c], axis=1), jacobian)
 
 
-def _objective(project, xyz_c, targets, R, p, dq, w2, options) -> np.ndarray:
-    """``(N,)`` ``sum rho(r) + |W dq|^2``, px^2; NaN -> inf."""
-    r = targets.residuals(project(xyz_c, R, p))
+def _objective(project, xyz_c, targets, R, p, dq, w2, options):
+    """``((N,) sum rho(r) + |W dq|^2`` px^2, NaN -> inf; ``(N, K, 3)`` the rotated points, for the next step)."""
+    P = rotated(xyz_c, R)
+    r = targets.residuals(project(xyz_c, R, p, P=P))
     cost = rho(r, options.loss, options.loss_scale_px).sum(-1) + (w2 * dq ** 2).sum(-1)
-    return np.where(np.isfinite(cost), cost, np.inf)
+    return np.where(np.isfinite(cost), cost, np.inf), P
 
 
 def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, prior=None):
@@ -163,29 +164,30 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
     R, p = R.copy(), p.copy()
     n, w2 = len(R), options.prior_weights ** 2
     prior = np.diag(w2)
-    cost = _objective(project, xyz_c, targets, R, p, np.zeros((n, len(w2))), w2, options)
+    cost, P = _objective(project, xyz_c, targets, R, p, np.zeros((n, len(w2))), w2, options)
     ia = np.flatnonzero(np.isfinite(cost))
-    X, Ra, pa, ca = xyz_c[ia], R[ia], p[ia], cost[ia]
+    X, Ra, pa, ca, Pa = xyz_c[ia], R[ia], p[ia], cost[ia], P[ia]
     dq, lam = np.zeros((len(ia), len(w2))), np.full(len(ia), float(options.lambda0))
     for _ in range(int(options.max_iter)):
         if ia.size == 0:
             break
-        u, du = project(X, Ra, pa, jacobian=True)
+        u, du = project(X, Ra, pa, jacobian=True, P=Pa)
         A, g = _normal_equations(targets, u, du, dq, lam, w2, options, prior)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
         R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ Ra, pa + h[:, 3:], dq + h
-        c_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
+        c_new, P_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < ca
         small = acc & (ca - c_new <= options.ftol * ca)
         a2 = acc[:, None]
-        Ra, ca = np.where(a2[..., None], R_new, Ra), np.where(acc, c_new, ca)
+        Ra, Pa, ca = np.where(a2[..., None], R_new, Ra), np.where(a2[..., None], P_new, Pa), np.where(acc, c_new, ca)
         pa, dq = np.where(a2, p_new, pa), np.where(a2, dq_new, dq)
         lam = np.where(acc, np.maximum(lam / 10, options.lambda_min), lam * 10)
         done = small | (lam > options.lambda_max)
         if done.any():
             R[ia[done]], p[ia[done]], cost[ia[done]] = Ra[done], pa[done], ca[done]
             keep = ~done
-            ia, X, Ra, pa, ca, dq, lam = ia[keep], X[keep], Ra[keep], pa[keep], ca[keep], dq[keep], lam[keep]
+            ia, X, Ra, Pa, pa, ca = ia[keep], X[keep], Ra[keep], Pa[keep], pa[keep], ca[keep]
+            dq, lam = dq[keep], lam[keep]
     R[ia], p[ia], cost[ia] = Ra, pa, ca
     return R, p, cost
 
