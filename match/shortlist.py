@@ -194,8 +194,11 @@ def _gauss_newton(R, s, lam, g, b, uu):
     return R, s, lam
 
 
-#: Where the 9 entries of a rotation sit in :func:`_rodrigues`'s (diagonal, minus, plus) rows.
-_RODRIGUES_ORDER = np.array([0, 3, 6, 7, 1, 4, 5, 8, 2])
+#: Index rows of :func:`_rodrigues`: the axis products (xy, xz, yz), the other two squares of each diagonal entry,
+#: and the rotation's entries in (diagonal, minus: 01 12 20, plus: 02 10 21) order.
+_I = {"p": np.array([0, 0, 1]), "q": np.array([1, 2, 2]), "d1": np.array([1, 0, 0]), "d2": np.array([2, 2, 1]),
+      "mc": np.array([0, 2, 1]), "ms": np.array([2, 0, 1]), "ps": np.array([1, 2, 0]), "pc": np.array([1, 0, 2]),
+      "order": np.array([0, 3, 6, 7, 1, 4, 5, 8, 2])}
 
 
 def _rodrigues(phi):
@@ -203,11 +206,11 @@ def _rodrigues(phi):
     theta = np.sqrt((phi ** 2).sum(0))
     a = phi / np.maximum(theta, 1e-300)
     sn, cs = np.sin(theta), 1 - np.cos(theta)
-    sq, sa, cross = a * a, sn * a, cs * a[[0, 0, 1]] * a[[1, 2, 2]]            # cross: cs (xy, xz, yz)
-    diag = 1 - cs * (sq[[1, 0, 0]] + sq[[2, 2, 1]])
-    minus = cross[[0, 2, 1]] - sa[[2, 0, 1]]                                   # entries 01, 12, 20
-    plus = sa[[1, 2, 0]] + cross[[1, 0, 2]]                                    # entries 02, 10, 21
-    return np.concatenate([diag, minus, plus])[_RODRIGUES_ORDER].reshape(3, 3, -1)
+    sq, sa, cross = a * a, sn * a, cs * a[_I["p"]] * a[_I["q"]]              # cross: cs (xy, xz, yz)
+    diag = 1 - cs * (sq[_I["d1"]] + sq[_I["d2"]])
+    minus = cross[_I["mc"]] - sa[_I["ms"]]                                     # entries 01, 12, 20
+    plus = sa[_I["ps"]] + cross[_I["pc"]]                                      # entries 02, 10, 21
+    return np.concatenate([diag, minus, plus])[_I["order"]].reshape(3, 3, -1)
 
 
 @dataclass(frozen=True, eq=False)
