@@ -225,3 +225,16 @@ def test_rotation_from_rotvec_is_scipys_map():
     np.testing.assert_allclose(rotation_from_rotvec(phi), Rotation.from_rotvec(phi).as_matrix(), rtol=0, atol=1e-15)
     assert rotation_from_rotvec(np.zeros((2, 4, 3))).shape == (2, 4, 3, 3)
     np.testing.assert_array_equal(rotation_from_rotvec(np.zeros((1, 3)))[0], np.eye(3))
+
+
+def test_projections_given_the_rotated_points_are_the_same():
+    """``P = rotated(X, R)`` passed in (the Lowe fit reuses an accepted step's) gives the projections and Jacobians
+    bit for bit."""
+    from match.perspective import make_project_perspective, project_weak, rotated
+
+    rng = np.random.default_rng(1)
+    X, R = rng.normal(size=(5, 12, 3)), Rotation.random(5, random_state=2).as_matrix()
+    p = np.column_stack([np.full(5, np.log(300.0)), rng.normal(900, 50, (5, 2)), np.full(5, np.log(3000.0))])
+    for project, q in ((project_weak, p[:, :3]), (make_project_perspective(np.array([959.5, 539.5])), p)):
+        for a, b in zip(project(X, R, q, jacobian=True), project(X, R, q, jacobian=True, P=rotated(X, R))):
+            np.testing.assert_array_equal(a, b)
