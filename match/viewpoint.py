@@ -96,10 +96,9 @@ def closed_form_start(xyz_c: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np
         0 for degenerate model points) and ``t_c (N, 2)`` pixels (the clicks' centroid) for centred points.
     """
     yc = xy - xy.mean(0)
-    Xt = xyz_c.transpose(0, 2, 1)
+    gram = np.einsum("nki,nkj->nij", xyz_c, xyz_c)
     # rcond cuts exactly planar (or collinear) model points instead of amplifying round-off along their normal.
-    # (matrix products, not einsum: ~1 ms less per query at 200 rows; the starts agree to round-off, ~1e-16)
-    M = (np.linalg.pinv(Xt @ xyz_c, rcond=1e-10) @ (Xt @ yc)).transpose(0, 2, 1)        # (N, 2, 3)
+    M = np.einsum("nij,nkj,kc->nci", np.linalg.pinv(gram, rcond=1e-10), xyz_c, yc)     # (N, 2, 3)
     U, S, Vt = np.linalg.svd(M, full_matrices=False)
     rows = U @ Vt                                                                        # (N, 2, 3)
     R = np.concatenate([rows, np.cross(rows[:, 0], rows[:, 1])[:, None]], axis=1)
@@ -108,7 +107,7 @@ def closed_form_start(xyz_c: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np
 
 def plane_normal(xyz_c: np.ndarray) -> np.ndarray:
     """``(N, K, 3)`` centred points -> ``(N, 3)`` unit normals of their best-fit planes."""
-    _, vecs = np.linalg.eigh(xyz_c.transpose(0, 2, 1) @ xyz_c)
+    _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", xyz_c, xyz_c))
     return vecs[:, :, 0]
 
 
