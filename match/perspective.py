@@ -20,29 +20,51 @@ from base.poses import skew
 _MIN_DEPTH_RATIO = 1e-3   # D below this counts as behind the camera: the projection is undefined
 
 
-def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool = False):
+def rotated(xyz_c: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``(N, K, 3)`` the points in camera axes, ``P = R @ Xc`` per frame (what both projections start from)."""
+    return xyz_c @ R.transpose(0, 2, 1)
+
+
+def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool = False, P=None):
     """Weak perspective ``u = exp(p0) (R X)_xy + p[1:3]`` for N frames and, optionally, ``du/dq`` at phi = 0.
 
     Args:
         xyz_c: ``(N, K, 3)`` centred model points, metres.
         R: ``(N, 3, 3)``; p: ``(N, 3)`` (log s, t_x px, t_y px).
+        P: ``rotated(xyz_c, R)`` when the caller has it already (None: computed).
 
     Returns:
         ``u (N, K, 2)`` pixels, or ``(u, du)`` with ``du (N, K, 2, 6)`` over (phi, log s, t):
         ``d(R(phi) R X)/dphi = -[R X]x``, ``du/dlog_s = s (R X)_xy``, ``du/dt = I``.
     """
-    P = xyz_c @ R.transpose(0, 2, 1)
+    P = rotated(xyz_c, R) if P is None else P
     s = np.exp(p[:, 0])[:, None, None]
     u = s * P[..., :2] + p[:, None, 1:3]
     if not jacobian:
         return u
-    dP = -skew(P)[..., :2, :]                                            # (N, K, 2, 3)
-    du = np.zeros(u.shape + (6,))
-    du[..., :3] = s[..., None] * dP
-    du[..., 3] = s * P[..., :2]
-    du[..., 0, 4] = 1.0
-    du[..., 1, 5] = 1.0
+    sP = s * P                                                          # -[sP]x's rows x, y; s P_xy; I
+    x, y, z = sP[..., 0], sP[..., 1], sP[..., 2]
+    du = np.empty(u.shape + (6,))
+    du[..., 0, 0], du[..., 0, 1], du[..., 0, 2], du[..., 0, 3], du[..., 0, 4], du[..., 0, 5] = 0.0, z, -y, x, 1.0, 0.0
+    du[..., 1, 0], du[..., 1, 1], du[..., 1, 2], du[..., 1, 3], du[..., 1, 4], du[..., 1, 5] = -z, 0.0, x, y, 0.0, 1.0
     return u, du
+
+
+def rotation_from_rotvec(phi: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` rotation vectors, rad -> ``(..., 3, 3)`` matrices by the unit quaternion
+    ``(sin(|phi| / 2) phi / |phi|, cos(|phi| / 2))``, the same operations as scipy's ``Rotation.from_rotvec(phi)
+    .as_matrix()`` (bit-identical there, measured over 7 x 10^5 vectors of 1e-6..3 rad) without its per-call
+    object construction (~0.1 ms, the Lowe fit's steps call it ~13 times per query)."""
+    angle = np.sqrt((phi ** 2).sum(-1))
+    small = angle <= 1e-3                                                # scipy's Taylor branch
+    a2 = angle ** 2
+    scale = np.where(small, 0.5 - a2 / 48 + a2 ** 2 / 3840, np.sin(angle / 2) / (angle + small))
+    q = phi * scale[..., None]
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], np.cos(angle / 2)
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.stack([x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw), 2 * (xy + zw), -x2 + y2 - z2 + w2,
+                     2 * (yz - xw), 2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2], -1).reshape(phi.shape + (3,))
 
 
 def depth_ratio(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -54,13 +76,13 @@ def depth_ratio(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
 def make_project_perspective(principal_px: np.ndarray):
     """The perspective projection (see the module docstring) with principal point ``principal_px (2,)``.
 
-    Returns ``project(xyz_c, R, p, jacobian=False)`` like :func:`project_weak`, with ``p (N, 4)`` and
+    Returns ``project(xyz_c, R, p, jacobian=False, P=None)`` like :func:`project_weak`, with ``p (N, 4)`` and
     ``du (N, K, 2, 7)`` over (phi, log s, t, log f); points with ``D <= 1e-3`` project to NaN.
     """
     c_img = np.asarray(principal_px, dtype=float)
 
-    def project(xyz_c, R, p, jacobian=False):
-        P = xyz_c @ R.transpose(0, 2, 1)
+    def project(xyz_c, R, p, jacobian=False, P=None):
+        P = rotated(xyz_c, R) if P is None else P
         s, inv_f = np.exp(p[:, 0])[:, None, None], np.exp(-p[:, 3])[:, None, None]
         D = 1.0 + s[..., 0] * inv_f[..., 0] * P[..., 2]                    # (N, K)
         D = np.where(D > _MIN_DEPTH_RATIO, D, np.nan)[..., None]

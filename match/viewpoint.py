@@ -22,7 +22,7 @@ from base.losses import irls_weights, rho
 from base.poses import rotation_angle_deg
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
-from match.perspective import depth_ratio, make_project_perspective, project_weak
+from match.perspective import depth_ratio, make_project_perspective, project_weak, rotated, rotation_from_rotvec
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
@@ -125,21 +125,23 @@ def project_centred(xyz_c, R, log_s, t_c, jacobian=False):
     return project_weak(xyz_c, R, np.concatenate([log_s[:, None], t_c], axis=1), jacobian)
 
 
-def _objective(project, xyz_c, targets, R, p, dq, w2, options) -> np.ndarray:
-    """``(N,)`` ``sum rho(r) + |W dq|^2``, px^2; NaN -> inf."""
-    r = targets.residuals(project(xyz_c, R, p))
+def _objective(project, xyz_c, targets, R, p, dq, w2, options):
+    """``((N,) sum rho(r) + |W dq|^2`` px^2, NaN -> inf; ``(N, K, 3)`` the rotated points, for the next step)."""
+    P = rotated(xyz_c, R)
+    r = targets.residuals(project(xyz_c, R, p, P=P))
     cost = rho(r, options.loss, options.loss_scale_px).sum(-1) + (w2 * dq ** 2).sum(-1)
-    return np.where(np.isfinite(cost), cost, np.inf)
+    return np.where(np.isfinite(cost), cost, np.inf), P
 
 
-def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig):
-    """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched."""
+def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, prior=None):
+    """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched (``prior``:
+    ``diag(w2)``, precomputed by the caller)."""
     r, J = targets.residuals(u, du)
     Jt = J.transpose(0, 2, 1)
     if options.loss != "linear":
         omega = irls_weights(r, options.loss, options.loss_scale_px)
         J, r = J * omega[..., None], r * omega
-    A = Jt @ J + (1 + lam)[:, None, None] * np.diag(w2)
+    A = Jt @ J + (1 + lam)[:, None, None] * (np.diag(w2) if prior is None else prior)
     g = (Jt @ r[..., None])[..., 0] + w2 * dq
     return A, g
 
@@ -154,27 +156,38 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
 
     Returns:
         ``(R, p, cost)`` after the fit, same shapes; ``cost (N,)`` px^2, inf where non-finite.
+
+    The frames still iterating are kept as compact copies (gathered again only when some converge, and written
+    back then), so each step costs no gathers or scatters of the whole batch.
     """
     R, p = R.copy(), p.copy()
     n, w2 = len(R), options.prior_weights ** 2
-    dq, lam = np.zeros((n, len(w2))), np.full(n, float(options.lambda0))
-    cost = _objective(project, xyz_c, targets, R, p, dq, w2, options)
-    done = ~np.isfinite(cost)
+    prior = np.diag(w2)
+    cost, P = _objective(project, xyz_c, targets, R, p, np.zeros((n, len(w2))), w2, options)
+    ia = np.flatnonzero(np.isfinite(cost))
+    X, Ra, pa, ca, Pa = xyz_c[ia], R[ia], p[ia], cost[ia], P[ia]
+    dq, lam = np.zeros((len(ia), len(w2))), np.full(len(ia), float(options.lambda0))
     for _ in range(int(options.max_iter)):
-        idx = np.flatnonzero(~done)
-        if idx.size == 0:
+        if ia.size == 0:
             break
-        u, du = project(xyz_c[idx], R[idx], p[idx], jacobian=True)
-        A, g = _normal_equations(targets, u, du, dq[idx], lam[idx], w2, options)
+        u, du = project(X, Ra, pa, jacobian=True, P=Pa)
+        A, g = _normal_equations(targets, u, du, dq, lam, w2, options, prior)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = _rotations(h[:, :3]) @ R[idx], p[idx] + h[:, 3:], dq[idx] + h
-        c_new = _objective(project, xyz_c[idx], targets, R_new, p_new, dq_new, w2, options)
-        acc = c_new < cost[idx]
-        small = acc & (cost[idx] - c_new <= options.ftol * cost[idx])
-        a = idx[acc]
-        R[a], p[a], dq[a], cost[a] = R_new[acc], p_new[acc], dq_new[acc], c_new[acc]
-        lam[idx] = np.where(acc, np.maximum(lam[idx] / 10, options.lambda_min), lam[idx] * 10)
-        done[idx] = small | (lam[idx] > options.lambda_max)
+        R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ Ra, pa + h[:, 3:], dq + h
+        c_new, P_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
+        acc = c_new < ca
+        small = acc & (ca - c_new <= options.ftol * ca)
+        a2 = acc[:, None]
+        Ra, Pa, ca = np.where(a2[..., None], R_new, Ra), np.where(a2[..., None], P_new, Pa), np.where(acc, c_new, ca)
+        pa, dq = np.where(a2, p_new, pa), np.where(a2, dq_new, dq)
+        lam = np.where(acc, np.maximum(lam / 10, options.lambda_min), lam * 10)
+        done = small | (lam > options.lambda_max)
+        if done.any():
+            R[ia[done]], p[ia[done]], cost[ia[done]] = Ra[done], pa[done], ca[done]
+            keep = ~done
+            ia, X, Ra, Pa, pa, ca = ia[keep], X[keep], Ra[keep], Pa[keep], pa[keep], ca[keep]
+            dq, lam = dq[keep], lam[keep]
+    R[ia], p[ia], cost[ia] = Ra, pa, ca
     return R, p, cost
 
 
@@ -196,14 +209,6 @@ def resolve_camera(options: FitConfig, xy: np.ndarray, image_wh=None, focal_px: 
         if span.max() >= options.perspective_share:
             return options.model_copy(update={"camera": "perspective", "focal_prior_px": float(max(image_wh))})
     return options.model_copy(update={"camera": "weak"})
-
-
-def _rotations(phi: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` rotation vectors, rad -> ``(N, 3, 3)`` matrices (scipy; the fitted cameras agree with the former
-    closed-form Rodrigues map to 3e-15, and ties between teaching frames may fall the other way)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_rotvec(phi).as_matrix()
 
 
 def fit_viewpoint(xyz: np.ndarray, targets: Targets, options: FitConfig | None = None) -> ViewpointFit:
@@ -309,8 +314,12 @@ def _reasons(missing, degenerate, behind, cost, e, scale, options: FitConfig) ->
     """``(N,)`` failure reasons, most basic first; ``""`` for a good fit."""
     lo, hi = options.min_scale_px_per_m, options.max_scale_px_per_m
     finite = np.isfinite(cost) & np.isfinite(e) & np.isfinite(scale)
-    scale_msg = np.char.mod(f"implausible scale %.3g px/m outside [{lo:g}, {hi:g}]", scale)
-    out = np.select([missing, degenerate, ~finite, behind, ~((scale >= lo) & (scale <= hi))],
-                    ["missing joint in teaching frame", "degenerate teaching frame: the fitted joints coincide",
-                     "non-finite cost", "points behind the camera", scale_msg], default="")
-    return tuple(str(r) for r in out)
+    failed = np.stack([missing, degenerate, ~finite, behind, ~((scale >= lo) & (scale <= hi))])
+    first = np.argmax(failed, axis=0)                                    # the most basic reason of each frame
+    fixed = ("missing joint in teaching frame", "degenerate teaching frame: the fitted joints coincide",
+             "non-finite cost", "points behind the camera")
+    out = [""] * len(scale)                                              # formatted only where a frame failed
+    for i in np.flatnonzero(failed.any(0)).tolist():
+        k = int(first[i])
+        out[i] = fixed[k] if k < 4 else f"implausible scale {'%.3g' % scale[i]} px/m outside [{lo:g}, {hi:g}]"
+    return tuple(out)
