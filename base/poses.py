@@ -1,7 +1,8 @@
 """Pose algebra on ``b_from_a (..., 3, 4)`` rigid transforms, metres: a point X maps to ``R @ X + t``.
 
 Names read right to left: ``compose(a_from_b, b_from_c)`` is ``a_from_c``. Rotations are proper 3x3 matrices;
-rotation vectors (axis times angle, radians) go through :class:`scipy.spatial.transform.Rotation`.
+rotation vectors (axis times angle, radians) go through :class:`scipy.spatial.transform.Rotation`, or
+:func:`rotation_matrices` (scipy's own operations, for hot loops).
 """
 
 from __future__ import annotations
@@ -38,6 +39,23 @@ def from_rotvec(rotvec: np.ndarray, t: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     return np.concatenate([Rotation.from_rotvec(rotvec).as_matrix(), np.asarray(t)[..., None]], axis=-1)
+
+
+def rotation_matrices(phi: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` rotation vectors, rad -> ``(..., 3, 3)`` matrices by the unit quaternion
+    ``(sin(|phi| / 2) phi / |phi|, cos(|phi| / 2))``, the same operations as scipy's ``Rotation.from_rotvec(phi)
+    .as_matrix()`` (bit-identical there, measured over 7 x 10^5 vectors of 1e-6..3 rad) without its per-call
+    object construction (~0.1 ms; the matcher's Lowe fit calls it ~13 times per query)."""
+    angle = np.sqrt((phi ** 2).sum(-1))
+    small = angle <= 1e-3                                                # scipy's Taylor branch
+    a2 = angle ** 2
+    scale = np.where(small, 0.5 - a2 / 48 + a2 ** 2 / 3840, np.sin(angle / 2) / (angle + small))
+    q = phi * scale[..., None]
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], np.cos(angle / 2)
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.stack([x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw), 2 * (xy + zw), -x2 + y2 - z2 + w2,
+                     2 * (yz - xw), 2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2], -1).reshape(phi.shape + (3,))
 
 
 def to_rotvec(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -50,23 +50,6 @@ def project_weak(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray, jacobian: bool
     return u, du
 
 
-def rotation_from_rotvec(phi: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` rotation vectors, rad -> ``(..., 3, 3)`` matrices by the unit quaternion
-    ``(sin(|phi| / 2) phi / |phi|, cos(|phi| / 2))``, the same operations as scipy's ``Rotation.from_rotvec(phi)
-    .as_matrix()`` (bit-identical there, measured over 7 x 10^5 vectors of 1e-6..3 rad) without its per-call
-    object construction (~0.1 ms, the Lowe fit's steps call it ~13 times per query)."""
-    angle = np.sqrt((phi ** 2).sum(-1))
-    small = angle <= 1e-3                                                # scipy's Taylor branch
-    a2 = angle ** 2
-    scale = np.where(small, 0.5 - a2 / 48 + a2 ** 2 / 3840, np.sin(angle / 2) / (angle + small))
-    q = phi * scale[..., None]
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], np.cos(angle / 2)
-    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
-    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
-    return np.stack([x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw), 2 * (xy + zw), -x2 + y2 - z2 + w2,
-                     2 * (yz - xw), 2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2], -1).reshape(phi.shape + (3,))
-
-
 def depth_ratio(xyz_c: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``(N, K)`` ``D = 1 + s P_z / f`` of the perspective model (a point's depth over the centroid's)."""
     P_z = np.einsum("nkj,nj->nk", xyz_c, R[:, 2])

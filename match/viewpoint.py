@@ -19,10 +19,10 @@ import numpy as np
 from base.arrays import frozen_array
 from base.errors import ShapeError
 from base.losses import irls_weights, rho
-from base.poses import rotation_angle_deg
+from base.poses import rotation_angle_deg, rotation_matrices
 from match.cameras import PerspectiveCamera, WeakPerspectiveCamera
 from match.config import FitConfig
-from match.perspective import depth_ratio, make_project_perspective, project_weak, rotated, rotation_from_rotvec
+from match.perspective import depth_ratio, make_project_perspective, project_weak, rotated
 from match.residuals import Targets
 
 _DEPTH_FLIP = np.diag([1.0, 1.0, -1.0])
@@ -173,7 +173,7 @@ def lowe_fit(xyz_c, targets: Targets, R, p, options: FitConfig, project=project_
         u, du = project(X, Ra, pa, jacobian=True, P=Pa)
         A, g = _normal_equations(targets, u, du, dq, lam, w2, options, prior)
         h = -np.linalg.solve(A, g[..., None])[..., 0]
-        R_new, p_new, dq_new = rotation_from_rotvec(h[:, :3]) @ Ra, pa + h[:, 3:], dq + h
+        R_new, p_new, dq_new = rotation_matrices(h[:, :3]) @ Ra, pa + h[:, 3:], dq + h
         c_new, P_new = _objective(project, X, targets, R_new, p_new, dq_new, w2, options)
         acc = c_new < ca
         small = acc & (ca - c_new <= options.ftol * ca)

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from base.arrays import Axes, frozen_array
 from base.errors import ShapeError
 from base.losses import LOSSES, irls_weights, rho
-from base.poses import centers, compose, from_rotvec, invert, rotation_angle_deg, to_rotvec
+from base.poses import centers, compose, from_rotvec, invert, rotation_angle_deg, rotation_matrices, to_rotvec
 
 
 def test_named_axes_are_bound_once_and_checked_against_each_other():
@@ -87,3 +87,14 @@ def test_every_lazy_export_resolves(package):
     module = importlib.import_module(package)
     for name in module.__all__:
         assert getattr(module, name) is not None, f"{package}.{name}"
+
+
+def test_rotation_matrices_is_scipys_map():
+    """The closed-form rotation-vector map (the matcher's Lowe-fit steps) performs scipy's operations:
+    bit-identical on 6 000 vectors from 1e-6 rad (its Taylor branch) to 3 rad (measured 0.0 difference; 1e-15
+    allows another libm's sin/cos)."""
+    rng = np.random.default_rng(0)
+    phi = np.concatenate([rng.normal(0, s, (1000, 3)) for s in (1e-6, 1e-4, 1e-3, 1e-2, 0.3, 3.0)])
+    np.testing.assert_allclose(rotation_matrices(phi), Rotation.from_rotvec(phi).as_matrix(), rtol=0, atol=1e-15)
+    assert rotation_matrices(np.zeros((2, 4, 3))).shape == (2, 4, 3, 3)
+    np.testing.assert_array_equal(rotation_matrices(np.zeros((1, 3)))[0], np.eye(3))

@@ -215,18 +215,6 @@ def test_jacobians_of_every_residual_and_camera_match_central_differences(kind, 
     assert np.abs(J - J_fd).max() / np.abs(J).max() < 1e-6
 
 
-def test_rotation_from_rotvec_is_scipys_map():
-    """The Lowe fit's closed-form step map performs scipy's operations: bit-identical on 6 000 vectors from 1e-6
-    rad (its Taylor branch) to 3 rad (measured 0.0 difference; 1e-15 allows another libm's sin/cos)."""
-    from match.perspective import rotation_from_rotvec
-
-    rng = np.random.default_rng(0)
-    phi = np.concatenate([rng.normal(0, s, (1000, 3)) for s in (1e-6, 1e-4, 1e-3, 1e-2, 0.3, 3.0)])
-    np.testing.assert_allclose(rotation_from_rotvec(phi), Rotation.from_rotvec(phi).as_matrix(), rtol=0, atol=1e-15)
-    assert rotation_from_rotvec(np.zeros((2, 4, 3))).shape == (2, 4, 3, 3)
-    np.testing.assert_array_equal(rotation_from_rotvec(np.zeros((1, 3)))[0], np.eye(3))
-
-
 def test_projections_given_the_rotated_points_are_the_same():
     """``P = rotated(X, R)`` passed in (the Lowe fit reuses an accepted step's) gives the projections and Jacobians
     bit for bit."""
