@@ -63,11 +63,10 @@ class Doubtful:
         return Doubtful(np.concatenate([p.idx + o for p, o in zip(parts, offsets)]), obs, cat(lambda p: p.limit))
 
 
-def _linear(cameras: CameraGroup, obs: Planar):
-    """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below 2 cameras), their residuals and pixel errors
-    ``(C, n)`` (NaN where not finite)."""
-    X = solve_rows(dlt_terms(cameras, obs))
-    X[:, obs.seen.sum(0) < 2] = np.nan
+def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int = 2):
+    """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below ``max(min_cameras, 2)`` cameras), their
+    residuals and pixel errors ``(C, n)`` (NaN where not finite)."""
+    X = dlt_chunk(cameras, obs, min_cameras)
     res = residuals(cameras, X, obs.x, obs.y, obs.M)
     with np.errstate(invalid="ignore"):
         err = np.sqrt(res.err2, out=scratch("err", res.err2.shape))
@@ -85,7 +84,7 @@ def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     from triangulate.robust import gate_from_errors
 
     obs = prepare_planar(cameras, xy, score)
-    return gate_from_errors(_inf_unseen(_linear(cameras, obs)[2], obs.seen).T, batch, conf)
+    return gate_from_errors(_inf_unseen(linear_points(cameras, obs)[2], obs.seen).T, batch, conf)
 
 
 def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
@@ -95,7 +94,7 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     from triangulate.robust import gate_from_errors, joint_groups
 
     obs = prepare_planar(cameras, xy, score)
-    X, res, err = _linear(cameras, obs)
+    X, res, err = linear_points(cameras, obs)
     n_seen = obs.seen.sum(0)
     if gate is None:
         gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
@@ -126,40 +125,32 @@ def _with_weights(obs: Planar, keep: np.ndarray) -> Planar:
 
 def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.ndarray:
     """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
-    them, NaN below ``min_cameras`` (:func:`triangulate.robust.robust_points` for these points); in blocks of
-    ``block`` points, as the chunks."""
-    if len(d.idx) < _FEW:
-        return _settle_points_first(cameras, d, conf)
+    them, NaN below ``min_cameras`` (:func:`triangulate.robust.triangulate_robust`'s points for these points);
+    in blocks of ``block`` points, as the chunks."""
     out = np.empty((len(d.idx), 3))
     for start in range(0, len(d.idx), block):
         part = slice(start, start + block)
         obs = Planar(d.obs.x[:, part], d.obs.y[:, part], d.obs.w[:, part], d.obs.M[:, :, part], d.obs.seen[:, part])
-        out[part] = _settle_block(cameras, obs, d.limit[:, part], conf)
+        X, inliers = settle_inliers(cameras, obs, d.limit[:, part])
+        res = residuals(cameras, X, obs.x, obs.y, obs.M)
+        out[part] = refine_chunk(cameras, X, obs, res, inliers, conf.gauss_newton_iters,
+                                 max(conf.min_cameras, 2)).T
     return out
 
 
 _FEW = 2048  # fewer doubtful points go through triangulate.robust's points-first search: fewer numpy calls
 
 
-def _settle_points_first(cameras: CameraGroup, d: Doubtful, conf) -> np.ndarray:
-    """:func:`settle` by :mod:`triangulate.robust`'s functions (all camera pairs in one pass), points first."""
-    from triangulate.dlt import camera_terms, gauss_newton_points
-    from triangulate.observations import Observations
-    from triangulate.robust import _best_pair_inliers, _resolve
-
-    o = d.obs
-    obs = Observations(np.stack([o.x.T, o.y.T], axis=-1), o.w.T.copy(), (len(d.idx),))
-    M, limit = np.ascontiguousarray(np.transpose(o.M, (2, 1, 0))), np.ascontiguousarray(d.limit.T)
-    terms = camera_terms(cameras, obs)
-    inliers = _best_pair_inliers(cameras, obs, M, terms, limit)
-    for _ in range(2):
-        X, inliers = _resolve(cameras, obs, M, terms, inliers, limit)
-    X = gauss_newton_points(cameras, X, obs, M, np.where(inliers, obs.w, 0.0), conf.gauss_newton_iters)
-    X[(inliers.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
-    return X
+def settle_inliers(cameras: CameraGroup, obs: Planar, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Doubtful points ``obs`` (``k`` points) with their gate ``limit (C, k)`` px -> the points ``(3, k)``
+    re-solved from their best camera pair's inliers, twice, and their inliers ``(C, k)`` (module docstring)."""
+    if obs.w.shape[1] < _FEW:
+        return _inliers_points_first(cameras, obs, limit)
+    return _settle_block(cameras, obs, limit)
 
 
-def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray, conf) -> np.ndarray:
+def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`settle_inliers` in the planar layout, one camera pair after the other."""
     c, k = obs.w.shape
     best_count, best_cost, best = np.zeros(k, dtype=int), np.full(k, np.inf), np.zeros((c, k), dtype=bool)
     for i, j in itertools.combinations(range(c), 2):
@@ -176,5 +167,21 @@ def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray, conf) ->
         best[:, better] = inlier[:, better]
     for _ in range(2):
         X = solve_rows(dlt_terms(cameras, _with_weights(obs, best))).copy()
-        res, _, best = _inliers(cameras, X, obs, limit)
-    return refine_chunk(cameras, X, obs, res, best, conf.gauss_newton_iters, max(conf.min_cameras, 2)).T.copy()
+        _, _, best = _inliers(cameras, X, obs, limit)
+    return X, best
+
+
+def _inliers_points_first(cameras: CameraGroup, obs: Planar, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`settle_inliers` by :mod:`triangulate.robust`'s functions (all camera pairs in one pass), points first."""
+    from triangulate.dlt import camera_terms
+    from triangulate.observations import Observations
+    from triangulate.robust import _best_pair_inliers, _resolve
+
+    k = obs.w.shape[1]
+    pf = Observations(np.stack([obs.x.T, obs.y.T], axis=-1), obs.w.T.copy(), (k,))
+    M, limit = np.ascontiguousarray(np.transpose(obs.M, (2, 1, 0))), np.ascontiguousarray(limit.T)
+    terms = camera_terms(cameras, pf)
+    inliers = _best_pair_inliers(cameras, pf, M, terms, limit)
+    for _ in range(2):
+        X, inliers = _resolve(cameras, pf, M, terms, inliers, limit)
+    return np.ascontiguousarray(X.T), np.ascontiguousarray(inliers.T)

@@ -14,15 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from capture.cameras.group import CameraGroup
-from triangulate.observations import (
-    Observations,
-    matmul_rows,
-    normal_equations,
-    prepare,
-    squared_errors,
-    to_cameras_first,
-    whitening,
-)
+from triangulate.observations import Observations, matmul_rows
 
 # Upper triangle of the symmetric 4x4 normal matrix that the inhomogeneous solve needs: A (6) and b (3).
 _ROWS = np.array([0, 0, 0, 1, 1, 2, 0, 1, 2])
@@ -110,75 +102,17 @@ def solve_normal(terms: np.ndarray) -> np.ndarray:
     return X
 
 
-def sym3(H6: np.ndarray) -> np.ndarray:
-    """``(N, 6)`` unique entries -> ``(N, 3, 3)`` symmetric matrices."""
-    return H6[..., [[0, 1, 2], [1, 3, 4], [2, 4, 5]]]
-
-
-def inverse_sym3(H6: np.ndarray) -> np.ndarray:
-    """``(N, 3, 3)`` inverses of the symmetric matrices with unique entries ``H6 (N, 6)``; NaN where singular."""
-    eye = np.broadcast_to(np.eye(3)[:, None, :], (3,) + H6.shape[:1] + (3,))
-    return -np.stack([solve_normal(np.concatenate([H6, eye[k]], axis=-1)) for k in range(3)], axis=-1)
-
-
-def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray, weight: np.ndarray,
-                 iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """Refine ``X (N, 3)`` by Gauss-Newton on the pixel reprojection error, weighted by ``weight (C, N)``.
-
-    Returns:
-        The refined points ``(N, 3)`` and the unique entries ``(N, 6)`` of the normal matrices at them
-        (px^2 per m^2).
-    """
-    weight2 = weight * weight
-    for step in range(iterations + 1):
-        _, H, g = normal_equations(cameras, X, obs.u, M, weight2)
-        if step == iterations:
-            return X, H
-        delta = solve_normal(np.concatenate([H, g], axis=-1))          # -H^-1 g
-        X = np.where(np.isfinite(delta), X + delta, X)
-    return X, H
-
-
-def gauss_newton_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray,
-                        weight: np.ndarray, iterations: int) -> np.ndarray:
-    """:func:`gauss_newton`'s points alone: the normal matrix at the result (for covariances) is not formed."""
-    weight2 = weight * weight
-    X = X.copy()
-    for _ in range(iterations):
-        _, H, g = normal_equations(cameras, X, obs.u, M, weight2)
-        delta = solve_normal(np.concatenate([H, g], axis=-1))          # -H^-1 g
-        X = np.where(np.isfinite(delta), X + delta, X)
-    return X
-
-
-def finish_points(cameras: CameraGroup, X: np.ndarray, obs: Observations, used: np.ndarray, min_cameras: int,
-            gauss_newton_iters: int, M: np.ndarray | None = None) -> Triangulation:
-    """Gauss-Newton on the used observations, then errors and covariances; NaN with too few cameras."""
-    M = whitening(cameras, obs.u) if M is None else M
-    weight = np.where(used, obs.w, 0.0)
-    X, H = gauss_newton(cameras, X, obs, M, weight, gauss_newton_iters)
-    bad = (used.sum(1) < min_cameras) | ~np.isfinite(X).all(-1)
-    X[bad] = np.nan
-    used = used & ~bad[:, None]
-    err = np.sqrt(squared_errors(cameras, X, obs.u, M))
-    err[~obs.seen] = np.nan
-    cov = inverse_sym3(H)
-    cov[bad] = np.nan
-    batch = obs.batch
-    return Triangulation(X.reshape(batch + (3,)), to_cameras_first(used, batch), to_cameras_first(err, batch),
-                         cov.reshape(batch + (3, 3)))
-
-
 def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
                        min_cameras: int, gauss_newton_iters: int) -> Triangulation:
     """Weighted DLT of every point (all observing cameras), with errors, cameras used and covariances.
 
     Args and raises: as :func:`triangulate.points.triangulate`, with ``min_cameras`` and ``gauss_newton_iters``
-    as in the ``[triangulate]`` table. Returns a :class:`Triangulation`.
+    as in the ``[triangulate]`` table. Returns a :class:`Triangulation`. Runs in chunks in the planar layout
+    (:mod:`triangulate.planar_quality`).
     """
-    obs = prepare(cameras, xy, score)
-    X = dlt_points(cameras, obs, min_cameras)
-    return finish_points(cameras, X, obs, obs.seen & np.isfinite(X).all(-1)[:, None], min_cameras, gauss_newton_iters)
+    from triangulate.planar_quality import triangulate_planar
+
+    return triangulate_planar(cameras, xy, score, min_cameras=min_cameras, gauss_newton_iters=gauss_newton_iters)
 
 
 def dlt_points(cameras: CameraGroup, obs: Observations, min_cameras: int) -> np.ndarray:

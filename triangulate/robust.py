@@ -24,8 +24,9 @@ import numpy as np
 
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import Triangulation, camera_terms, finish_points, gauss_newton_points, solve_normal
-from triangulate.observations import Observations, matmul_rows, prepare, squared_errors, whitening
+from triangulate.dlt import Triangulation, solve_normal
+from triangulate.observations import Observations, check_xy, matmul_rows, squared_errors
+from triangulate.planar_quality import linear_errors, triangulate_planar
 
 log = logging.getLogger(__name__)
 
@@ -63,13 +64,6 @@ def _medians(err: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
     return out
 
 
-def noise_gate(cameras: CameraGroup, obs: Observations, M: np.ndarray, X: np.ndarray,
-               conf: TriangulateConfig) -> np.ndarray:
-    """``(C, G)`` the noise gate (px) per camera and joint, from the errors of the all-camera points ``X (N, 3)``
-    (module docstring); ``max_reproj_error_px`` where nothing could be measured."""
-    return gate_from_errors(np.where(obs.seen, _errors(cameras, X, obs, M), np.nan), obs.batch, conf)
-
-
 def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateConfig) -> np.ndarray:
     """:func:`noise_gate` from the errors ``err (N, C)`` of the all-camera points (NaN or inf: unobserved)."""
     group, n_groups = joint_groups(batch)
@@ -81,11 +75,12 @@ def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateC
 
 def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
                  conf: TriangulateConfig) -> np.ndarray:
-    """The noise gate ``(C, G)`` of observations ``xy (C, ..., 2)`` (G: the size of the last batch axis, or 1)."""
-    obs = prepare(cameras, xy, score)
-    X = solve_normal(camera_terms(cameras, obs).sum(1))
-    X[obs.seen.sum(1) < 2] = np.nan
-    return noise_gate(cameras, obs, whitening(cameras, obs.u), X, conf)
+    """The noise gate ``(C, G)`` of observations ``xy (C, ..., 2)`` (G: the size of the last batch axis, or 1),
+    from the errors of their all-camera DLT points (module docstring)."""
+    xy, score = check_xy(cameras, xy, score)
+    c = len(cameras)
+    return gate_from_errors(linear_errors(cameras, xy.reshape(c, -1, 2), score.reshape(c, -1)).T,
+                            xy.shape[1:-1], conf)
 
 
 def _errors(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray) -> np.ndarray:
@@ -176,42 +171,5 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         ShapeError: ``xy`` or ``score`` does not match the cameras.
     """
     conf = TriangulateConfig() if conf is None else conf
-    obs, M, X, used = _inliers(cameras, xy, score, conf, gate)
-    return finish_points(cameras, X, obs, used, max(conf.min_cameras, 2), conf.gauss_newton_iters, M)
-
-
-def robust_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf: TriangulateConfig,
-                  gate: np.ndarray | None = None) -> np.ndarray:
-    """The points of :func:`triangulate_robust` alone, ``(..., 3)``: no errors or covariances are computed."""
-    obs, M, X, used = _inliers(cameras, xy, score, conf, gate)
-    weight = np.where(used, obs.w, 0.0)
-    X = gauss_newton_points(cameras, X, obs, M, weight, conf.gauss_newton_iters)
-    X[(used.sum(1) < max(conf.min_cameras, 2)) | ~np.isfinite(X).all(-1)] = np.nan
-    return X.reshape(obs.batch + (3,))
-
-
-def _inliers(cameras, xy, score, conf, gate):
-    """Prepared observations, their metric, and the robust points ``(N, 3)`` with their inliers ``(N, C)``."""
-    obs = prepare(cameras, xy, score)
-    M = whitening(cameras, obs.u)
-    terms = camera_terms(cameras, obs)                             # (N, C, 9)
-    n_seen = obs.seen.sum(1)
-    X = solve_normal(terms.sum(1))
-    X[n_seen < 2] = np.nan
-    if gate is None:
-        gate = noise_gate(cameras, obs, M, X, conf) if conf.gate == "noise" else \
-            np.full((len(cameras), 1), conf.max_reproj_error_px)
-    group, _ = joint_groups(obs.batch)
-    limit = np.asarray(gate, dtype=float).T[group % gate.shape[1]]   # (N, C) px
-    used = _errors(cameras, X, obs, M) <= limit
-    doubtful = np.flatnonzero((used.sum(1) < n_seen) & (n_seen >= 2))
-    if doubtful.size:
-        sub, sub_M, sub_terms, sub_limit = obs.take(doubtful), M[doubtful], terms[doubtful], limit[doubtful]
-        inliers = _best_pair_inliers(cameras, sub, sub_M, sub_terms, sub_limit)
-        for _ in range(2):
-            X_d, inliers = _resolve(cameras, sub, sub_M, sub_terms, inliers, sub_limit)
-        X[doubtful], used[doubtful] = X_d, inliers
-    log.debug("robust triangulation: %d of %d points had a camera beyond the gate (median %.1f px); %.1f%% of "
-              "observations dropped", doubtful.size, len(X), float(np.median(gate)),
-              100 * (1 - used.sum() / max(int(obs.seen.sum()), 1)))
-    return obs, M, X, used
+    return triangulate_planar(cameras, xy, score, min_cameras=max(conf.min_cameras, 2),
+                              gauss_newton_iters=conf.gauss_newton_iters, conf=conf, gate=gate)

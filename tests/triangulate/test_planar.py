@@ -1,7 +1,8 @@
 """The planar fast path of ``triangulate()`` (triangulate.planar): the same points as the points-first modules.
 
 Each case compares against an independent solution (LAPACK least squares, the homogeneous SVD) or against
-the points-first functions of triangulate.dlt / triangulate.robust that the planar kernels re-lay out.
+the points-first functions (tests/support/points_first.py, triangulate.dlt, triangulate.robust) that the planar
+kernels re-lay out.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import itertools
 
 import numpy as np
 import pytest
+from points_first import measure_gate, robust_points, triangulate_points
 from rigs import look_at, make_rig
 
 import triangulate.chunks as chunks
@@ -17,9 +19,9 @@ import triangulate.points as points
 from capture.cameras.group import CameraGroup
 from triangulate import triangulate
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import camera_terms, dlt_points, solve_normal, triangulate_points
+from triangulate.dlt import camera_terms, dlt_points, solve_normal
 from triangulate.observations import prepare, whitening
-from triangulate.robust import _best_pair_inliers, _errors, measure_gate, robust_points
+from triangulate.robust import _best_pair_inliers, _errors
 
 DLT = TriangulateConfig(robust=False, gauss_newton_iters=0)
 
