@@ -6,9 +6,9 @@ Names load on first use: ``import triangulate.config`` imports neither scipy nor
 from base.lazy import lazy_exports
 
 _EXPORTS = {
-    "Triangulation": "triangulate.dlt", "triangulate_points": "triangulate.dlt",
+    "Triangulation": "triangulate.dlt", "triangulate_points": "triangulate.planar_quality",
     "triangulate": "triangulate.points", "reprojection_error": "triangulate.points",
-    "triangulate_robust": "triangulate.robust", "choose_people": "triangulate.people",
+    "triangulate_robust": "triangulate.planar_quality", "choose_people": "triangulate.people",
     "butterworth": "triangulate.filters", "fill_gaps": "triangulate.filters", "savitzky_golay": "triangulate.filters",
     "Motion3D": "triangulate.motion", "refine_clip": "triangulate.refine",
     "triangulate_tracks": "triangulate.reconstruct", "TriangulateConfig": "triangulate.config",

@@ -1,10 +1,11 @@
 """The chunk steps of :func:`triangulate.points.triangulate`, on :mod:`triangulate.planar`'s kernels.
 
-A chunk is ``xy (C, n, 2)`` flattening a batch ``(rows, J)``. :func:`robust_chunk` is
-:func:`triangulate.robust.robust_points` but for the points whose all-camera fit has a camera beyond the gate
-("doubtful"): those are collected over all chunks and settled together at the end (:func:`settle`) with the same
+A chunk is ``xy (C, n, 2)`` flattening a batch ``(rows, J)``. :func:`robust_chunk` gives the points of
+:func:`triangulate.planar_quality.triangulate_robust` but for those whose all-camera fit has a camera beyond the
+gate ("doubtful"): those are collected over all chunks and settled together at the end (:func:`settle`) with the same
 camera-pair search (most inliers, then least squared error, then the first pair), two re-solves on the inliers
 and the Gauss-Newton step, so that its fixed Python cost is paid once per call and not once per chunk.
+:func:`settle_inliers` (the search and the re-solves) serves ``triangulate_robust`` too.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ class Doubtful:
         return Doubtful(np.concatenate([p.idx + o for p, o in zip(parts, offsets)]), obs, cat(lambda p: p.limit))
 
 
-def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int = 2):
+def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int):
     """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below ``max(min_cameras, 2)`` cameras), their
     residuals and pixel errors ``(C, n)`` (NaN where not finite)."""
     X = dlt_chunk(cameras, obs, min_cameras)
@@ -80,11 +81,11 @@ def _inf_unseen(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
 
 def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
                  batch: tuple[int, ...]) -> np.ndarray:
-    """:func:`triangulate.robust.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
+    """:func:`triangulate.planar_quality.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
     from triangulate.robust import gate_from_errors
 
     obs = prepare_planar(cameras, xy, score)
-    return gate_from_errors(_inf_unseen(linear_points(cameras, obs)[2], obs.seen).T, batch, conf)
+    return gate_from_errors(_inf_unseen(linear_points(cameras, obs, 2)[2], obs.seen).T, batch, conf)
 
 
 def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
@@ -94,7 +95,7 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     from triangulate.robust import gate_from_errors, joint_groups
 
     obs = prepare_planar(cameras, xy, score)
-    X, res, err = linear_points(cameras, obs)
+    X, res, err = linear_points(cameras, obs, 2)
     n_seen = obs.seen.sum(0)
     if gate is None:
         gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
@@ -125,7 +126,7 @@ def _with_weights(obs: Planar, keep: np.ndarray) -> Planar:
 
 def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.ndarray:
     """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
-    them, NaN below ``min_cameras`` (:func:`triangulate.robust.triangulate_robust`'s points for these points);
+    them, NaN below ``min_cameras`` (:func:`triangulate.planar_quality.triangulate_robust`'s points);
     in blocks of ``block`` points, as the chunks."""
     out = np.empty((len(d.idx), 3))
     for start in range(0, len(d.idx), block):

@@ -102,19 +102,6 @@ def solve_normal(terms: np.ndarray) -> np.ndarray:
     return X
 
 
-def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
-                       min_cameras: int, gauss_newton_iters: int) -> Triangulation:
-    """Weighted DLT of every point (all observing cameras), with errors, cameras used and covariances.
-
-    Args and raises: as :func:`triangulate.points.triangulate`, with ``min_cameras`` and ``gauss_newton_iters``
-    as in the ``[triangulate]`` table. Returns a :class:`Triangulation`. Runs in chunks in the planar layout
-    (:mod:`triangulate.planar_quality`).
-    """
-    from triangulate.planar_quality import triangulate_planar
-
-    return triangulate_planar(cameras, xy, score, min_cameras=min_cameras, gauss_newton_iters=gauss_newton_iters)
-
-
 def dlt_points(cameras: CameraGroup, obs: Observations, min_cameras: int) -> np.ndarray:
     """``(N, 3)`` weighted DLT points of prepared observations; NaN with fewer than ``min_cameras``."""
     X = solve_normal(summed_terms(cameras, obs))

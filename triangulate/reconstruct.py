@@ -11,14 +11,14 @@ from base.joints import COCO_BONES
 from capture.cameras.group import CameraGroup
 from capture.keypoints.tracks2d import Tracks2D
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import Triangulation, triangulate_points
+from triangulate.dlt import Triangulation
 from triangulate.filters import butterworth, fill_gaps, gap_lengths, savitzky_golay
 from triangulate.motion import Motion3D
 from triangulate.observations import prepare, whitening
+from triangulate.planar_quality import triangulate_points, triangulate_robust
 from triangulate.points import reprojection_error
 from triangulate.quality import banded_inverse_trace_mm, pixel_noise, summary, uncertainty_mm
 from triangulate.refine import clip_information, refine_clip
-from triangulate.robust import triangulate_robust
 from triangulate.swaps import describe, fix_swaps
 
 log = logging.getLogger(__name__)

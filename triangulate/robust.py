@@ -12,23 +12,22 @@ and gates at ``gate_sigmas`` such sigmas, at least ``min_gate_px``. A camera who
 worse than the others' (real rigs reproject at 5-25 px per camera) then keeps its good observations, and a
 precise camera still loses its gross outliers. ``"fixed"`` gates every observation at ``max_reproj_error_px``.
 
-Vectorised over points; the only Python loops run over the C (C - 1) / 2 camera pairs.
+This module holds the gate (:func:`gate_from_errors`) and the points-first camera-pair search, vectorised over
+points (the only Python loops run over the C (C - 1) / 2 camera pairs), which small batches of doubtful
+points take; :func:`triangulate.planar_quality.triangulate_robust` runs the whole in chunks, and
+:mod:`triangulate.chunks` has the search in the planar layout.
 """
 
 from __future__ import annotations
 
 import itertools
-import logging
 
 import numpy as np
 
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import Triangulation, solve_normal
-from triangulate.observations import Observations, check_xy, matmul_rows, squared_errors
-from triangulate.planar_quality import linear_errors, triangulate_planar
-
-log = logging.getLogger(__name__)
+from triangulate.dlt import solve_normal
+from triangulate.observations import Observations, matmul_rows, squared_errors
 
 RAYLEIGH_MEDIAN = float(np.sqrt(2 * np.log(2)))  # median of |e| for 2D Gaussian noise of unit sigma per axis
 _MIN_SAMPLES = 10  # fewest errors a camera-joint median is taken over; fewer: the camera's pooled median
@@ -71,16 +70,6 @@ def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateC
     sigma = _medians(err, group, n_groups) / RAYLEIGH_MEDIAN
     gate = np.maximum(conf.gate_sigmas * sigma, conf.min_gate_px)
     return np.where(np.isfinite(gate), gate, conf.max_reproj_error_px)
-
-
-def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
-                 conf: TriangulateConfig) -> np.ndarray:
-    """The noise gate ``(C, G)`` of observations ``xy (C, ..., 2)`` (G: the size of the last batch axis, or 1),
-    from the errors of their all-camera DLT points (module docstring)."""
-    xy, score = check_xy(cameras, xy, score)
-    c = len(cameras)
-    return gate_from_errors(linear_errors(cameras, xy.reshape(c, -1, 2), score.reshape(c, -1)).T,
-                            xy.shape[1:-1], conf)
 
 
 def _errors(cameras: CameraGroup, X: np.ndarray, obs: Observations, M: np.ndarray) -> np.ndarray:
@@ -146,30 +135,3 @@ def _resolve(cameras, obs, M, terms, inliers, gate):
     """Re-solve the points from ``inliers (n, C)``; returns the points and the inliers of the result."""
     X = solve_normal(np.where(inliers[..., None], terms, 0.0).sum(1))
     return X, _errors(cameras, X, obs, M) <= gate
-
-
-def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None,
-                       conf: TriangulateConfig | None = None, gate: np.ndarray | None = None) -> Triangulation:
-    """Triangulate, dropping cameras whose reprojection error exceeds the gate (see the module docstring).
-
-    Args:
-        cameras: the C calibrated cameras.
-        xy: ``(C, ..., 2)`` pixels; NaN marks a missing observation. With two or more batch axis the last is
-            the joint, and the noise gate is measured per joint.
-        score: ``(C, ...)`` confidences >= 0 (DLT weights); default all 1.
-        conf: the ``[triangulate]`` table (None: its defaults): ``gate``, ``gate_sigmas``, ``min_gate_px`` and
-            ``max_reproj_error_px`` set the gate; ``min_cameras``, below which a point is NaN (a 2-camera point
-            whose two rays disagree by more than the gate cannot say which camera is wrong, and is NaN too);
-            ``gauss_newton_iters``, steps on the inliers' pixel error after the linear solve.
-        gate: ``(C, G)`` a gate measured beforehand (:func:`measure_gate`, e.g. on a sample of a long clip), px;
-            None: measured on ``xy`` itself (``gate = "noise"``) or ``max_reproj_error_px`` (``"fixed"``).
-
-    Returns:
-        A :class:`~triangulate.dlt.Triangulation`; ``used`` marks the inlier cameras.
-
-    Raises:
-        ShapeError: ``xy`` or ``score`` does not match the cameras.
-    """
-    conf = TriangulateConfig() if conf is None else conf
-    return triangulate_planar(cameras, xy, score, min_cameras=max(conf.min_cameras, 2),
-                              gauss_newton_iters=conf.gauss_newton_iters, conf=conf, gate=gate)

@@ -9,7 +9,7 @@ import pytest
 from mitori.synthetic import ring_rig
 from triangulate import points, triangulate, triangulate_robust
 from triangulate.config import TriangulateConfig
-from triangulate.robust import measure_gate
+from triangulate.planar_quality import measure_gate
 
 
 @pytest.fixture(scope="module")
