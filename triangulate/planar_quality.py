@@ -77,12 +77,26 @@ def normal_matrix(cameras: CameraGroup, obs: Planar, res: Residuals, weight2: np
 
 def inverse_rows(H: np.ndarray) -> np.ndarray:
     """``(6, n)`` unique entries of the inverses of the symmetric 3x3 matrices ``H (6, n)`` (upper triangle,
-    row-major); NaN where singular (:func:`triangulate.dlt.solve_normal`'s test)."""
+    row-major); NaN where singular (:func:`triangulate.dlt.solve_normal`'s test). A scratch array."""
     a, b, c, d, e, f = H
-    out = np.stack([d * f - e * e, c * e - b * f, b * e - c * d, a * f - c * c, b * c - a * e, a * d - b * b])
-    det = a * out[0] + b * out[1] + c * out[2]
+    n = a.shape
+    out, t, det, ok = scratch("q_inv", (6,) + n), scratch("q_inv_t", n), scratch("q_det", n), scratch("q_ok", n, bool)
+    for row, (p, q, r, s) in enumerate(((d, f, e, e), (c, e, b, f), (b, e, c, d), (a, f, c, c), (b, c, a, e),
+                                        (a, d, b, b))):
+        np.multiply(p, q, out=out[row])                # p q - r s
+        out[row] -= np.multiply(r, s, out=t)
+    np.multiply(a, out[0], out=det)
+    det += np.multiply(b, out[1], out=t)
+    det += np.multiply(c, out[2], out=t)
+    np.multiply(a, d, out=t)
+    t *= f
+    np.abs(t, out=t)
+    t *= _DEGENERATE
+    np.greater(np.abs(det), t, out=ok)
     with np.errstate(divide="ignore", invalid="ignore"):
-        out *= 1.0 / np.where(np.abs(det) > _DEGENERATE * np.abs(a * d * f), det, np.nan)
+        np.divide(1.0, det, out=t)
+    np.copyto(t, np.nan, where=~ok)
+    out *= t
     return out
 
 
@@ -130,6 +144,8 @@ class _Outputs:
 
 def _limit(gate: np.ndarray, idx: np.ndarray, joints: int) -> np.ndarray:
     """``(C, len(idx))`` the gate (px) of the flat points ``idx``: the column of each one's joint."""
+    if gate.shape[1] == 1:
+        return np.repeat(gate, len(idx), axis=1)
     return gate[:, (idx % joints) % gate.shape[1]]
 
 
@@ -237,11 +253,14 @@ def _first_pass(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, out: _O
 def _doubtful(lin_err: np.ndarray, gate: np.ndarray, joints: int) -> np.ndarray:
     """``(k,)`` the points seen by 2 or more cameras with an observation beyond the gate, or of no finite
     error: those whose all-camera finish is replaced (as the points-first search chose them)."""
-    out = np.zeros(lin_err.shape[1], dtype=bool)
-    for start in range(0, len(out), _CHUNK):
-        part = slice(start, start + _CHUNK)
-        err = lin_err[:, part]
+    n = lin_err.shape[1]
+    out = np.zeros(n, dtype=bool)
+    step = max(1, _CHUNK // joints) * joints           # whole joint rows: every block has the same gate columns
+    limit = gate if gate.shape[1] == 1 else _limit(gate, np.arange(min(step, n)), joints)
+    for start in range(0, n, step):
+        err = lin_err[:, start:start + step]
         seen = ~np.isnan(err)
-        limit = _limit(gate, np.arange(start, start + err.shape[1]), joints)
-        out[part] = (seen & ~(err <= limit)).any(0) & (seen.sum(0) >= 2)
+        with np.errstate(invalid="ignore"):
+            beyond = seen & ~(err <= limit[:, :err.shape[1]])
+        out[start:start + step] = beyond.any(0) & (seen.sum(0) >= 2)
     return np.flatnonzero(out)
