@@ -144,11 +144,12 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
         np.copyto(w, 1.0 if score is None else score)
     else:
         w = score                                     # not written to: a masked copy is made below if needed
+    jac = None
     if cameras.fisheye:
         u = cameras.undistort(xy)
         x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
     else:
-        x, y = _undistort(cameras, px, py)
+        x, y, jac = _undistort(cameras, px, py)
     ok, t = scratch("ok", shape, bool), scratch("ok_t", shape, bool)
     np.isfinite(x, out=ok)
     ok &= np.isfinite(y, out=t)
@@ -156,13 +157,15 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
     if not ok.all():
         np.logical_not(ok, out=t)
         w = np.where(ok, w, 0.0)
-        np.copyto(x, 0.0, where=t)
-        np.copyto(y, 0.0, where=t)
-    return Planar(x, y, w, _metric(cameras, x, y), ok)
+        for row, value in zip((x, y) + (jac or ()), (0.0, 0.0, 1.0, 0.0, 1.0)):   # the lens at x = y = 0
+            np.copyto(row, value, where=t)
+    return Planar(x, y, w, _metric(cameras, x, y, jac), ok)
 
 
-def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels ``(C, n)`` -> undistorted normalised ``x, y (C, n)`` (pinhole lenses)."""
+def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray):
+    """Pixels ``(C, n)`` -> undistorted normalised ``x, y (C, n)`` (pinhole lenses), and the lens Jacobian
+    rows ``a, b, d`` of the last Newton step (None: none taken; see
+    :func:`~capture.cameras.distortion.undistort_pinhole_planar`)."""
     k = rig(cameras)
     k00, k01, k02, k10, k11, k12 = k.Ki
     xd, yd = _work(px.shape)[9], _work(px.shape)[10]
@@ -174,16 +177,18 @@ def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray) -> tuple[np
     xd += k02
     yd += k12
     out = scratch("x", px.shape), scratch("y", px.shape), _work(px.shape)[:9]
-    return undistort_pinhole_planar(xd, yd, k.lenses, out)
+    return undistort_pinhole_planar(xd, yd, k.lenses, out, jacobian=True)
 
 
-def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``(3, C, n)`` pixel metric at undistorted ``x, y (C, n)``."""
+def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray, jac=None) -> np.ndarray:
+    """``(3, C, n)`` pixel metric at undistorted ``x, y (C, n)``; ``jac``: the lens Jacobian rows ``a, b, d``
+    there (None: computed). The undistortion's last Newton step gives them at a point within 1e-7 of ``x, y``
+    (normalised), which moves the metric by ~1e-7 of itself and a point by ~1e-10 m: saving ~30 passes."""
     if cameras.fisheye:
         M = whitening(cameras, np.stack([x.T, y.T], axis=-1))         # (n, C, 3)
         return np.ascontiguousarray(np.transpose(M, (2, 1, 0)))
     k = rig(cameras)
-    _, a, b, d, _ = k.lenses.jacobian(x, y, _work(x.shape)[:7])
+    a, b, d = k.lenses.jacobian(x, y, _work(x.shape)[:7])[1:4] if jac is None else jac
     M = scratch("M", (3,) + x.shape)
     if k.skew:
         k00, k01, k10, k11 = k.K

@@ -36,30 +36,50 @@ _MIN_SAMPLES = 10  # fewest errors a camera-joint median is taken over; fewer: t
 def joint_groups(batch: tuple[int, ...]) -> tuple[np.ndarray, int]:
     """``(N,)`` the joint (last batch axis) of each flattened point, and the number of joints; points without a
     joint axis (a batch of 0 or 1 dimensions) are all one group."""
-    n = int(np.prod(batch, dtype=int))
-    groups = batch[-1] if len(batch) >= 2 else 1
-    return np.arange(n) % max(groups, 1), max(groups, 1)
+    groups = group_count(batch)
+    return np.arange(int(np.prod(batch, dtype=int))) % groups, groups
 
 
-def _medians(err: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
-    """``(C, G)`` median finite error per camera and group (NaN with fewer than ``_MIN_SAMPLES``), falling back
-    to the camera's pooled median, then to everything pooled."""
-    c = err.shape[1]
+def group_count(batch: tuple[int, ...]) -> int:
+    """The number of joint groups of :func:`joint_groups` (the last axis of a batch of 2 or more axes, else 1)."""
+    return max(batch[-1] if len(batch) >= 2 else 1, 1)
+
+
+def _median(a: np.ndarray) -> np.ndarray:
+    """The median over the last axis of finite ``a`` (``np.median``'s value, bit for bit: the middle element,
+    or the mean of the two middle ones), by one partition: ``np.median``'s general path costs 5x more."""
+    m = a.shape[-1]
+    h = m // 2
+    part = np.partition(a, h, axis=-1)
+    upper = part[..., h]
+    return upper if m % 2 else (part[..., :h].max(axis=-1) + upper) / 2
+
+
+def _medians(rows: np.ndarray, n_groups: int) -> np.ndarray:
+    """``(C, G)`` median finite error per camera and group of ``rows (C, N)`` (NaN: unobserved; the group of
+    point ``i`` is ``i % G``, :func:`joint_groups`), falling back to the camera's own median where a group has
+    fewer than ``_MIN_SAMPLES`` errors, and to everything pooled where the camera has fewer; NaN where even that
+    has too few. Each camera's row is read contiguously, and its groups as the rows of ``(G, N / G)``."""
+    c, n = rows.shape
     out = np.full((c, n_groups), np.nan)
-    finite = np.isfinite(err)
+    finite = np.isfinite(rows)
+    counts = finite.sum(1)
 
     def pooled():                              # only where a camera has too few errors of its own
-        return np.median(err[finite]) if finite.sum() >= _MIN_SAMPLES else np.nan
+        return _median(rows[finite]) if counts.sum() >= _MIN_SAMPLES else np.nan
 
     for k in range(c):
-        col, ok = err[:, k], finite[:, k]
-        own = np.median(col[ok]) if ok.sum() >= _MIN_SAMPLES else pooled()
-        if n_groups == 1:                      # the one group is the camera's own median
-            out[k, 0] = own
+        whole = counts[k] == n
+        out[k] = (_median(rows[k] if whole else rows[k][finite[k]]) if counts[k] >= _MIN_SAMPLES else pooled())
+        if n_groups == 1 or n // n_groups < _MIN_SAMPLES:   # the one group is the camera's own median
             continue
-        for g in range(n_groups):
-            sel = ok & (group == g)
-            out[k, g] = np.median(col[sel]) if sel.sum() >= _MIN_SAMPLES else own
+        table = np.ascontiguousarray(rows[k].reshape(-1, n_groups).T)        # (G, N / G)
+        if whole:
+            out[k] = _median(table)
+            continue
+        ok = np.ascontiguousarray(finite[k].reshape(-1, n_groups).T)
+        for g in np.flatnonzero(ok.sum(1) >= _MIN_SAMPLES):
+            out[k, g] = _median(table[g][ok[g]])
     return out
 
 
@@ -72,9 +92,8 @@ def noise_gate(cameras: CameraGroup, obs: Observations, M: np.ndarray, X: np.nda
 
 def gate_from_errors(err: np.ndarray, batch: tuple[int, ...], conf: TriangulateConfig) -> np.ndarray:
     """:func:`noise_gate` from the errors ``err (N, C)`` of the all-camera points (NaN or inf: unobserved)."""
-    group, n_groups = joint_groups(batch)
-    err = np.where(np.isfinite(err), err, np.nan)
-    sigma = _medians(err, group, n_groups) / RAYLEIGH_MEDIAN
+    rows = np.asarray(err, dtype=float).T
+    sigma = _medians(np.where(np.isfinite(rows), rows, np.nan), group_count(batch)) / RAYLEIGH_MEDIAN
     gate = np.maximum(conf.gate_sigmas * sigma, conf.min_gate_px)
     return np.where(np.isfinite(gate), gate, conf.max_reproj_error_px)
 

@@ -176,18 +176,22 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return xy_d * scale[..., None]
 
 
-def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None) -> tuple[np.ndarray, np.ndarray]:
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None, jacobian: bool = False):
     """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row, or a
     :class:`PlanarLenses`): the same start and stopping test (one test for the whole ``(C, n)``), the Newton
     step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN.
 
-    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)`` (None: new)."""
+    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)`` (None: new).
+    Returns ``x, y``, and with ``jacobian`` a third item: the rows ``a, b, d`` of the lens Jacobian
+    (:meth:`PlanarLenses.jacobian`) at the start of the last step, which is within ``_QUADRATIC_STOP`` of the
+    result (None when no step was taken or the iteration did not converge).
+    """
     lens = dist if isinstance(dist, PlanarLenses) else PlanarLenses(np.asarray(dist, dtype=float))
     x, y, buf = (np.empty(xd.shape), np.empty(xd.shape), np.empty((9,) + xd.shape)) if out is None else out
     if not lens.distorted:
         np.copyto(x, xd)
         np.copyto(y, yd)
-        return x, y
+        return (x, y, None) if jacobian else (x, y)
     r2, start = buf[0], buf[1]
     np.multiply(xd, xd, out=r2)
     np.multiply(yd, yd, out=start)
@@ -198,14 +202,17 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None) -> 
     start += 1
     np.multiply(xd, start, out=x)
     np.multiply(yd, start, out=y)
-    previous = np.inf
+    previous, converged = np.inf, False
     with np.errstate(invalid="ignore", over="ignore"):      # non-finite pixels stay NaN, silently
         for _ in range(_NEWTON_STEPS):
             step = lens.step(x, y, xd, yd, buf)
             if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+                converged = True
                 break
             previous = step
-    return x, y
+    if not jacobian:
+        return x, y
+    return x, y, (buf[4], buf[5], buf[6]) if converged else None
 
 
 class PlanarLenses:

@@ -63,3 +63,35 @@ def test_chunks_and_sample_give_the_same_points(scene, monkeypatch):
     sampled = triangulate(rig, xy)
     agree = np.isclose(sampled, whole, atol=1e-9).all(-1) | (np.isnan(sampled).all(-1) & np.isnan(whole).all(-1))
     assert agree.mean() > 0.99                         # measured 99.9 %: a point or two near the gate flips
+
+
+def _medians_by_definition(err, n_groups, least=10):
+    """``(C, G)`` per camera and group ``i % G`` of ``err (N, C)``: the median of its finite errors, else the
+    camera's, else everything pooled (fewer than ``least`` errors fall back)."""
+    finite = np.isfinite(err)
+    pooled = np.median(err[finite]) if finite.sum() >= least else np.nan
+    out = np.full((err.shape[1], n_groups), np.nan)
+    for k in range(err.shape[1]):
+        ok = finite[:, k]
+        own = np.median(err[ok, k]) if ok.sum() >= least else pooled
+        for g in range(n_groups):
+            sel = ok & (np.arange(len(err)) % n_groups == g)
+            out[k, g] = np.median(err[sel, k]) if sel.sum() >= least else own
+    return out
+
+
+def test_gate_medians_as_defined_bit_for_bit():
+    """The one-partition medians on contiguous camera rows give np.median's numbers exactly, with missing
+    errors, groups too small for a median of their own and cameras that see almost nothing."""
+    from triangulate.robust import _median, _medians
+
+    rng = np.random.default_rng(7)
+    for size in (1, 2, 9, 10, 11, 4096, 4097):
+        a = rng.rayleigh(2.0, size)
+        assert _median(a) == np.median(a)
+    for trial in range(200):
+        n_groups, rows, cams = int(rng.choice([1, 3, 17])), int(rng.integers(0, 30)), int(rng.integers(1, 5))
+        err = rng.rayleigh(2.0, (rows * n_groups, cams))
+        err[rng.random(err.shape) < rng.choice([0.0, 0.3, 0.97])] = np.nan
+        np.testing.assert_array_equal(_medians(np.ascontiguousarray(err.T), n_groups),
+                                      _medians_by_definition(err, n_groups))

@@ -186,3 +186,25 @@ def test_vectorised_pair_search_picks_the_sequential_choice(outliers):
     got = _best_pair_inliers(rig, obs, M, terms, gate)
     np.testing.assert_array_equal(got, _sequential_pairs(rig, obs, M, terms, gate))
     assert got.any() and not got.all()
+
+
+def test_metric_from_the_last_newton_step_is_the_metric_at_the_point(rng):
+    """The pixel metric built from the undistortion's last Newton Jacobian (a point within 1e-7 of the
+    result) is the metric at the undistorted point (triangulate.observations.whitening) to ~1e-7 of itself;
+    unusable observations get the metric at the origin, as the zeroed coordinates do."""
+    from triangulate.planar import prepare_planar, scratch_pool
+
+    rig = make_rig(4, seed=3)
+    pts = rng.uniform([-1, -1, 0], [1, 1, 2], (2000, 3))
+    xy = rig.project(pts) + rng.normal(0, 1.0, (4, 2000, 2))
+    xy[1, :50] = np.nan
+    score = rng.uniform(0.2, 1.0, (4, 2000))
+    score[2, 50:80] = 0.0
+    with scratch_pool():
+        obs = prepare_planar(rig, np.ascontiguousarray(xy), score)
+        got = np.transpose(obs.M, (2, 1, 0)).copy()                       # (n, C, 3)
+        u = np.stack([obs.x.T, obs.y.T], axis=-1)
+    want = whitening(rig, u)
+    scale = np.maximum(want[..., 0], want[..., 2])[..., None]             # the metric's size, px^2
+    assert (np.abs(got - want) / scale).max() < 1e-6                       # measured 5e-15 to 9e-8 (seeds 0-2)
+    assert (obs.x[1, :50] == 0).all() and (obs.w[2, 50:80] == 0).all()
