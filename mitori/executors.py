@@ -22,16 +22,11 @@ log = logging.getLogger(__name__)
 _PR_SET_PDEATHSIG = 1     # linux/prctl.h
 
 
-def _worker_start(parent: int, workers: int = 1) -> None:
-    """In each worker process: the cores shared out (``MITORI_THREADS``, unless set: the triangulation's
-    threads, :mod:`triangulate.parallel`), and die with the parent. A killed ``mitori run`` (SIGKILL, SIGTERM)
-    otherwise left its workers alive, still writing outputs that a rerun then raced. On Linux the kernel sends
-    SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and for the moment before the prctl,
-    a watchdog thread checks that the parent is still there. Ctrl+C is the parent's to handle: the workers
-    ignore SIGINT."""
-    from triangulate.parallel import available_cores
-
-    os.environ.setdefault("MITORI_THREADS", str(max(1, available_cores() // max(workers, 1))))
+def _worker_start(parent: int) -> None:
+    """In each worker process: die with the parent. A killed ``mitori run`` (SIGKILL, SIGTERM) otherwise left its
+    workers alive, still writing outputs that a rerun then raced. On Linux the kernel sends SIGKILL when the parent
+    dies (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and for the moment before the prctl, a watchdog thread checks
+    that the parent is still there. Ctrl+C is the parent's to handle: the workers ignore SIGINT."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
@@ -78,8 +73,7 @@ def open_executor(scheduler: str, workers: int, timeout_s: float):
         if workers <= 1:
             yield None
             return
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start,
-                                   initargs=(os.getpid(), workers))
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start, initargs=(os.getpid(),))
         try:
             yield pool.submit
         except BaseException:       # Ctrl+C, SIGTERM, a failed step: the workers go now, not after their steps

@@ -108,10 +108,8 @@ def content_hash(path: Path) -> str:
 
 
 def config_hash(step: Step) -> str:
-    """Hash of the step's stage, resolved config (but its keys that cannot change an output, a stage config's
-    ``OUTPUT_NEUTRAL``, such as a thread count) and parameters."""
-    neutral = set(getattr(step.config, "OUTPUT_NEUTRAL", ()))
-    doc = {"stage": step.stage, "config": step.config.model_dump(mode="json", exclude=neutral), "params": step.params}
+    """Hash of the step's stage, resolved config and parameters."""
+    doc = {"stage": step.stage, "config": step.config.model_dump(mode="json"), "params": step.params}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 

@@ -10,7 +10,7 @@ The library reads its settings from these objects (``triangulate(..., conf)``, `
 from __future__ import annotations
 
 import re
-from typing import ClassVar, Literal
+from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -20,8 +20,6 @@ from base.losses import Loss
 
 class TriangulateConfig(StageConfig):
     """How 2D tracks become 3D joints."""
-
-    OUTPUT_NEUTRAL: ClassVar[frozenset[str]] = frozenset({"threads"})   # keys no output depends on (run stamps)
 
     min_cameras: int = Field(2, ge=2, description="fewest (consistent) cameras that must see a joint to triangulate it")
     min_score: float = Field(0.0, ge=0.0, le=1.0, description="observations with a lower confidence are ignored")
@@ -40,9 +38,6 @@ class TriangulateConfig(StageConfig):
                                          "than this share of the observations")
     warn_missing_fraction: float = Field(0.5, ge=0.0, le=1.0, description="warn when more than this share of "
                                          "the joint-frames could not be reconstructed")
-    threads: int = Field(0, ge=0, description="threads of the default triangulation for batches of 4096 points "
-                         "or more (the points are the same for any number); 0: the MITORI_THREADS environment "
-                         "variable where set, else one per available core")
     gauss_newton_iters: int = Field(1, ge=0, le=20,
                                     description="Gauss-Newton steps on the pixel reprojection error after the DLT")
     smooth: bool | Literal["auto"] = Field("auto", description="refine the whole clip jointly: reprojection + "

@@ -34,26 +34,21 @@ _KEEP_BYTES = 64 << 20
 
 
 @contextlib.contextmanager
-def scratch_pool(buffers: dict | None = None):
+def scratch_pool():
     """Within this block the kernels below take their ``(C, n)`` arrays from one pool, reused chunk after
     chunk and call after call (per thread, up to 64 MB): freeing and re-allocating ~8 MB of temporaries per
     chunk made the allocator hand the pages back to the system and fault them in again, ~0.6 ms a chunk.
-    The arrays a kernel returns are valid until its next call; callers copy what they keep.
-
-    ``buffers``: a pool of the caller's (a dict it keeps, e.g. one per chunk whose arrays must outlive other
-    chunks' kernels), in place of the thread's; it may be used by one thread at a time."""
-    if buffers is None and _POOL.get() is not None:
+    The arrays a kernel returns are valid until its next call; callers copy what they keep."""
+    if _POOL.get() is not None:
         yield
         return
-    own = buffers is not None
-    buffers = buffers if own else (getattr(_KEPT, "buffers", None) or {})
+    buffers = getattr(_KEPT, "buffers", None) or {}
     token = _POOL.set((buffers, {}))
     try:
         yield
     finally:
         _POOL.reset(token)
-        if not own:
-            _KEPT.buffers = buffers if sum(b.nbytes for b in buffers.values()) <= _KEEP_BYTES else {}
+        _KEPT.buffers = buffers if sum(b.nbytes for b in buffers.values()) <= _KEEP_BYTES else {}
 
 
 def scratch(name: str, shape: tuple[int, ...], dtype=float) -> np.ndarray:

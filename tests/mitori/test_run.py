@@ -56,7 +56,6 @@ def test_reruns(session, capsys, tmp_path):
     out = _run(capsys, cfg, "--set", "triangulate.min_cameras=3", "--set", "match.parts=4")
     assert _ran(out) == ["match:broadcast_clicks"]              # only match changed
     assert _ran(_run(capsys, cfg)) == ALL                       # back to the file's config
-    assert _ran(_run(capsys, cfg, "--set", "triangulate.threads=1")) == []   # threads: the same points
     assert _ran(_run(capsys, cfg, "--from", "teach")) == ["teach", "match:broadcast_clicks"]
     assert _ran(_run(capsys, cfg, "--force")) == ALL
     assert (work / "out/match/broadcast_clicks.json").read_bytes() == first  # same config, same bytes
