@@ -1,8 +1,10 @@
 """triangulate_robust / triangulate_points in chunks on the planar kernels (triangulate.planar_quality): the same
 Triangulation as the points-first reference (tests/support/points_first.py) to float round-off.
 
-Tolerances: points 1e-9 m, errors 1e-6 px, covariances 1e-9 relative to the point's largest entry, ``used``
-identical; measured at most 1e-14 m, 4e-12 px and 1e-13 here.
+The comparisons take the pixel metric at the undistorted point (``exact_metric``), as the reference does;
+triangulate.planar builds it from the undistortion's last Newton Jacobian instead (~1e-7 of itself, tested in
+test_planar.py), which the last test bounds. Tolerances: points 1e-9 m, errors 1e-6 px, covariances 1e-9
+relative to the point's largest entry, ``used`` identical; measured at most 1e-14 m, 4e-12 px and 1e-13 here.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import pytest
 from rigs import make_rig
 
 import triangulate.chunks as chunks
+import triangulate.planar as planar
 import triangulate.planar_quality as planar_quality
 from capture.cameras.group import CameraGroup
 from triangulate import triangulate_points, triangulate_robust
@@ -67,11 +70,19 @@ def small_chunks(monkeypatch):
     monkeypatch.setattr(planar_quality, "_CHUNK", 64)
 
 
+@pytest.fixture
+def exact_metric(monkeypatch):
+    """The pixel metric from the lens Jacobian at the undistorted point (the reference's), not the last Newton
+    step's."""
+    metric = planar._metric
+    monkeypatch.setattr(planar, "_metric", lambda cameras, x, y, jac=None: metric(cameras, x, y))
+
+
 @pytest.mark.parametrize("kind", ["pinhole", "fisheye", "skew"])
 @pytest.mark.parametrize("conf", [TriangulateConfig(), TriangulateConfig(gate="fixed", max_reproj_error_px=6.0),
                                   TriangulateConfig(gauss_newton_iters=0, min_cameras=3)],
                          ids=["noise gate", "fixed gate", "no step, 3 cameras"])
-def test_robust_as_the_points_first_path(rigs, kind, conf, small_chunks):
+def test_robust_as_the_points_first_path(rigs, kind, conf, small_chunks, exact_metric):
     rig = rigs[kind]
     xy, score = _scene(rig, seed=len(kind))
     got = triangulate_robust(rig, xy, score, conf)
@@ -80,7 +91,7 @@ def test_robust_as_the_points_first_path(rigs, kind, conf, small_chunks):
 
 
 @pytest.mark.parametrize("few", [0, 10_000], ids=["planar settle", "points-first settle"])
-def test_a_gate_passed_in_and_either_settle(rigs, monkeypatch, small_chunks, few):
+def test_a_gate_passed_in_and_either_settle(rigs, monkeypatch, small_chunks, exact_metric, few):
     """A per-joint gate measured beforehand (on other frames), and a flat batch (one gate column for all)."""
     monkeypatch.setattr(chunks, "_FEW", few)
     rig = rigs["pinhole"]
@@ -95,7 +106,7 @@ def test_a_gate_passed_in_and_either_settle(rigs, monkeypatch, small_chunks, few
 
 
 @pytest.mark.parametrize("iters", [0, 2])
-def test_plain_dlt_as_the_points_first_path(rigs, small_chunks, iters):
+def test_plain_dlt_as_the_points_first_path(rigs, small_chunks, exact_metric, iters):
     """robust = false: all observing cameras (triangulate_points, the other path of triangulate_tracks)."""
     rig = rigs["pinhole"]
     xy, score = _scene(rig, seed=6)
@@ -112,3 +123,18 @@ def test_noise_free_points_come_back_exactly(rigs):
     np.testing.assert_allclose(tri.xyz, pts, atol=1e-9)
     np.testing.assert_allclose(tri.error_px, 0.0, atol=1e-6)
     assert tri.used.all() and np.isfinite(tri.covariance).all()
+
+
+def test_with_the_last_newton_metric_within_that_metric_s_error(rigs):
+    """The default metric (the undistortion's last Newton Jacobian, ~1e-7 of itself) moves the results by
+    that much. Measured on seeds 1-3 and 9: points 5e-11 m (robust; 2.5e-9 m for triangulate_points, whose
+    Gauss-Newton step is pulled by 80 px outliers), errors 5e-6 px on errors up to ~420 px (5e-8 of them),
+    covariances 3e-8; ``used`` identical."""
+    rig = rigs["pinhole"]
+    xy, score = _scene(rig, seed=9)
+    got, want = triangulate_robust(rig, xy, score), ref.triangulate_robust(rig, xy, score)
+    np.testing.assert_array_equal(got.used, want.used)
+    np.testing.assert_allclose(got.xyz, want.xyz, atol=1e-9)
+    np.testing.assert_allclose(got.error_px, want.error_px, rtol=1e-6, atol=1e-6)
+    scale = np.abs(want.covariance).max(axis=(-1, -2), keepdims=True)
+    np.testing.assert_allclose(got.covariance / scale, want.covariance / scale, atol=1e-6)
