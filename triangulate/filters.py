@@ -7,7 +7,6 @@ joint that was not reconstructed (except in the short gaps that :func:`fill_gaps
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from base.errors import ShapeError
 
@@ -80,6 +79,8 @@ def butterworth(xyz: np.ndarray, fps: float, cutoff_hz: float, order: int = 4) -
     xyz = _check(xyz)
     if not 0 < cutoff_hz < fps / 2:
         raise ValueError(f"cutoff_hz: expected 0 < cutoff < fps / 2 = {fps / 2:g} Hz, got {cutoff_hz}")
+    from scipy import signal  # here: importing scipy.signal takes ~1 s, most runs filter nothing
+
     sos = signal.butter(order, cutoff_hz, fs=fps, output="sos")
     pad = min(3 * (2 * len(sos) + 1), xyz.shape[0] - 1)
     return _filtered(xyz, lambda x: signal.sosfiltfilt(sos, x, axis=0, padlen=max(pad, 0)))
@@ -93,4 +94,6 @@ def savitzky_golay(xyz: np.ndarray, window_frames: int, polyorder: int = 3) -> n
         return xyz.copy()
     if window % 2 == 0:
         window -= 1
+    from scipy import signal
+
     return _filtered(xyz, lambda x: signal.savgol_filter(x, window, polyorder, axis=0, mode="interp"))

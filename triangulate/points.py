@@ -28,7 +28,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     Each observation is undistorted to normalised coordinates; the weighted DLT is solved in closed form for
     the whole batch at once. ``conf.gauss_newton_iters`` steps then refine it on the pixel reprojection error
     (the maximum-likelihood point for Gaussian pixel noise of std ``1 / score``), and ``conf.robust`` drops
-    cameras that disagree by more than the gate (:func:`triangulate.robust.triangulate_robust`; by default
+    cameras that disagree by more than the gate (:func:`triangulate.planar_quality.triangulate_robust`; by default
     ``gate_sigmas`` times each camera's measured noise per joint, the last batch axis).
     ``TriangulateConfig(robust=False, gauss_newton_iters=0)`` is the plain DLT.
 

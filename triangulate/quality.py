@@ -58,6 +58,42 @@ def summary(xyz: np.ndarray, error_px: np.ndarray, used: np.ndarray, uncertainty
     }
 
 
+DRIFT_RATIO = 2.0   # a camera whose median error is this many times the others' is named on the console
+DRIFT_GAP_PX = 3.0  # ... and at least this many pixels above it (no warning among near noise-free cameras)
+
+
+def camera_medians(error_px: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """``(C,)`` each camera's median reprojection error (px) over its used observations (NaN: none)."""
+    flat_err, flat_used = error_px.reshape(len(error_px), -1), used.reshape(len(used), -1)
+    out = np.full(len(error_px), np.nan)
+    for c, (e, u) in enumerate(zip(flat_err, flat_used)):
+        values = e[u & np.isfinite(e)]
+        if values.size:
+            out[c] = np.median(values)
+    return out
+
+
+def drifted_cameras(error_px: np.ndarray, used: np.ndarray, names) -> list[str]:
+    """One line per camera that reprojects far worse than the others (its median error at least
+    ``DRIFT_RATIO`` times the median of the other cameras' medians and ``DRIFT_GAP_PX`` above it), saying
+    what to try: a camera knocked after calibration, or a poorer detector, shows so; ``[]`` with fewer than
+    3 cameras (two cameras share every error)."""
+    medians = camera_medians(error_px, used)
+    lines = []
+    for c, name in enumerate(names):
+        others = np.delete(medians, c)
+        others = others[np.isfinite(others)]
+        if len(medians) < 3 or not others.size or not np.isfinite(medians[c]):
+            continue
+        rest = float(np.median(others))
+        if medians[c] >= DRIFT_RATIO * rest and medians[c] - rest >= DRIFT_GAP_PX:
+            lines.append(f"camera {name} reprojects {medians[c] / rest:.1f}x worse than the others (median "
+                         f"{medians[c]:.1f} px against {rest:.1f} px): its calibration may have moved since it was "
+                         "made (a bumped tripod), or its detector is poorer; a rig refined from the subject often "
+                         "helps: [refine] enabled = true in the run config, or mitori calibrate refine")
+    return lines
+
+
 def banded_inverse_trace_mm(ab: np.ndarray, n_joints: int) -> np.ndarray:
     """``(F, J)`` 1-sigma position uncertainty, mm, from an SPD information matrix in upper banded storage.
 

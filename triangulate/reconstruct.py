@@ -17,7 +17,14 @@ from triangulate.motion import Motion3D
 from triangulate.observations import prepare, whitening
 from triangulate.planar_quality import triangulate_points, triangulate_robust
 from triangulate.points import reprojection_error
-from triangulate.quality import banded_inverse_trace_mm, pixel_noise, summary, uncertainty_mm
+from triangulate.quality import (
+    banded_inverse_trace_mm,
+    camera_medians,
+    drifted_cameras,
+    pixel_noise,
+    summary,
+    uncertainty_mm,
+)
 from triangulate.refine import clip_information, refine_clip
 from triangulate.swaps import describe, fix_swaps
 
@@ -156,7 +163,8 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     Left/right swaps of one camera are undone first (``conf.fix_swaps``, :mod:`triangulate.swaps`; the
     quality summary counts them per camera in ``swapped_frames``); a warning says when the robust gate dropped
     more than ``warn_dropped_fraction`` of the observations or more than ``warn_missing_fraction`` of the
-    joint-frames stayed unreconstructed.
+    joint-frames stayed unreconstructed, and names a camera that reprojects far worse than the others
+    (:func:`triangulate.quality.drifted_cameras`: a calibration that moved, which ``[refine]`` can fix).
 
     Raises:
         InputError: a track camera missing from the calibration; nothing reconstructible (no frames, fewer
@@ -191,8 +199,12 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     _warn_quality(tri, xyz, (score > 0) & np.isfinite(tracks.xy).all(-1), cams, conf)
     used = tri.used & np.isfinite(xyz).all(-1)[None]
     err = reprojection_error(cams, xyz, tracks.xy)
+    for line in drifted_cameras(err, used, cams.names):
+        log.warning("%s", line)
     unc = np.where(np.isfinite(xyz).all(-1), unc, np.nan)
     report = summary(xyz, err, used, unc, tracks.joint_names, sigma)
+    report["median_reproj_error_px_per_camera"] = {n: None if not np.isfinite(m) else round(float(m), 4)
+                                                   for n, m in zip(cams.names, camera_medians(err, used))}
     report["smoothed"], report["smoothing_reason"] = smoothed, reason
     report["swapped_frames"] = {n: int(k) for n, k in zip(cams.names, swapped.sum(1))}
     quality = {"cameras_used": used.sum(0), "reproj_error_px": err, "used": used, "uncertainty_mm": unc,

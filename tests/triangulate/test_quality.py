@@ -84,3 +84,47 @@ def test_a_triangulated_sets_mean_agrees_with_the_report(tmp_path):
     ops.add(tmp_path / "set.h5", tmp_path / "m.npz")
     mean = ops.info(tmp_path / "set.h5")[0]["quality"]["reproj_error_px"]
     assert mean == pytest.approx(report["mean_reproj_error_px"], abs=1e-4)  # the report rounds to 4 decimals
+
+
+def test_a_camera_that_reprojects_far_worse_is_named():
+    """drifted_cameras: a camera at 2x the others' median error and 3 px above it is named with the numbers
+    and what to try; similar cameras, near noise-free ones, two cameras, or no observations, are not."""
+    from triangulate.quality import camera_medians, drifted_cameras
+
+    rng = np.random.default_rng(5)
+    err = rng.rayleigh(1.0, (4, 50, 12)) * np.array([8.0, 7.0, 17.0, 6.0])[:, None, None] / 1.1774  # medians
+    used = np.ones(err.shape, dtype=bool)
+    used[0, :, :3] = False
+    np.testing.assert_allclose(camera_medians(err, used), [8.0, 7.0, 17.0, 6.0], rtol=0.1)
+    lines = drifted_cameras(err, used, ["cam01", "cam02", "cam03", "cam04"])
+    assert len(lines) == 1 and lines[0].startswith("camera cam03 reprojects 2.6x worse")
+    assert "[refine] enabled = true" in lines[0] and "mitori calibrate refine" in lines[0]
+    assert drifted_cameras(err[[0, 1, 3]], used[[0, 1, 3]], ["a", "b", "d"]) == []             # alike
+    assert drifted_cameras(err * 0.1, used, ["a", "b", "c", "d"]) == []     # 1.7 px against 0.7: noise-free
+    assert drifted_cameras(err[[0, 2]], used[[0, 2]], ["a", "c"]) == []                         # two cameras
+    used[2] = False
+    assert drifted_cameras(err, used, ["a", "b", "c", "d"]) == []
+
+
+def test_triangulate_tracks_names_a_knocked_camera(caplog):
+    """A camera knocked by 3 deg / 5 cm after calibration reprojects several times worse than the others: the
+    run names it, with the numbers (and here also the camera facing it, whose rays the shifted points follow:
+    measured 13.8 and 12.4 px against 2.1 and 2.8); the untouched rig says nothing. The medians are in the
+    summary."""
+    from triangulate.selfcal import knocked_rig
+
+    rig = ring_rig(4, seed=3)
+    truth = jumping_jack(body_proportions(1.75), duration_s=0.5)
+    tracks = observe(rig, truth, noise_px=1.0, seed=1)
+    conf = TriangulateConfig(smooth=False)
+    with caplog.at_level("WARNING"):
+        _, q = triangulate_tracks(rig, tracks, conf=conf)
+    assert "reprojects" not in caplog.text
+    assert max(q["summary"]["median_reproj_error_px_per_camera"].values()) < 2.0     # measured ~0.9 px
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        _, q = triangulate_tracks(knocked_rig(rig, (2,), 3.0, 0.05, seed=0), tracks, conf=conf)
+    medians = q["summary"]["median_reproj_error_px_per_camera"]
+    name = rig.names[2]
+    assert f"camera {name} reprojects" in caplog.text, (caplog.text, medians)
+    assert medians[name] == max(medians.values()), medians
