@@ -87,7 +87,8 @@ def drifted_cameras(error_px: np.ndarray, used: np.ndarray, names) -> list[str]:
             continue
         rest = float(np.median(others))
         if medians[c] >= DRIFT_RATIO * rest and medians[c] - rest >= DRIFT_GAP_PX:
-            lines.append(f"camera {name} reprojects {medians[c] / rest:.1f}x worse than the others (median "
+            times = f"{medians[c] / rest:.1f}x" if rest > 0 else "far"
+            lines.append(f"camera {name} reprojects {times} worse than the others (median "
                          f"{medians[c]:.1f} px against {rest:.1f} px): its calibration may have moved since it was "
                          "made (a bumped tripod), or its detector is poorer; a rig refined from the subject often "
                          "helps: [refine] enabled = true in the run config, or mitori calibrate refine")

@@ -102,6 +102,10 @@ def test_a_camera_that_reprojects_far_worse_is_named():
     assert drifted_cameras(err[[0, 1, 3]], used[[0, 1, 3]], ["a", "b", "d"]) == []             # alike
     assert drifted_cameras(err * 0.1, used, ["a", "b", "c", "d"]) == []     # 1.7 px against 0.7: noise-free
     assert drifted_cameras(err[[0, 2]], used[[0, 2]], ["a", "c"]) == []                         # two cameras
+    exact = np.zeros(err.shape)
+    exact[1] = 5.0                                                       # the others reproject exactly
+    assert drifted_cameras(exact, used, list("abcd")) == ["camera b reprojects far worse than the others "
+                                                         "(median 5.0 px against 0.0 px" + lines[0].split(" px", 2)[2]]
     used[2] = False
     assert drifted_cameras(err, used, ["a", "b", "c", "d"]) == []
 
