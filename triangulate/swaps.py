@@ -11,7 +11,8 @@ the labels are swapped when the mirrored labelling lies closer to those projecti
 
 with ``cap`` = ``CAP_MEDIANS`` x the camera's median distance (at least ``MIN_CAP_PX``), so a single wild joint
 cannot decide, and at least ``MIN_PAIRS`` pairs compared. Cameras are checked in order and each fix is used by
-the next camera's check; two rounds. With two cameras nothing can say which of them swapped: left alone.
+the next camera's check; two rounds, the second triangulating again only the frames a fix changed (the others'
+projections are kept). With two cameras nothing can say which of them swapped: left alone.
 """
 
 from __future__ import annotations
@@ -80,19 +81,25 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
     groups = swap_groups(joint_names)
     if c < 3 or not groups:
         return xy, score, swapped
+    pred = np.empty(xy.shape)                 # each camera's joints as the other cameras see them
+    stale = np.ones((c, f), dtype=bool)       # frames whose other cameras changed since pred was computed
     for _ in range(ROUNDS):
         changed = False
         for k in range(c):
             others = [i for i in range(c) if i != k]
-            X = triangulate(cameras.subset(others), xy[others], score[others], PLAIN_DLT)
-            pred = cameras.subset([k]).project(X)[0]
+            frames = slice(None) if stale[k].all() else np.flatnonzero(stale[k])
+            if stale[k].any():
+                X = triangulate(cameras.subset(others), xy[others][:, frames], score[others][:, frames], PLAIN_DLT)
+                pred[k][frames] = cameras.subset([k]).project(X)[0]
+                stale[k] = False
             ok = (score[k] > 0) & np.isfinite(xy[k]).all(-1)
             for idx, mirror in groups:
-                flip = np.flatnonzero(_decide(pred, xy[k], ok, idx, mirror))
+                flip = np.flatnonzero(_decide(pred[k], xy[k], ok, idx, mirror))
                 if flip.size:
                     rows = np.ix_(flip, idx)
                     xy[k][rows], score[k][rows] = xy[k][np.ix_(flip, mirror)], score[k][np.ix_(flip, mirror)]
                     swapped[k, flip] = True
+                    stale[np.arange(c) != k, flip[:, None]] = True
                     changed = True
         if not changed:
             break

@@ -134,3 +134,51 @@ def test_auto_smoothing_follows_the_data(scene, rng):
     assert wants_smoothing(shuffled, TriangulateConfig(smooth=True), 1.0)[0]
     _, quality = triangulate_tracks(rig, tracks)
     assert quality["summary"]["smoothed"] is True
+
+
+def _fix_swaps_every_frame_again(cameras, xy, score, joint_names):
+    """The second round as it was: every camera's view from the others triangulated again in full."""
+    from triangulate.config import PLAIN_DLT
+    from triangulate.points import triangulate
+    from triangulate.swaps import ROUNDS, _decide, swap_groups
+
+    xy, score = np.array(xy, dtype=float), np.array(score, dtype=float)
+    c, f = xy.shape[:2]
+    swapped = np.zeros((c, f), dtype=bool)
+    groups = swap_groups(joint_names)
+    for _ in range(ROUNDS):
+        changed = False
+        for k in range(c):
+            others = [i for i in range(c) if i != k]
+            pred = cameras.subset([k]).project(triangulate(cameras.subset(others), xy[others], score[others],
+                                                           PLAIN_DLT))[0]
+            ok = (score[k] > 0) & np.isfinite(xy[k]).all(-1)
+            for idx, mirror in groups:
+                flip = np.flatnonzero(_decide(pred, xy[k], ok, idx, mirror))
+                if flip.size:
+                    rows = np.ix_(flip, idx)
+                    xy[k][rows], score[k][rows] = xy[k][np.ix_(flip, mirror)], score[k][np.ix_(flip, mirror)]
+                    swapped[k, flip] = True
+                    changed = True
+        if not changed:
+            break
+    return xy, score, swapped
+
+
+def test_the_second_round_triangulates_only_the_changed_frames(scene, monkeypatch):
+    """Swaps in two cameras (the second round runs): keeping the projections of the frames no fix changed
+    gives the decisions of triangulating every frame again, in a fraction of the triangulated frames."""
+    import triangulate.points as points
+
+    rig, _, tracks = scene
+    bad = _mirrored(_mirrored(tracks, 1, slice(20, 45)), 0, slice(50, 58))
+    want = _fix_swaps_every_frame_again(rig, bad.xy, bad.score, bad.joint_names)
+    frames = []
+    real = points.triangulate
+    monkeypatch.setattr(points, "triangulate", lambda cams, xy, *a: frames.append(xy.shape[1]) or real(cams, xy, *a))
+    got = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(got[0], tracks.xy)                       # both cameras swapped back
+    assert got[2][1, 20:45].all() and got[2][0, 50:58].all() and got[2].sum() == 33
+    assert frames[:4] == [60] * 4 and sum(frames[4:]) <= 3 * 33   # round 2: only the fixed frames' views
