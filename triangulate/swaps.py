@@ -12,7 +12,9 @@ the labels are swapped when the mirrored labelling lies closer to those projecti
 with ``cap`` = ``CAP_MEDIANS`` x the camera's median distance (at least ``MIN_CAP_PX``), so a single wild joint
 cannot decide, and at least ``MIN_PAIRS`` pairs compared. Cameras are checked in order and each fix is used by
 the next camera's check; two rounds, the second triangulating again only the frames a fix changed (the others'
-projections are kept). With two cameras nothing can say which of them swapped: left alone.
+projections are kept). With two cameras nothing can say which of them swapped: left alone. A face swapped in
+a camera that faces another is not undone (docs/triangulation.md: only the facing pair tells left eye from
+right, so the two look alike to this test).
 """
 
 from __future__ import annotations
