@@ -12,9 +12,15 @@ the labels are swapped when the mirrored labelling lies closer to those projecti
 with ``cap`` = ``CAP_MEDIANS`` x the camera's median distance (at least ``MIN_CAP_PX``), so a single wild joint
 cannot decide, and at least ``MIN_PAIRS`` pairs compared. Cameras are checked in order and each fix is used by
 the next camera's check; two rounds, the second triangulating again only the frames a fix changed (the others'
-projections are kept). With two cameras nothing can say which of them swapped: left alone. A face swapped in
-a camera that faces another is not undone (docs/triangulation.md: only the facing pair tells left eye from
-right, so the two look alike to this test).
+projections are kept). With two cameras nothing can say which of them swapped: left alone.
+
+The face needs one more rule. Left and right eye lie close together, so cameras that see the face from the side
+barely tell them apart: only a camera facing the subject and the one behind it do. Where one of that pair has
+the face mirrored, the face triangulated for the other follows it, and both faces look mirrored to the test
+above ("fixing" the first made both wrong). So where two cameras' faces are doubted in one frame at the start
+of a round, a face is mirrored back only in the cameras whose arms and legs are doubted too, or, if none is
+(a face mirrored alone), in the one whose face is doubted at least twice as clearly as any other's (the
+camera truly mirrored sees the others' face; the other sees a blend); else in none.
 """
 
 from __future__ import annotations
@@ -49,17 +55,25 @@ def swap_groups(joint_names) -> list[tuple[np.ndarray, np.ndarray]]:
     return groups
 
 
-def _decide(pred: np.ndarray, xy: np.ndarray, ok: np.ndarray, idx: np.ndarray, mirror: np.ndarray) -> np.ndarray:
-    """``(F,)`` True where the mirrored labels of one group fit the projections ``pred (F, J, 2)`` clearly better."""
+def _ratio(pred: np.ndarray, xy: np.ndarray, ok: np.ndarray, idx: np.ndarray, mirror: np.ndarray) -> np.ndarray:
+    """``(F,)`` the mirrored labels' capped distance to the projections ``pred (F, J, 2)`` over the detected
+    labels' (a group's joints); inf where fewer than ``MIN_PAIRS`` pairs are seen in both labellings."""
     keep = np.linalg.norm(pred[:, idx] - xy[:, idx], axis=-1)           # (F, k)
     swap = np.linalg.norm(pred[:, idx] - xy[:, mirror], axis=-1)
     both = ok[:, idx] & ok[:, mirror] & np.isfinite(keep) & np.isfinite(swap)
     if not both.any():
-        return np.zeros(len(pred), dtype=bool)
+        return np.full(len(pred), np.inf)
     cap = max(CAP_MEDIANS * float(np.median(keep[both])), MIN_CAP_PX)
     cost_keep = np.where(both, np.minimum(keep, cap), 0.0).sum(1)
     cost_swap = np.where(both, np.minimum(swap, cap), 0.0).sum(1)
-    return (both.sum(1) >= 2 * MIN_PAIRS) & (cost_swap < SWAP_MARGIN * cost_keep)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(cost_keep > 0, cost_swap / cost_keep, np.inf)
+    return np.where(both.sum(1) >= 2 * MIN_PAIRS, ratio, np.inf)
+
+
+def _decide(pred: np.ndarray, xy: np.ndarray, ok: np.ndarray, idx: np.ndarray, mirror: np.ndarray) -> np.ndarray:
+    """``(F,)`` True where the mirrored labels of one group fit the projections ``pred (F, J, 2)`` clearly better."""
+    return _ratio(pred, xy, ok, idx, mirror) < SWAP_MARGIN
 
 
 def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_names
@@ -83,20 +97,34 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
     groups = swap_groups(joint_names)
     if c < 3 or not groups:
         return xy, score, swapped
+    faces = [any(part in joint_names[idx[0]] for part in FACE) for idx, _ in groups]
+    order = sorted(range(len(groups)), key=lambda g: faces[g])   # the body first: a face decision may need it
     pred = np.empty(xy.shape)                 # each camera's joints as the other cameras see them
     stale = np.ones((c, f), dtype=bool)       # frames whose other cameras changed since pred was computed
-    for _ in range(ROUNDS):
-        changed = False
-        for k in range(c):
+
+    def refresh(k: int) -> None:
+        if stale[k].any():
             others = [i for i in range(c) if i != k]
             frames = slice(None) if stale[k].all() else np.flatnonzero(stale[k])
-            if stale[k].any():
-                X = triangulate(cameras.subset(others), xy[others][:, frames], score[others][:, frames], PLAIN_DLT)
-                pred[k][frames] = cameras.subset([k]).project(X)[0]
-                stale[k] = False
-            ok = (score[k] > 0) & np.isfinite(xy[k]).all(-1)
-            for idx, mirror in groups:
-                flip = np.flatnonzero(_decide(pred[k], xy[k], ok, idx, mirror))
+            X = triangulate(cameras.subset(others), xy[others][:, frames], score[others][:, frames], PLAIN_DLT)
+            pred[k][frames] = cameras.subset([k]).project(X)[0]
+            stale[k] = False
+
+    def usable(k: int) -> np.ndarray:
+        return (score[k] > 0) & np.isfinite(xy[k]).all(-1)
+
+    for _ in range(ROUNDS):
+        changed = False
+        allowed = _face_allowed(c, f, groups, faces, pred, xy, usable, refresh)
+        for k in range(c):
+            refresh(k)
+            ok = usable(k)
+            for g in order:
+                idx, mirror = groups[g]
+                decided = _decide(pred[k], xy[k], ok, idx, mirror)
+                if faces[g]:
+                    decided &= allowed[k]
+                flip = np.flatnonzero(decided)
                 if flip.size:
                     rows = np.ix_(flip, idx)
                     xy[k][rows], score[k][rows] = xy[k][np.ix_(flip, mirror)], score[k][np.ix_(flip, mirror)]
@@ -106,6 +134,28 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
         if not changed:
             break
     return xy, score, swapped
+
+
+def _face_allowed(c, f, groups, faces, pred, xy, usable, refresh) -> np.ndarray:
+    """``(C, F)`` where a camera's face may be mirrored back this round (module docstring): everywhere but in
+    frames where two cameras' faces are doubted at the round's start; there, only in the cameras whose arms and
+    legs are doubted too, or if none is, in the one whose face is doubted at least twice as clearly as any
+    other's."""
+    ratio = np.full((2, c, f), np.inf)                  # face, body
+    for k in range(c):
+        refresh(k)
+        for (idx, mirror), face in zip(groups, faces):
+            ratio[0 if face else 1, k] = _ratio(pred[k], xy[k], usable(k), idx, mirror)
+    doubted, body = ratio < SWAP_MARGIN
+    allowed = np.ones((c, f), dtype=bool)
+    contested = doubted.sum(0) >= 2
+    if contested.any():
+        supported = doubted & body
+        first, second = np.sort(ratio[0], axis=0)[:2]
+        clearest = (ratio[0] == first) & (first < SWAP_MARGIN * second)   # at least twice as clear
+        pick = np.where(supported.any(0), supported, clearest & doubted)
+        allowed[:, contested] = pick[:, contested]
+    return allowed
 
 
 def describe(swapped: np.ndarray, camera_names) -> list[str]:

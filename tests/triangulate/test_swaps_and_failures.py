@@ -136,49 +136,53 @@ def test_auto_smoothing_follows_the_data(scene, rng):
     assert quality["summary"]["smoothed"] is True
 
 
-def _fix_swaps_every_frame_again(cameras, xy, score, joint_names):
-    """The second round as it was: every camera's view from the others triangulated again in full."""
-    from triangulate.config import PLAIN_DLT
-    from triangulate.points import triangulate
-    from triangulate.swaps import ROUNDS, _decide, swap_groups
-
-    xy, score = np.array(xy, dtype=float), np.array(score, dtype=float)
-    c, f = xy.shape[:2]
-    swapped = np.zeros((c, f), dtype=bool)
-    groups = swap_groups(joint_names)
-    for _ in range(ROUNDS):
-        changed = False
-        for k in range(c):
-            others = [i for i in range(c) if i != k]
-            pred = cameras.subset([k]).project(triangulate(cameras.subset(others), xy[others], score[others],
-                                                           PLAIN_DLT))[0]
-            ok = (score[k] > 0) & np.isfinite(xy[k]).all(-1)
-            for idx, mirror in groups:
-                flip = np.flatnonzero(_decide(pred, xy[k], ok, idx, mirror))
-                if flip.size:
-                    rows = np.ix_(flip, idx)
-                    xy[k][rows], score[k][rows] = xy[k][np.ix_(flip, mirror)], score[k][np.ix_(flip, mirror)]
-                    swapped[k, flip] = True
-                    changed = True
-        if not changed:
-            break
-    return xy, score, swapped
-
-
 def test_the_second_round_triangulates_only_the_changed_frames(scene, monkeypatch):
-    """Swaps in two cameras (the second round runs): keeping the projections of the frames no fix changed
-    gives the decisions of triangulating every frame again, in a fraction of the triangulated frames."""
+    """Swaps in two cameras (the second round runs): both swapped back, the second round triangulating again
+    only the frames a fix changed (a frame no fix touched has the first round's inputs and projections)."""
     import triangulate.points as points
 
     rig, _, tracks = scene
     bad = _mirrored(_mirrored(tracks, 1, slice(20, 45)), 0, slice(50, 58))
-    want = _fix_swaps_every_frame_again(rig, bad.xy, bad.score, bad.joint_names)
     frames = []
     real = points.triangulate
     monkeypatch.setattr(points, "triangulate", lambda cams, xy, *a: frames.append(xy.shape[1]) or real(cams, xy, *a))
-    got = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
-    for a, b in zip(got, want):
-        np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(got[0], tracks.xy)                       # both cameras swapped back
-    assert got[2][1, 20:45].all() and got[2][0, 50:58].all() and got[2].sum() == 33
+    xy, score, swapped = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
+    np.testing.assert_array_equal(xy, tracks.xy)
+    np.testing.assert_array_equal(score, tracks.score)
+    assert swapped[1, 20:45].all() and swapped[0, 50:58].all() and swapped.sum() == 33
     assert frames[:4] == [60] * 4 and sum(frames[4:]) <= 3 * 33   # round 2: only the fixed frames' views
+
+
+def _face_mirrored(tracks: Tracks2D, camera: int, frames) -> Tracks2D:
+    names = list(tracks.joint_names)
+    perm = [names.index(mirror_name(n)) if any(p in n for p in ("eye", "ear")) else j for j, n in enumerate(names)]
+    xy, score = tracks.xy.copy(), tracks.score.copy()
+    xy[camera, frames] = tracks.xy[camera, frames][:, perm]
+    score[camera, frames] = tracks.score[camera, frames][:, perm]
+    return Tracks2D(xy, score, tracks.joint_names, tracks.camera_names, tracks.fps)
+
+
+@pytest.mark.parametrize("camera", [0, 1, 2, 3])
+def test_a_swap_facing_another_camera_is_undone_face_included(scene, camera):
+    """On a ring of four each camera faces another: only that pair tells the left eye from the right, so the
+    face triangulated for one follows the other's. A whole-person swap in any camera is undone, face included
+    (before, one facing a camera checked earlier left both faces mirrored)."""
+    rig, _, tracks = scene
+    bad = _mirrored(tracks, camera, slice(5, 15))
+    xy, _, swapped = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
+    np.testing.assert_array_equal(xy, tracks.xy)
+    assert np.flatnonzero(swapped.any(0)).tolist() == list(range(5, 15)) and swapped[camera, 5:15].all()
+
+
+def test_a_face_mirrored_alone_is_never_made_worse(scene):
+    """A face mirrored alone in one camera of a facing pair: swapped back where one camera's doubt is at least
+    twice as clear as the other's, else left; never a correct face mirrored (measured: 0-80 of 80 wrong
+    observations left, per camera)."""
+    rig, _, tracks = scene
+    for camera in range(4):
+        bad = _face_mirrored(tracks, camera, slice(10, 30))
+        xy, _, _ = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
+        wrong_before = (bad.xy != tracks.xy).any(-1).sum()
+        wrong_after = (xy != tracks.xy).any(-1).sum()
+        assert wrong_after <= wrong_before, (camera, wrong_before, wrong_after)
+        assert not (xy != tracks.xy).any(-1)[np.arange(4) != camera].any()     # no other camera touched
