@@ -71,8 +71,11 @@ def wait(driver, script, timeout=15.0):
         if value:
             return value
         time.sleep(0.05)
-    answer = driver.execute_script("var a = document.getElementById('answer'); return a && a.textContent")
-    raise AssertionError(f"timed out waiting for {script} (the answer panel says {answer!r})")
+    answer, status = driver.execute_script("var a = document.getElementById('answer'), s = "
+                                           "document.getElementById('status'); "
+                                           "return [a && a.textContent, s && s.textContent]")
+    raise AssertionError(f"timed out waiting for {script} (the answer panel says {answer!r}, the status line "
+                         f"{status!r})")
 
 
 def client(driver, x, y):
