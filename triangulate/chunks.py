@@ -31,14 +31,21 @@ def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np
                  iterations: int, min_cameras: int) -> np.ndarray:
     """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
     at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
+    X = gauss_newton(cameras, X, obs, res, used, iterations)[0]
+    X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
+    return X
+
+
+def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np.ndarray, iterations: int):
+    """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations (residuals at ``X``:
+    ``res``): the points and the squared weights ``(C, n)`` they were fitted with (scratch arrays)."""
     weight2 = np.multiply(obs.w, used, out=scratch("weight2", used.shape))
     weight2 *= weight2
     for step in range(iterations):
         if step:
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
         X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
-    X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
-    return X
+    return X, weight2
 
 
 @dataclass(frozen=True, eq=False)

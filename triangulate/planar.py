@@ -304,6 +304,27 @@ def residuals(cameras: CameraGroup, X: np.ndarray, x: np.ndarray, y: np.ndarray,
     return Residuals(a, b, inv_z, dx, dy, md0, md1, err2)
 
 
+def hessian_rows(M: np.ndarray, a: np.ndarray, b: np.ndarray, w2: np.ndarray, G: np.ndarray, s0: np.ndarray,
+                 s1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The per-camera terms ``G (C, 6, n)`` of the Gauss-Newton normal matrix (entries 2 and 4 negated, see
+    :class:`_Rig`) at projections ``a, b (C, n)`` with metric ``M (3, C, n)`` and weights ``w2 = weight^2 /
+    z^2 (C, n)``; ``s0, s1, t`` are scratch rows (``s1`` is left holding ``M (a, b)``'s second entry)."""
+    m0, m1, m2 = M
+    np.multiply(m0, a, out=s0)
+    s0 += np.multiply(m1, b, out=t)
+    np.multiply(m1, a, out=s1)
+    s1 += np.multiply(m2, b, out=t)
+    np.multiply(m0, w2, out=G[:, 0])
+    np.multiply(m1, w2, out=G[:, 1])
+    np.multiply(s0, w2, out=G[:, 2])
+    np.multiply(m2, w2, out=G[:, 3])
+    np.multiply(s1, w2, out=G[:, 4])
+    s0 *= a
+    s0 += np.multiply(b, s1, out=t)
+    np.multiply(s0, w2, out=G[:, 5])
+    return G
+
+
 def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Residuals,
                       weight2: np.ndarray, tag: str = "_gn") -> np.ndarray:
     """One Gauss-Newton step of ``X (3, n)`` on the weighted pixel error (:func:`triangulate.dlt.gauss_newton`
@@ -317,20 +338,7 @@ def gauss_newton_step(cameras: CameraGroup, X: np.ndarray, obs: Planar, res: Res
     w, w2, s0, s1, t = _work((c, n))[9:14]
     np.multiply(weight2, inv_z, out=w)
     np.multiply(w, inv_z, out=w2)
-    m0, m1, m2 = obs.M
-    np.multiply(m0, a, out=s0)
-    s0 += np.multiply(m1, b, out=t)
-    np.multiply(m1, a, out=s1)
-    s1 += np.multiply(m2, b, out=t)
-    G = _work((c, n))[:6].reshape(c, 6, n)                     # entries 2 and 4 negated (see _Rig)
-    np.multiply(m0, w2, out=G[:, 0])
-    np.multiply(m1, w2, out=G[:, 1])
-    np.multiply(s0, w2, out=G[:, 2])
-    np.multiply(m2, w2, out=G[:, 3])
-    np.multiply(s1, w2, out=G[:, 4])
-    s0 *= a
-    s0 += np.multiply(b, s1, out=t)
-    np.multiply(s0, w2, out=G[:, 5])
+    G = hessian_rows(obs.M, a, b, w2, _work((c, n))[:6].reshape(c, 6, n), s0, s1, t)
     q = _work((c, n))[6:9].reshape(c, 3, n)                     # entry 2 negated
     np.multiply(md0, w, out=q[:, 0])
     np.multiply(md1, w, out=q[:, 1])

@@ -22,14 +22,14 @@ import logging
 import numpy as np
 
 from capture.cameras.group import CameraGroup
-from triangulate.chunks import linear_points, settle_inliers
+from triangulate.chunks import gauss_newton, linear_points, settle_inliers
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import _DEGENERATE, Triangulation
 from triangulate.observations import check_xy
 from triangulate.planar import (
     Planar,
     Residuals,
-    gauss_newton_step,
+    hessian_rows,
     matmul_cols,
     prepare_planar,
     residuals,
@@ -58,20 +58,7 @@ def normal_matrix(cameras: CameraGroup, obs: Planar, res: Residuals, weight2: np
         fin = np.isfinite(res.err2)
         np.copyto(w2, 0.0, where=~fin)
         a, b = np.where(fin, a, 0.0), np.where(fin, b, 0.0)
-    m0, m1, m2 = obs.M
-    np.multiply(m0, a, out=s0)
-    s0 += np.multiply(m1, b, out=t)
-    np.multiply(m1, a, out=s1)
-    s1 += np.multiply(m2, b, out=t)
-    G = scratch("q_G", (c, 6, n))                     # entries 2 and 4 negated (see triangulate.planar._Rig)
-    np.multiply(m0, w2, out=G[:, 0])
-    np.multiply(m1, w2, out=G[:, 1])
-    np.multiply(s0, w2, out=G[:, 2])
-    np.multiply(m2, w2, out=G[:, 3])
-    np.multiply(s1, w2, out=G[:, 4])
-    s0 *= a
-    s0 += np.multiply(b, s1, out=t)
-    np.multiply(s0, w2, out=G[:, 5])
+    G = hessian_rows(obs.M, a, b, w2, scratch("q_G", (c, 6, n)), s0, s1, t)
     return matmul_cols(rig(cameras).hessian, G.reshape(6 * c, n), scratch("q_H", (6, n)))
 
 
@@ -113,12 +100,7 @@ class _Outputs:
         """Gauss-Newton on the ``used (C, n)`` observations from ``X (3, n)`` (residuals ``res``), then the
         errors of every observation and the covariances at the result, into the rows ``where`` (a slice or
         indices); NaN where fewer than ``min_cameras`` are used or the point is not finite."""
-        weight2 = np.multiply(obs.w, used, out=scratch("q_weight2", used.shape))
-        weight2 *= weight2
-        for step in range(iterations):
-            if step:
-                res = residuals(cameras, X, obs.x, obs.y, obs.M)
-            X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
+        X, weight2 = gauss_newton(cameras, X, obs, res, used, iterations)
         if iterations:
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
         cov = inverse_rows(normal_matrix(cameras, obs, res, weight2))
