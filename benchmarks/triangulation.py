@@ -13,7 +13,8 @@ points/s, mean and p95 3D error, and the speed ratio to the baseline.
 The size sweep (``--sweep``): the same clip repeated and re-noised up to each size, triangulated by mitori's
 plain DLT, by its default ``triangulate()`` (noise gate, one Gauss-Newton step), by ``triangulate_robust``
 (the same points with errors, inliers and covariances: the path of ``triangulate_tracks``, the CLI and the run),
-and by aniposelib's
+the default on the numpy kernels (the fallback where the C kernel of ``triangulate/_kernels.c`` was not built;
+the run asserts that both give the same points within 1e-9 m), and by aniposelib's
 ``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
 same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
 (``time.process_time``, all threads), best of 2 at every size, for both (the machine is shared); points/s,
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from mitori.synthetic import batting_swing, body_proportions, observe, ring_rig
-from triangulate import refine_clip, triangulate, triangulate_robust
+from triangulate import kernels, refine_clip, triangulate, triangulate_robust
 from triangulate.config import TriangulateConfig
 from triangulate.observations import prepare, whitening
 
@@ -159,17 +160,21 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
     truth, xy = _sweep_data(rig, max(sizes))
     theirs = _anipose_sweep(anipose_python, rig, truth, xy, sizes) or {}
     dlt = TriangulateConfig(robust=False, gauss_newton_iters=0)
-    lines = [f"Size sweep: {len(rig)} cameras, k1 = -0.2, 1 px noise; CPU time; points/s (x 10 k: relative to the "
-             "smallest size, 1.0 = linear)",
+    lines = [f"Size sweep: {len(rig)} cameras, k1 = -0.2, 1 px noise; CPU time, best of 2 (of 20 at 10 k); points/s "
+             f"(x 10 k: relative to the smallest size, 1.0 = linear); kernels: {kernels.which(rig)} (numpy kernels: "
+             "the default on the fallback that runs where the C kernel was not built)",
              f"{'points':>10} {'DLT pts/s':>12} {'x 10 k':>7} {'default pts/s':>14} {'x 10 k':>7} "
-             f"{'robust pts/s':>13} {'x 10 k':>7} "
+             f"{'numpy kernels':>14} {'robust pts/s':>13} {'x 10 k':>7} "
              f"{'aniposelib pts/s':>17} {'default / anipose':>17} {'default mm':>10} {'anipose mm':>10}"]
     first = None
     for n in sizes:
-        repeats = 2
+        repeats = min(20, max(2, 200_000 // n))     # a 10 k call takes ~3 ms: more repeats against the noise
         _, t_dlt = timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
         X, t_def = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
+        with kernels.numpy_only():
+            X_np, t_np = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
         _, t_rob = timed(lambda: triangulate_robust(rig, xy[:, :n]), repeats)
+        assert np.allclose(X_np, X, rtol=0, atol=1e-9, equal_nan=True), "the C and numpy kernels disagree"
         first = first or (n / t_dlt, n / t_def, n / t_rob)
         mm = float(np.nanmean(np.linalg.norm(X - truth[:n], axis=-1)) * 1000)
         if n in theirs:
@@ -178,7 +183,8 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
         else:
             ani = f"{'not installed':>17} {'':>17} {mm:>10.2f}"
         lines.append(f"{n:>10,} {n / t_dlt:>12,.0f} {n / t_dlt / first[0]:>7.2f} {n / t_def:>14,.0f} "
-                     f"{n / t_def / first[1]:>7.2f} {n / t_rob:>13,.0f} {n / t_rob / first[2]:>7.2f} {ani}")
+                     f"{n / t_def / first[1]:>7.2f} {n / t_np:>14,.0f} {n / t_rob:>13,.0f} "
+                     f"{n / t_rob / first[2]:>7.2f} {ani}")
     return lines
 
 
@@ -207,10 +213,13 @@ def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
     n = xy[0, ..., 0].size
     _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 2)
     X, t_def = timed(lambda: triangulate(cams, xy, score), 2)
+    with kernels.numpy_only():
+        _, t_np = timed(lambda: triangulate(cams, xy, score), 2)
     _, t_rob = timed(lambda: triangulate_robust(cams, xy, score), 2)
     flat = xy.reshape(c, -1, 2)
     theirs = _anipose_sweep(anipose_python, cams, X.reshape(-1, 3), flat, [n]) or {}
-    line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} {n / t_rob:>13,.0f} {'':>7} "
+    line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} {n / t_np:>14,.0f} {n / t_rob:>13,.0f} "
+    line += f"{'':>7} "
     if n in theirs:
         t_ani, e_ani = theirs[n]
         line += f"{n / t_ani:>17,.0f} {t_ani / t_def:>17.1f} {'':>10} {1000 * e_ani:>10.2f}"

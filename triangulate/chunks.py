@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from capture.cameras.group import CameraGroup
+from triangulate import kernels
 from triangulate.planar import Planar, dlt_terms, gauss_newton_step, prepare_planar, residuals, scratch, solve_rows
 
 
@@ -30,7 +31,12 @@ def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray
 def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np.ndarray,
                  iterations: int, min_cameras: int) -> np.ndarray:
     """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations, whose residuals
-    at ``X`` are ``res``; NaN where fewer than ``min_cameras`` are used or the result is not finite."""
+    at ``X`` are ``res`` (None: computed here when needed); NaN where fewer than ``min_cameras`` are used or the
+    result is not finite. The C kernel's (:mod:`triangulate.kernels`) where built: ``X`` is then updated in
+    place."""
+    if kernels.available(cameras):
+        return kernels.refine(cameras, X, obs, used, iterations, min_cameras)
+    res = residuals(cameras, X, obs.x, obs.y, obs.M) if res is None else res
     X = gauss_newton(cameras, X, obs, res, used, iterations)[0]
     X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
     return X
@@ -71,6 +77,21 @@ class Doubtful:
         return Doubtful(np.concatenate([p.idx + o for p, o in zip(parts, offsets)]), obs, cat(lambda p: p.limit))
 
 
+def observe(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, min_cameras: int,
+            errors: bool = True):
+    """``xy (C, n, 2)``, ``score (C, n)`` -> the observations, their all-camera DLT points ``(3, n)`` (NaN below
+    ``max(min_cameras, 2)`` cameras), their residuals (None from the C kernel, which needs none) and pixel
+    errors ``(C, n)``: :func:`prepare_planar` and :func:`linear_points`, in C where built. Without ``errors``
+    the numpy kernels leave out the residuals and errors (None)."""
+    if kernels.available(cameras):
+        obs, X, err = kernels.linear(cameras, xy, score, max(min_cameras, 2))
+        return obs, X, None, err
+    obs = prepare_planar(cameras, xy, score)
+    if not errors:
+        return obs, dlt_chunk(cameras, obs, min_cameras), None, None
+    return (obs, *linear_points(cameras, obs, min_cameras))
+
+
 def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int):
     """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below ``max(min_cameras, 2)`` cameras), their
     residuals and pixel errors ``(C, n)`` (NaN where not finite)."""
@@ -91,8 +112,8 @@ def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     """:func:`triangulate.planar_quality.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
     from triangulate.robust import gate_from_errors
 
-    obs = prepare_planar(cameras, xy, score)
-    return gate_from_errors(_inf_unseen(linear_points(cameras, obs, 2)[2], obs.seen).T, batch, conf)
+    obs, _, _, err = observe(cameras, xy, score, 2)
+    return gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf)
 
 
 def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
@@ -101,8 +122,7 @@ def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     :func:`settle` must replace; ``gate (C, G)`` px, None: measured on this chunk (``conf.gate = "noise"``)."""
     from triangulate.robust import gate_from_errors, joint_groups
 
-    obs = prepare_planar(cameras, xy, score)
-    X, res, err = linear_points(cameras, obs, 2)
+    obs, X, res, err = observe(cameras, xy, score, 2)
     n_seen = obs.seen.sum(0)
     if gate is None:
         gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
@@ -140,8 +160,7 @@ def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.nda
         part = slice(start, start + block)
         obs = Planar(d.obs.x[:, part], d.obs.y[:, part], d.obs.w[:, part], d.obs.M[:, :, part], d.obs.seen[:, part])
         X, inliers = settle_inliers(cameras, obs, d.limit[:, part])
-        res = residuals(cameras, X, obs.x, obs.y, obs.M)
-        out[part] = refine_chunk(cameras, X, obs, res, inliers, conf.gauss_newton_iters,
+        out[part] = refine_chunk(cameras, X, obs, None, inliers, conf.gauss_newton_iters,
                                  max(conf.min_cameras, 2)).T
     return out
 

@@ -172,8 +172,9 @@ def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray):
     np.multiply(k00, px, out=xd)
     np.multiply(k11, py, out=yd)
     if k.skew:
-        xd += k01 * py
-        yd += k10 * px
+        with np.errstate(invalid="ignore"):              # an infinite pixel times a zero entry: NaN, unusable
+            xd += k01 * py
+            yd += k10 * px
     xd += k02
     yd += k12
     out = scratch("x", px.shape), scratch("y", px.shape), _work(px.shape)[:9]

@@ -10,10 +10,11 @@ import numpy as np
 
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
-from triangulate.chunks import Doubtful, dlt_chunk, measure_gate, refine_chunk, robust_chunk, settle
+from triangulate import kernels
+from triangulate.chunks import Doubtful, measure_gate, observe, refine_chunk, robust_chunk, settle
 from triangulate.config import TriangulateConfig
 from triangulate.observations import check_xy
-from triangulate.planar import prepare_planar, residuals, scratch_pool
+from triangulate.planar import scratch_pool
 
 _CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
@@ -60,6 +61,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     out = np.empty((n_rows, joints, 3))
     flat = out.reshape(-1, 3)
     doubtful, offsets = [], []
+    kernels.announce(cameras)
     with scratch_pool():
         if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
             every = -(-n_rows * joints // _SAMPLE)
@@ -89,12 +91,10 @@ def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: Triang
         X, chunk_doubtful = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
         doubtful.append(chunk_doubtful)
         return X.reshape(batch + (3,))
-    obs = prepare_planar(cameras, flat_xy, flat_score)
-    X = dlt_chunk(cameras, obs, conf.min_cameras)
+    obs, X, res, _ = observe(cameras, flat_xy, flat_score, conf.min_cameras, errors=conf.gauss_newton_iters > 0)
     if conf.gauss_newton_iters > 0:
         used = obs.seen & np.isfinite(X).all(0)
-        X = refine_chunk(cameras, X, obs, residuals(cameras, X, obs.x, obs.y, obs.M), used,
-                         conf.gauss_newton_iters, conf.min_cameras)
+        X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, conf.min_cameras)
     return X.T.reshape(batch + (3,))
 
 

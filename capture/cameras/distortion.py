@@ -193,17 +193,17 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None, jac
         np.copyto(y, yd)
         return (x, y, None) if jacobian else (x, y)
     r2, start = buf[0], buf[1]
-    np.multiply(xd, xd, out=r2)
-    np.multiply(yd, yd, out=start)
-    r2 += start
-    np.multiply(lens.start2, r2, out=start)
-    start -= lens.k1
-    start *= r2
-    start += 1
-    np.multiply(xd, start, out=x)
-    np.multiply(yd, start, out=y)
     previous, converged = np.inf, False
     with np.errstate(invalid="ignore", over="ignore"):      # non-finite pixels stay NaN, silently
+        np.multiply(xd, xd, out=r2)
+        np.multiply(yd, yd, out=start)
+        r2 += start
+        np.multiply(lens.start2, r2, out=start)
+        start -= lens.k1
+        start *= r2
+        start += 1
+        np.multiply(xd, start, out=x)
+        np.multiply(yd, start, out=y)
         for _ in range(_NEWTON_STEPS):
             step = lens.step(x, y, xd, yd, buf)
             if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
