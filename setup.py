@@ -4,11 +4,14 @@ The kernel is optional: where it cannot be compiled (no C compiler or Python hea
 and triangulate/kernels.py runs the numpy kernels instead, with the same results, slower.
 """
 
+import sys
+
 from setuptools import Extension, setup
 
-setup(ext_modules=[Extension(
-    "triangulate._kernels", ["triangulate/_kernels.c"], optional=True,
-    # -O3 vectorises the kernel's block loops; no fused multiply-add and no fast-math, so that every build and
-    # every CPU (AVX2 or not, see target_clones in the source) rounds the same way: outputs are the same bit for bit.
-    extra_compile_args=["-O3", "-fno-math-errno", "-fno-trapping-math", "-ffp-contract=off", "-std=c11"],
-)])
+# -O3 vectorises the kernel's block loops; no fused multiply-add and no fast-math, so that every build and every
+# CPU (AVX2 or not: target_clones in the source) rounds the same way, and outputs are the same bit for bit.
+FLAGS = [] if sys.platform == "win32" else ["-O3", "-std=c11", "-fno-math-errno", "-fno-trapping-math",
+                                             "-ffp-contract=off"]
+
+setup(ext_modules=[Extension("triangulate._kernels", ["triangulate/_kernels.c"], optional=True,
+                             extra_compile_args=FLAGS)])

@@ -19,6 +19,8 @@ import shutil
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rigs import make_rig
 
 from capture.cameras.group import CameraGroup
@@ -96,6 +98,28 @@ def test_lens_and_rig_variants(kind):
     rig = CameraGroup(rig.names, K, dist, rig.cam_from_world, rig.image_wh)
     rig, xy, score = _scene(6, len(rig), rig=rig)
     X, X_np = _both(rig, xy, score, TriangulateConfig())
+    np.testing.assert_array_equal(np.isnan(X), np.isnan(X_np))
+    np.testing.assert_allclose(X, X_np, rtol=0, atol=TOL)
+
+
+@needs_c
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_cameras=st.integers(2, 6), n=st.integers(1, 600),
+       missing=st.floats(0.0, 0.6), gn=st.integers(0, 2), robust=st.booleans())
+def test_any_scene_gives_the_numpy_kernels_points(seed, n_cameras, n, missing, gn, robust):
+    """Random rigs, point counts, shares of missing observations (NaN pixels or zero scores), outliers and
+    settings: the two kernels agree point for point, NaN included."""
+    rng = np.random.default_rng(seed)
+    rig = make_rig(n_cameras, seed=seed % 1000, k1=rng.uniform(-0.3, 0.1))
+    pts = rng.uniform([-0.8, -0.8, 0.1], [0.8, 0.8, 2.0], (n, 3))
+    xy = rig.project(pts) + rng.normal(0, 1.0, (n_cameras, n, 2))
+    score = rng.uniform(0.1, 1.0, (n_cameras, n))
+    gone = rng.random((n_cameras, n)) < missing
+    xy[gone & (rng.random((n_cameras, n)) < 0.5)] = np.nan
+    score[gone & ~np.isnan(xy[..., 0])] = 0.0
+    far = rng.random((n_cameras, n)) < 0.05
+    xy[far] += rng.normal(0, 60, (far.sum(), 2))
+    X, X_np = _both(rig, xy, score, TriangulateConfig(robust=robust, gauss_newton_iters=gn))
     np.testing.assert_array_equal(np.isnan(X), np.isnan(X_np))
     np.testing.assert_allclose(X, X_np, rtol=0, atol=TOL)
 
