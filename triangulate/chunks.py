@@ -92,6 +92,13 @@ def observe(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, min_
     return (obs, *linear_points(cameras, obs, min_cameras))
 
 
+def observations(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None) -> Planar:
+    """:func:`prepare_planar` of ``xy (C, n, 2)``, ``score (C, n)``; by the C kernel where built."""
+    if kernels.available(cameras):
+        return kernels.linear(cameras, xy, score, 2)[0]
+    return prepare_planar(cameras, xy, score)
+
+
 def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int):
     """The all-camera DLT points ``(3, n)`` of ``obs`` (NaN below ``max(min_cameras, 2)`` cameras), their
     residuals and pixel errors ``(C, n)`` (NaN where not finite)."""

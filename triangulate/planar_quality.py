@@ -22,7 +22,7 @@ import logging
 import numpy as np
 
 from capture.cameras.group import CameraGroup
-from triangulate.chunks import gauss_newton, linear_points, settle_inliers
+from triangulate.chunks import gauss_newton, observations, observe, settle_inliers
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import _DEGENERATE, Triangulation
 from triangulate.observations import check_xy
@@ -31,7 +31,6 @@ from triangulate.planar import (
     Residuals,
     hessian_rows,
     matmul_cols,
-    prepare_planar,
     residuals,
     rig,
     scratch,
@@ -189,7 +188,7 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         idx = _doubtful(lin_err, gate, joints)
         for start in range(0, len(idx), _CHUNK):
             part = idx[start:start + _CHUNK]
-            obs = prepare_planar(cameras, flat_xy[:, part], flat_score[:, part])
+            obs = observations(cameras, flat_xy[:, part], flat_score[:, part])
             X, inliers = settle_inliers(cameras, obs, _limit(gate, part, joints))
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
             out.finish(cameras, part, X, obs, res, inliers, conf.gauss_newton_iters, min_cameras)
@@ -211,8 +210,8 @@ def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
     with scratch_pool():
         for start in range(0, err.shape[1], _CHUNK):
             part = slice(start, start + _CHUNK)
-            obs = prepare_planar(cameras, flat_xy[:, part], flat_score[:, part])
-            err[:, part] = _coded(linear_points(cameras, obs, 2)[2], obs.seen)
+            obs, _, _, chunk_err = observe(cameras, flat_xy[:, part], flat_score[:, part], 2)
+            err[:, part] = _coded(chunk_err, obs.seen)
     return gate_from_errors(err.T, xy.shape[1:-1], conf)
 
 
@@ -224,8 +223,8 @@ def _first_pass(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, out: _O
     lin_err = np.empty(score.shape) if keep else None
     for start in range(0, score.shape[1], _CHUNK):
         part = slice(start, start + _CHUNK)
-        obs = prepare_planar(cameras, xy[:, part], score[:, part])
-        X, res, err = linear_points(cameras, obs, linear_min)
+        obs, X, res, err = observe(cameras, xy[:, part], score[:, part], linear_min)
+        res = residuals(cameras, X, obs.x, obs.y, obs.M) if res is None else res     # the C kernel's: none
         if keep:
             lin_err[:, part] = _coded(err, obs.seen)
         out.finish(cameras, part, X, obs, res, obs.seen & np.isfinite(X).all(0), iterations, min_cameras)

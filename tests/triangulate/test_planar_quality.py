@@ -18,7 +18,7 @@ import triangulate.chunks as chunks
 import triangulate.planar as planar
 import triangulate.planar_quality as planar_quality
 from capture.cameras.group import CameraGroup
-from triangulate import triangulate_points, triangulate_robust
+from triangulate import kernels, triangulate_points, triangulate_robust
 from triangulate.config import TriangulateConfig
 from triangulate.planar_quality import measure_gate
 
@@ -73,9 +73,11 @@ def small_chunks(monkeypatch):
 @pytest.fixture
 def exact_metric(monkeypatch):
     """The pixel metric from the lens Jacobian at the undistorted point (the reference's), not the last Newton
-    step's."""
+    step's: on the numpy kernels (the C kernel's metric is the last step's; see the test after these)."""
     metric = planar._metric
     monkeypatch.setattr(planar, "_metric", lambda cameras, x, y, jac=None: metric(cameras, x, y))
+    with kernels.numpy_only():
+        yield
 
 
 @pytest.mark.parametrize("kind", ["pinhole", "fisheye", "skew"])
@@ -132,7 +134,13 @@ def test_with_the_last_newton_metric_within_that_metric_s_error(rigs):
     covariances 3e-8; ``used`` identical."""
     rig = rigs["pinhole"]
     xy, score = _scene(rig, seed=9)
-    got, want = triangulate_robust(rig, xy, score), ref.triangulate_robust(rig, xy, score)
+    want = ref.triangulate_robust(rig, xy, score)
+    with kernels.numpy_only():
+        _within_the_metric(triangulate_robust(rig, xy, score), want)
+    _within_the_metric(triangulate_robust(rig, xy, score), want)        # the C kernel's observations, where built
+
+
+def _within_the_metric(got, want):
     np.testing.assert_array_equal(got.used, want.used)
     np.testing.assert_allclose(got.xyz, want.xyz, atol=1e-9)
     np.testing.assert_allclose(got.error_px, want.error_px, rtol=1e-6, atol=1e-6)
