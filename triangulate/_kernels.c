@@ -37,16 +37,22 @@
 
 typedef Py_ssize_t idx;
 
+/* A call's block rows, on the heap (~50 KB: more than a small thread's stack holds). */
+typedef struct {
+    double u[BLOCK], v[BLOCK], ja[BLOCK], jb[BLOCK], jd[BLOCK], ok[BLOCK], cnt[BLOCK], xd[BLOCK], yd[BLOCK];
+    double steps[BLOCK], D0[BLOCK], D1[BLOCK], D2[BLOCK], ones[BLOCK], T[9][BLOCK];
+} Work;
+
 /* One camera's block: pixels (u, v) -> undistorted normalised (x, y), the lens Jacobian (a, b, d) for the metric
  * and ok (1: finite). The Newton loop stops when the block's largest step passes the stopping test. */
 VECTOR static void undistort_block(const double *restrict P, idx m, const double *restrict u,
                                    const double *restrict v, double *restrict x, double *restrict y,
                                    double *restrict ja, double *restrict jb, double *restrict jd,
-                                   double *restrict ok)
+                                   double *restrict ok, double *restrict xd, double *restrict yd,
+                                   double *restrict steps)
 {
     const double k1 = P[10], k2 = P[11], p1 = P[12], p2 = P[13], k3 = P[14], start2 = P[15];
     const int distorted = k1 != 0.0 || k2 != 0.0 || p1 != 0.0 || p2 != 0.0 || k3 != 0.0;
-    double xd[BLOCK], yd[BLOCK], steps[BLOCK];
     for (idx i = 0; i < m; i++) {
         double a = P[0] * u[i] + P[1] * v[i] + P[2], b = P[3] * u[i] + P[4] * v[i] + P[5];
         double r2 = a * a + b * b, start = distorted ? (start2 * r2 - k1) * r2 + 1.0 : 1.0;
@@ -175,14 +181,15 @@ VECTOR static void errors_block(const double *restrict P, idx m, const double *r
     }
 }
 
-VECTOR static void linear_run(const Linear *L)
+VECTOR static void linear_run(const Linear *L, Work *W)
 {
     const idx C = L->C, n = L->n, plane = C * n;
-    double u[BLOCK], v[BLOCK], ja[BLOCK], jb[BLOCK], jd[BLOCK], ok[BLOCK], cnt[BLOCK], T[9][BLOCK];
+    double *u = W->u, *v = W->v, *ja = W->ja, *jb = W->jb, *jd = W->jd, *ok = W->ok, *cnt = W->cnt;
+    double (*T)[BLOCK] = W->T;
     for (idx s = 0; s < n; s += BLOCK) {
         const idx m = n - s < BLOCK ? n - s : BLOCK;
-        memset(T, 0, sizeof T);
-        memset(cnt, 0, sizeof cnt);
+        memset(W->T, 0, sizeof W->T);
+        memset(W->cnt, 0, sizeof W->cnt);
         for (idx c = 0; c < C; c++) {
             const double *P = L->rig + c * RIG;
             const idx o = c * n + s;
@@ -191,7 +198,7 @@ VECTOR static void linear_run(const Linear *L)
                 u[i] = *(const double *)(px + i * L->xy_s1);
                 v[i] = *(const double *)(px + i * L->xy_s1 + L->xy_s2);
             }
-            undistort_block(P, m, u, v, L->x + o, L->y + o, ja, jb, jd, ok);
+            undistort_block(P, m, u, v, L->x + o, L->y + o, ja, jb, jd, ok, W->xd, W->yd, W->steps);
             if (L->score) {
                 const char *ps = L->score + c * L->score_s0 + s * L->score_s1;
                 for (idx i = 0; i < m; i++)
@@ -266,33 +273,35 @@ VECTOR static void gauss_newton_block(const double *restrict P, idx m, const dou
     }
 }
 
-/* X0..X2 += D0..D2 where the step is finite (a singular system leaves the point). */
+/* X0..X2 += D0..D2 where finite (a singular system leaves the point). */
 VECTOR static void step_block(idx m, const double *restrict D0, const double *restrict D1, const double *restrict D2,
                               double *restrict X0, double *restrict X1, double *restrict X2)
 {
-    for (idx i = 0; i < m; i++) {
-        int step = (fabs(D0[i]) < INFINITY) & (fabs(D1[i]) < INFINITY) & (fabs(D2[i]) < INFINITY);
-        X0[i] += step ? D0[i] : 0.0, X1[i] += step ? D1[i] : 0.0, X2[i] += step ? D2[i] : 0.0;
+    for (idx i = 0; i < m; i++) {                           /* each finite component, as planar.py */
+        X0[i] += fabs(D0[i]) < INFINITY ? D0[i] : 0.0;
+        X1[i] += fabs(D1[i]) < INFINITY ? D1[i] : 0.0;
+        X2[i] += fabs(D2[i]) < INFINITY ? D2[i] : 0.0;
     }
 }
 
-VECTOR static void refine_run(const Refine *P)
+VECTOR static void refine_run(const Refine *P, Work *W)
 {
     const idx C = P->C, n = P->n, plane = C * n;
-    double cnt[BLOCK], T[9][BLOCK], D0[BLOCK], D1[BLOCK], D2[BLOCK], ones[BLOCK];
+    double *cnt = W->cnt, *D0 = W->D0, *D1 = W->D1, *D2 = W->D2, *ones = W->ones;
+    double (*T)[BLOCK] = W->T;
     for (idx i = 0; i < BLOCK; i++)
         ones[i] = 1.0;
     for (idx s = 0; s < n; s += BLOCK) {
         const idx m = n - s < BLOCK ? n - s : BLOCK;
         double *X0 = P->X + s, *X1 = P->X + n + s, *X2 = P->X + 2 * n + s;
-        memset(cnt, 0, sizeof cnt);
+        memset(W->cnt, 0, sizeof W->cnt);
         for (idx c = 0; c < C; c++) {
             const unsigned char *uo = P->used + c * n + s;
             for (idx i = 0; i < m; i++)
                 cnt[i] += uo[i] ? 1.0 : 0.0;
         }
         for (int it = 0; it < P->iterations; it++) {
-            memset(T, 0, sizeof T);
+            memset(W->T, 0, sizeof W->T);
             for (idx c = 0; c < C; c++) {
                 const idx o = c * n + s;
                 gauss_newton_block(P->rig + c * RIG, m, X0, X1, X2, P->x + o, P->y + o, P->w + o, P->M + o,
@@ -309,16 +318,67 @@ VECTOR static void refine_run(const Refine *P)
     }
 }
 
-/* A buffer of `count` items of `size` bytes, C-contiguous (writable when asked). */
-static int take(PyObject *obj, Py_buffer *b, idx count, idx size, int writable, const char *name)
+/* A C-contiguous buffer of `count` items of format `format` ("d": float64, "?": bool), writable when asked. */
+static int take(PyObject *obj, Py_buffer *b, idx count, const char *format, int writable, const char *name)
 {
-    if (PyObject_GetBuffer(obj, b, writable ? PyBUF_CONTIG : PyBUF_CONTIG_RO) < 0)
+    const idx size = format[0] == 'd' ? 8 : 1;
+    if (PyObject_GetBuffer(obj, b, (writable ? PyBUF_CONTIG : PyBUF_CONTIG_RO) | PyBUF_FORMAT) < 0)
         return 0;
-    if (b->len != count * size || b->itemsize != size) {
-        PyErr_Format(PyExc_ValueError, "%s: %zd bytes of %zd-byte items, expected %zd of %zd", name, b->len,
-                     b->itemsize, count * size, size);
+    if (b->len != count * size || b->itemsize != size || !b->format || strcmp(b->format, format) != 0) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd bytes of format '%s', expected %zd of '%s'", name, b->len,
+                     b->format ? b->format : "B", count * size, format);
         PyBuffer_Release(b);
         b->obj = NULL;
+        return 0;
+    }
+    return 1;
+}
+
+/* The bytes a buffer spans, [lo, hi), whatever its strides. */
+static void extent(const Py_buffer *b, const char **lo, const char **hi)
+{
+    const char *p = b->buf;
+    idx down = 0, up = b->len > 0 ? b->itemsize : 0;
+    if (!b->strides)
+        up = b->len;
+    for (int k = 0; b->strides && k < b->ndim; k++) {
+        idx span = (b->shape[k] - 1) * b->strides[k];
+        if (b->shape[k] == 0) {
+            down = up = 0;
+            break;
+        }
+        if (span < 0)
+            down += span;
+        else
+            up += span;
+    }
+    *lo = p + down, *hi = p + up;
+}
+
+/* 1 if one of the buffers `out_from`.. (outputs) shares memory with any other buffer: refused, since the
+ * kernel reads its inputs after writing its outputs. */
+static int overlap(const Py_buffer *b, int count, int out_from)
+{
+    for (int i = out_from; i < count; i++)
+        for (int j = 0; j < count; j++) {
+            const char *lo1, *hi1, *lo2, *hi2;
+            if (i == j || !b[i].obj || !b[j].obj)
+                continue;
+            extent(&b[i], &lo1, &hi1);
+            extent(&b[j], &lo2, &hi2);
+            if (lo1 < hi2 && lo2 < hi1) {
+                PyErr_SetString(PyExc_ValueError, "output buffers must not share memory with another argument");
+                return 1;
+            }
+        }
+    return 0;
+}
+
+/* C and n small enough that every buffer's byte count is representable. */
+static int sizes_ok(idx C, idx n, const char *name)
+{
+    if (C < 1 || n < 0 || C > PY_SSIZE_T_MAX / (8 * RIG) || (n > 0 && C > PY_SSIZE_T_MAX / 24 / n)) {
+        PyErr_Format(PyExc_ValueError, "%s: need 1 <= C and 0 <= n, and C x n within memory", name);
         return 0;
     }
     return 1;
@@ -357,27 +417,32 @@ static PyObject *k_linear(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "nnOOOOOOOOOOi", &C, &n, &o_rig, &o_xy, &o_score, &o_x, &o_y, &o_w, &o_M, &o_seen,
                           &o_X, &o_err, &min_cameras))
         return NULL;
-    if (C < 1 || n < 0) {
-        PyErr_SetString(PyExc_ValueError, "linear: C >= 1 and n >= 0");
+    if (!sizes_ok(C, n, "linear"))
         return NULL;
-    }
     Py_buffer b[10];
     memset(b, 0, sizeof b);
     const idx xy_shape[3] = {C, n, 2}, score_shape[2] = {C, n};
-    int ok = take(o_rig, &b[0], C * RIG, 8, 0, "rig") && take_strided(o_xy, &b[1], 3, xy_shape, "xy") &&
+    int ok = take(o_rig, &b[0], C * RIG, "d", 0, "rig") && take_strided(o_xy, &b[1], 3, xy_shape, "xy") &&
              (o_score == Py_None || take_strided(o_score, &b[2], 2, score_shape, "score")) &&
-             take(o_x, &b[3], C * n, 8, 1, "x") && take(o_y, &b[4], C * n, 8, 1, "y") &&
-             take(o_w, &b[5], C * n, 8, 1, "w") && take(o_M, &b[6], 3 * C * n, 8, 1, "M") &&
-             take(o_seen, &b[7], C * n, 1, 1, "seen") && take(o_X, &b[8], 3 * n, 8, 1, "X") &&
-             take(o_err, &b[9], C * n, 8, 1, "err");
+             take(o_x, &b[3], C * n, "d", 1, "x") && take(o_y, &b[4], C * n, "d", 1, "y") &&
+             take(o_w, &b[5], C * n, "d", 1, "w") && take(o_M, &b[6], 3 * C * n, "d", 1, "M") &&
+             take(o_seen, &b[7], C * n, "?", 1, "seen") && take(o_X, &b[8], 3 * n, "d", 1, "X") &&
+             take(o_err, &b[9], C * n, "d", 1, "err") && !overlap(b, 10, 3);
     if (ok) {
         Linear L = {C, n, b[0].buf, b[1].buf, o_score == Py_None ? NULL : b[2].buf,
                     b[1].strides[0], b[1].strides[1], b[1].strides[2],
                     o_score == Py_None ? 0 : b[2].strides[0], o_score == Py_None ? 0 : b[2].strides[1],
                     b[3].buf, b[4].buf, b[5].buf, b[6].buf, b[8].buf, b[9].buf, b[7].buf, (double)min_cameras};
-        Py_BEGIN_ALLOW_THREADS
-        linear_run(&L);
-        Py_END_ALLOW_THREADS
+        Work *W = PyMem_RawMalloc(sizeof(Work));
+        if (W == NULL) {
+            ok = 0;
+            PyErr_NoMemory();
+        } else {
+            Py_BEGIN_ALLOW_THREADS
+            linear_run(&L, W);
+            Py_END_ALLOW_THREADS
+            PyMem_RawFree(W);
+        }
     }
     release(b, 10);
     return ok ? Py_NewRef(Py_None) : NULL;
@@ -391,22 +456,31 @@ static PyObject *k_refine(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "nnOOOOOOOii", &C, &n, &o_rig, &o_x, &o_y, &o_w, &o_M, &o_used, &o_X, &iterations,
                           &min_cameras))
         return NULL;
-    if (C < 1 || n < 0 || iterations < 0) {
-        PyErr_SetString(PyExc_ValueError, "refine: C >= 1, n >= 0 and iterations >= 0");
+    if (!sizes_ok(C, n, "refine"))
+        return NULL;
+    if (iterations < 0) {
+        PyErr_SetString(PyExc_ValueError, "refine: iterations >= 0");
         return NULL;
     }
     Py_buffer b[7];
     memset(b, 0, sizeof b);
-    int ok = take(o_rig, &b[0], C * RIG, 8, 0, "rig") && take(o_x, &b[1], C * n, 8, 0, "x") &&
-             take(o_y, &b[2], C * n, 8, 0, "y") && take(o_w, &b[3], C * n, 8, 0, "w") &&
-             take(o_M, &b[4], 3 * C * n, 8, 0, "M") && take(o_used, &b[5], C * n, 1, 0, "used") &&
-             take(o_X, &b[6], 3 * n, 8, 1, "X");
+    int ok = take(o_rig, &b[0], C * RIG, "d", 0, "rig") && take(o_x, &b[1], C * n, "d", 0, "x") &&
+             take(o_y, &b[2], C * n, "d", 0, "y") && take(o_w, &b[3], C * n, "d", 0, "w") &&
+             take(o_M, &b[4], 3 * C * n, "d", 0, "M") && take(o_used, &b[5], C * n, "?", 0, "used") &&
+             take(o_X, &b[6], 3 * n, "d", 1, "X") && !overlap(b, 7, 6);
     if (ok) {
         Refine P = {C, n, b[0].buf, b[1].buf, b[2].buf, b[3].buf, b[4].buf, b[5].buf, b[6].buf, iterations,
                     (double)min_cameras};
-        Py_BEGIN_ALLOW_THREADS
-        refine_run(&P);
-        Py_END_ALLOW_THREADS
+        Work *W = PyMem_RawMalloc(sizeof(Work));
+        if (W == NULL) {
+            ok = 0;
+            PyErr_NoMemory();
+        } else {
+            Py_BEGIN_ALLOW_THREADS
+            refine_run(&P, W);
+            Py_END_ALLOW_THREADS
+            PyMem_RawFree(W);
+        }
     }
     release(b, 7);
     return ok ? Py_NewRef(Py_None) : NULL;

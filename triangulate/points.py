@@ -57,7 +57,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     rows_xy, rows_score = xy.reshape(c, -1, joints, 2), score.reshape(c, -1, joints)
     n_rows = rows_xy.shape[1]
     gate = None
-    per = n_rows if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)
+    per = max(1, n_rows) if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)    # 0 rows: no chunk
     out = np.empty((n_rows, joints, 3))
     flat = out.reshape(-1, 3)
     doubtful, offsets = [], []

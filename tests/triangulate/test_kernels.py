@@ -211,6 +211,22 @@ def test_wrong_buffers_are_refused():
         kernels.compiled.refine(2, n, pack, x, y, w, M, np.ones((2, n)), X, 1, 2)       # float, not bool
     with pytest.raises(ValueError, match="contiguous"):
         kernels.compiled.refine(2, n, pack, x, y, w, M, seen, X.T, 1, 2)
+    with pytest.raises(ValueError, match="rig"):
+        kernels.compiled.linear(2, n, pack.astype(np.int64), xy, None, x, y, w, M, seen, X, err, 2)
+    with pytest.raises(ValueError, match="seen"):
+        kernels.compiled.linear(2, n, pack, xy, None, x, y, w, M, seen.astype(np.int8), X, err, 2)
+    with pytest.raises(ValueError, match="share memory"):
+        kernels.compiled.linear(2, n, pack, xy, None, x, x, w, M, seen, X, err, 2)     # x is y too
+    with pytest.raises(ValueError, match="share memory"):
+        kernels.compiled.refine(2, n, pack, x, y, w, M, seen, M.reshape(-1)[:3 * n].reshape(3, n), 1, 2)  # X in M
+    with pytest.raises(ValueError, match="C x n"):
+        kernels.compiled.linear(2**40, 2**40, pack, xy, None, x, y, w, M, seen, X, err, 2)
+
+
+def test_no_points():
+    rig = make_rig(3, seed=1)
+    assert triangulate(rig, np.zeros((3, 0, 17, 2))).shape == (0, 17, 3)
+    assert triangulate(rig, np.zeros((3, 0, 2))).shape == (0, 3)
 
 
 def test_an_installed_mitori_has_the_c_kernel():
