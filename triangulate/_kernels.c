@@ -409,6 +409,24 @@ static void release(Py_buffer *b, int count)
             PyBuffer_Release(&b[k]);
 }
 
+static void linear_task(const void *task, Work *W) { linear_run(task, W); }
+static void refine_task(const void *task, Work *W) { refine_run(task, W); }
+
+/* Run a task on a fresh Work with the GIL released; 0 (MemoryError set) if there is no memory for it. */
+static int without_gil(void (*run)(const void *, Work *), const void *task)
+{
+    Work *W = PyMem_RawMalloc(sizeof(Work));
+    if (W == NULL) {
+        PyErr_NoMemory();
+        return 0;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    run(task, W);
+    Py_END_ALLOW_THREADS
+    PyMem_RawFree(W);
+    return 1;
+}
+
 static PyObject *k_linear(PyObject *self, PyObject *args)
 {
     PyObject *o_rig, *o_xy, *o_score, *o_x, *o_y, *o_w, *o_M, *o_seen, *o_X, *o_err;
@@ -433,16 +451,7 @@ static PyObject *k_linear(PyObject *self, PyObject *args)
                     b[1].strides[0], b[1].strides[1], b[1].strides[2],
                     o_score == Py_None ? 0 : b[2].strides[0], o_score == Py_None ? 0 : b[2].strides[1],
                     b[3].buf, b[4].buf, b[5].buf, b[6].buf, b[8].buf, b[9].buf, b[7].buf, (double)min_cameras};
-        Work *W = PyMem_RawMalloc(sizeof(Work));
-        if (W == NULL) {
-            ok = 0;
-            PyErr_NoMemory();
-        } else {
-            Py_BEGIN_ALLOW_THREADS
-            linear_run(&L, W);
-            Py_END_ALLOW_THREADS
-            PyMem_RawFree(W);
-        }
+        ok = without_gil(linear_task, &L);
     }
     release(b, 10);
     return ok ? Py_NewRef(Py_None) : NULL;
@@ -471,16 +480,7 @@ static PyObject *k_refine(PyObject *self, PyObject *args)
     if (ok) {
         Refine P = {C, n, b[0].buf, b[1].buf, b[2].buf, b[3].buf, b[4].buf, b[5].buf, b[6].buf, iterations,
                     (double)min_cameras};
-        Work *W = PyMem_RawMalloc(sizeof(Work));
-        if (W == NULL) {
-            ok = 0;
-            PyErr_NoMemory();
-        } else {
-            Py_BEGIN_ALLOW_THREADS
-            refine_run(&P, W);
-            Py_END_ALLOW_THREADS
-            PyMem_RawFree(W);
-        }
+        ok = without_gil(refine_task, &P);
     }
     release(b, 7);
     return ok ? Py_NewRef(Py_None) : NULL;
