@@ -5,7 +5,7 @@
 solving the all-camera DLT with every observation's error (:func:`linear`), then Gauss-Newton on the chosen
 observations (:func:`refine`). numpy computes each as ~200 passes over ``(C, n)`` rows; the C kernel makes the
 same computation in blocks of 256 points that stay in the cache, vectorised (4 doubles a vector on CPUs with
-AVX2): the two steps 3-5 times faster, the whole call 2.5-4 times (``benchmarks/triangulation.py``). The
+AVX2): the two steps 3-5 times faster, the whole call 2.3-3.6 times (``benchmarks/triangulation.py``). The
 points agree with the numpy kernels' to round-off and to the pixel metric's 1e-7 (``tests/triangulate/
 test_kernels.py`` bounds them within 1e-8 m) and are the same bit for bit from run to run.
 
@@ -67,7 +67,7 @@ def announce(cameras: CameraGroup) -> None:
         return
     if compiled is None:
         _say("triangulation kernels: numpy (the C kernel was not built when mitori was installed: the same "
-             "results, 2.5-4x slower; reinstall where a C compiler and the Python headers are present)")
+             "results, 2.3-3.6x slower; reinstall where a C compiler and the Python headers are present)")
     elif cameras.fisheye:
         _say("triangulation kernels: numpy for fisheye lenses (the C kernel is pinhole only)")
     else:
