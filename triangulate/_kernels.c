@@ -80,7 +80,7 @@ VECTOR static void undistort_block(const double *restrict P, idx m, const double
         }
         double step = 0.0;
         for (idx i = 0; i < m; i++)
-            step = steps[i] > step ? steps[i] : step;          /* NaN (a non-finite pixel) is skipped */
+            step = steps[i] > step ? steps[i] : step;    /* NaN skipped; an infinite step only delays the stop */
         converged = step < TOLERANCE || (step < QUADRATIC_STOP && step < 0.01 * previous);
         previous = step;
     }
