@@ -37,16 +37,12 @@ from base.config import NAME_PATTERN
 from base.errors import InputError, NotFoundError, disk_full, one_line
 from base.files import AtomicFile, package_version, parse_document, write_failure
 from base.outputs import resolve_output
+from teaching.h5file import SCHEMA, SCHEMA_VERSION, open_existing
 from teaching.library import Library, union_joints
-from teaching.structure import check_structure
 from triangulate.motion import Motion3D
 
 log = logging.getLogger(__name__)
 
-SCHEMA = "mitori.teaching"
-SCHEMA_VERSION = 2
-#: Schema versions this mitori reads (a version 1 file is a version 2 file whose motions share their joints).
-READABLE_VERSIONS = (1, 2)
 _NAME = re.compile(NAME_PATTERN)
 _CHUNK_FRAMES = 1024
 
@@ -77,47 +73,6 @@ def check_motion_name(name: str) -> str:
     if not _NAME.match(name):
         raise ValueError(f"motion name {name!r} must use letters, digits, '_', '-', '.' only")
     return name
-
-
-def open_existing(path: Path, shown: Path | None = None) -> h5py.File:
-    """Open and validate an existing teaching set for reading (``shown``: the name for messages, default ``path``).
-
-    Raises:
-        FileNotFoundError: no such file.
-        InputError: not HDF5, truncated or corrupt, not a teaching set, or another schema version.
-    """
-    shown = path if shown is None else shown
-    if not path.is_file():
-        raise FileNotFoundError(f"{shown}: teaching set not found")
-    try:
-        h5 = h5py.File(path, "r")
-    except (OSError, RuntimeError) as exc:
-        raise InputError(f"not a readable HDF5 file (truncated or corrupt?): {exc}", shown) from None
-    try:
-        problem = _schema_problem(h5)
-        if problem:
-            raise InputError(problem, shown)
-        check_structure(h5, shown)
-    except BaseException:
-        h5.close()
-        raise
-    return h5
-
-
-def _schema_problem(h5: h5py.File) -> str | None:
-    """Why the root of ``h5`` is not a teaching set of a readable version, or None."""
-    try:
-        schema, version = h5.attrs.get("schema"), np.asarray(h5.attrs.get("schema_version"))
-    except (OSError, RuntimeError, TypeError) as exc:
-        return f"unreadable root attributes ({exc})"
-    if isinstance(schema, bytes):
-        schema = schema.decode("utf-8", "replace")
-    if schema != SCHEMA or "motions" not in h5:
-        return "not a mitori teaching set (no 'schema' attribute or /motions group)"
-    if version.shape != () or version.dtype.kind not in "iu" or int(version) not in READABLE_VERSIONS:
-        return (f"schema version {version.tolist()} is not supported (this mitori reads versions "
-                f"{', '.join(map(str, READABLE_VERSIONS))})")
-    return None
 
 
 #: How long a writer waits for another writer of the same set to finish before giving up, seconds.
