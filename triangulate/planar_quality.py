@@ -36,7 +36,7 @@ from triangulate.planar import (
     scratch,
     scratch_pool,
 )
-from triangulate.robust import gate_from_errors
+from triangulate.robust import gate_from_errors, group_count
 
 log = logging.getLogger(__name__)
 
@@ -178,7 +178,7 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
     xy, score = check_xy(cameras, xy, score)
     c, batch = len(cameras), xy.shape[1:-1]
     flat_xy, flat_score = xy.reshape(c, -1, 2), score.reshape(c, -1)
-    joints = batch[-1] if len(batch) >= 2 else 1
+    joints = group_count(batch)
     if gate is None and conf.gate == "fixed":
         gate = np.full((c, 1), conf.max_reproj_error_px)
     out, min_cameras = _Outputs(c, flat_xy.shape[1]), max(conf.min_cameras, 2)

@@ -15,6 +15,7 @@ from triangulate.chunks import Doubtful, measure_gate, observe, refine_chunk, ro
 from triangulate.config import TriangulateConfig
 from triangulate.observations import check_xy
 from triangulate.planar import scratch_pool
+from triangulate.robust import group_count
 
 _CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
@@ -53,7 +54,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     conf = TriangulateConfig() if conf is None else conf
     xy, score = check_xy(cameras, xy, score)
     c, batch = len(cameras), xy.shape[1:-1]
-    joints = batch[-1] if len(batch) >= 2 else 1
+    joints = group_count(batch)
     rows_xy, rows_score = xy.reshape(c, -1, joints, 2), score.reshape(c, -1, joints)
     n_rows = rows_xy.shape[1]
     gate = None

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from rigs import make_rig
 
 from capture.cameras.group import CameraGroup
-from triangulate import kernels, triangulate
+from triangulate import kernels, triangulate, triangulate_robust
 from triangulate.chunks import linear_points
 from triangulate.config import TriangulateConfig
 from triangulate.planar import prepare_planar, scratch_pool
@@ -224,9 +224,12 @@ def test_wrong_buffers_are_refused():
 
 
 def test_no_points():
+    """No frames, no points, or frames without joints: empty results of the batch's shape (both paths)."""
     rig = make_rig(3, seed=1)
-    assert triangulate(rig, np.zeros((3, 0, 17, 2))).shape == (0, 17, 3)
-    assert triangulate(rig, np.zeros((3, 0, 2))).shape == (0, 3)
+    for batch in ((0, 17), (0,), (5, 0)):
+        xy = np.zeros((3,) + batch + (2,))
+        assert triangulate(rig, xy).shape == batch + (3,)
+        assert triangulate_robust(rig, xy).xyz.shape == batch + (3,)
 
 
 def test_an_installed_mitori_has_the_c_kernel():
