@@ -226,3 +226,5 @@ def test_projections_given_the_rotated_points_are_the_same():
     for project, q in ((project_weak, p[:, :3]), (make_project_perspective(np.array([959.5, 539.5])), p)):
         for a, b in zip(project(X, R, q, jacobian=True), project(X, R, q, jacobian=True, P=rotated(X, R))):
             np.testing.assert_array_equal(a, b)
+        R2 = Rotation.random(5, random_state=3).as_matrix()      # P is what is projected: not recomputed from R
+        np.testing.assert_array_equal(project(X, R, q, P=rotated(X, R2)), project(X, R2, q))

@@ -120,10 +120,11 @@ def test_dry_run_lists_and_checks_the_refine_step(session, tmp_path):
 ])
 def test_degenerate_input_fails_the_run(session, tmp_path, override, needle):
     cfg = _copy(session, tmp_path)
+    stamp = cfg.parent / "out/.stamps/refine.json"
+    before = stamp.read_bytes()
     proc = mitori("run", cfg, "--set", override)
     one_clean_error_line(proc, 1, "refine:", needle)
-    stamp = json.loads((cfg.parent / "out/.stamps/refine.json").read_text())
-    assert stamp["config"]                                  # the earlier stamp stays; the failed run wrote none
+    assert stamp.read_bytes() == before                     # the earlier stamp stays; the failed run wrote none
     assert _ran(mitori("run", cfg, "--dry-run", "--set", override).stdout)[0] == "refine"  # so it is retried
 
 

@@ -104,8 +104,10 @@ def test_a_camera_that_reprojects_far_worse_is_named():
     assert drifted_cameras(err[[0, 2]], used[[0, 2]], ["a", "c"]) == []                         # two cameras
     exact = np.zeros(err.shape)
     exact[1] = 5.0                                                       # the others reproject exactly
-    assert drifted_cameras(exact, used, list("abcd")) == ["camera b reprojects far worse than the others "
-                                                         "(median 5.0 px against 0.0 px" + lines[0].split(" px", 2)[2]]
+    assert drifted_cameras(exact, used, list("abcd")) == [
+        "camera b reprojects far worse than the others (median 5.0 px against 0.0 px): its calibration may have "
+        "moved since it was made (a bumped tripod), or its detector is poorer; a rig refined from the subject often "
+        "helps: [refine] enabled = true in the run config, or mitori calibrate refine"]
     used[2] = False
     assert drifted_cameras(err, used, ["a", "b", "c", "d"]) == []
 

@@ -176,9 +176,10 @@ def test_a_swap_facing_another_camera_is_undone_face_included(scene, camera):
 
 def test_a_face_mirrored_alone_is_never_made_worse(scene):
     """A face mirrored alone in one camera of a facing pair: swapped back where one camera's doubt is at least
-    twice as clear as the other's, else left; never a correct face mirrored (measured: 0-80 of 80 wrong
-    observations left, per camera)."""
+    twice as clear as the other's, else left; never a correct face mirrored (measured: 80, 72, 80 and 52 of 80
+    wrong observations left in cameras 0-3, so some are undone)."""
     rig, _, tracks = scene
+    total_before = total_after = 0
     for camera in range(4):
         bad = _face_mirrored(tracks, camera, slice(10, 30))
         xy, _, _ = fix_swaps(rig, bad.xy, bad.score, bad.joint_names)
@@ -186,3 +187,5 @@ def test_a_face_mirrored_alone_is_never_made_worse(scene):
         wrong_after = (xy != tracks.xy).any(-1).sum()
         assert wrong_after <= wrong_before, (camera, wrong_before, wrong_after)
         assert not (xy != tracks.xy).any(-1)[np.arange(4) != camera].any()     # no other camera touched
+        total_before, total_after = total_before + wrong_before, total_after + wrong_after
+    assert total_after <= total_before - 20, (total_before, total_after)     # measured 284 of 320: not a no-op
