@@ -194,23 +194,15 @@ def _gauss_newton(R, s, lam, g, b, uu):
     return R, s, lam
 
 
-#: Index rows of :func:`_rodrigues`: the axis products (xy, xz, yz), the other two squares of each diagonal entry,
-#: and the rotation's entries in (diagonal, minus: 01 12 20, plus: 02 10 21) order.
-_I = {"p": np.array([0, 0, 1]), "q": np.array([1, 2, 2]), "d1": np.array([1, 0, 0]), "d2": np.array([2, 2, 1]),
-      "mc": np.array([0, 2, 1]), "ms": np.array([2, 0, 1]), "ps": np.array([1, 2, 0]), "pc": np.array([1, 0, 2]),
-      "order": np.array([0, 3, 6, 7, 1, 4, 5, 8, 2])}
-
-
 def _rodrigues(phi):
     """``(3, N)`` rotation vectors -> ``(3, 3, N)`` rotations ``I + sin(t) [a]x + (1 - cos(t)) [a]x^2``."""
     theta = np.sqrt((phi ** 2).sum(0))
-    a = phi / np.maximum(theta, 1e-300)
+    x, y, z = phi / np.maximum(theta, 1e-300)
     sn, cs = np.sin(theta), 1 - np.cos(theta)
-    sq, sa, cross = a * a, sn * a, cs * a[_I["p"]] * a[_I["q"]]              # cross: cs (xy, xz, yz)
-    diag = 1 - cs * (sq[_I["d1"]] + sq[_I["d2"]])
-    minus = cross[_I["mc"]] - sa[_I["ms"]]                                     # entries 01, 12, 20
-    plus = sa[_I["ps"]] + cross[_I["pc"]]                                      # entries 02, 10, 21
-    return np.concatenate([diag, minus, plus])[_I["order"]].reshape(3, 3, -1)
+    xy, xz, yz = cs * x * y, cs * x * z, cs * y * z
+    return np.array([[1 - cs * (y * y + z * z), xy - sn * z, sn * y + xz],
+                     [sn * z + xy, 1 - cs * (x * x + z * z), yz - sn * x],
+                     [xz - sn * y, sn * x + yz, 1 - cs * (x * x + y * y)]])
 
 
 @dataclass(frozen=True, eq=False)
