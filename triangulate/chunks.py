@@ -17,7 +17,12 @@ import numpy as np
 
 from capture.cameras.group import CameraGroup
 from triangulate import kernels
+from triangulate.dlt import camera_terms
+from triangulate.observations import Observations
 from triangulate.planar import Planar, dlt_terms, gauss_newton_step, prepare_planar, residuals, scratch, solve_rows
+from triangulate.robust import _best_pair_inliers, _resolve, gate_from_errors, joint_groups
+
+CHUNK = 8192  # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 
 
 def dlt_chunk(cameras: CameraGroup, obs: Planar, min_cameras: int) -> np.ndarray:
@@ -36,7 +41,6 @@ def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np
     place."""
     if kernels.available(cameras):
         return kernels.refine(cameras, X, obs, used, iterations, min_cameras)
-    res = residuals(cameras, X, obs.x, obs.y, obs.M) if res is None else res
     X = gauss_newton(cameras, X, obs, res, used, iterations)[0]
     X[:, (used.sum(0) < min_cameras) | ~np.isfinite(X).all(0)] = np.nan
     return X
@@ -44,11 +48,12 @@ def refine_chunk(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np
 
 def gauss_newton(cameras: CameraGroup, X: np.ndarray, obs: Planar, res, used: np.ndarray, iterations: int):
     """``iterations`` Gauss-Newton steps of ``X (3, n)`` on the ``used (C, n)`` observations (residuals at ``X``:
-    ``res``): the points and the squared weights ``(C, n)`` they were fitted with (scratch arrays)."""
+    ``res``, None: computed if a step needs them): the points and the squared weights ``(C, n)`` they were
+    fitted with (scratch arrays)."""
     weight2 = np.multiply(obs.w, used, out=scratch("weight2", used.shape))
     weight2 *= weight2
     for step in range(iterations):
-        if step:
+        if step or res is None:
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
         X = gauss_newton_step(cameras, X, obs, res, weight2, f"_gn{step % 2}")
     return X, weight2
@@ -64,17 +69,20 @@ class Doubtful:
     limit: np.ndarray
 
     @staticmethod
-    def of(obs: Planar, idx: np.ndarray, limit: np.ndarray) -> "Doubtful":
-        sub = Planar(obs.x[:, idx], obs.y[:, idx], obs.w[:, idx], obs.M[:, :, idx], obs.seen[:, idx])
-        return Doubtful(idx, sub, limit[:, idx])
+    def of(obs: Planar, idx: np.ndarray, limit: np.ndarray, offset: int = 0) -> "Doubtful":
+        """The points ``idx`` of a chunk whose first point is ``offset`` in the call's flat batch."""
+        return Doubtful(idx + offset, obs.take(idx), limit[:, idx])
 
     @staticmethod
-    def concat(parts: list["Doubtful"], offsets: list[int]) -> "Doubtful":
+    def concat(parts: list["Doubtful"]) -> "Doubtful":
+        if len(parts) == 1:
+            return parts[0]
+
         def cat(get):
             return np.concatenate([get(p) for p in parts], axis=-1)
 
         obs = Planar(*(cat(lambda p, k=k: getattr(p.obs, k)) for k in ("x", "y", "w", "M", "seen")))
-        return Doubtful(np.concatenate([p.idx + o for p, o in zip(parts, offsets)]), obs, cat(lambda p: p.limit))
+        return Doubtful(cat(lambda p: p.idx), obs, cat(lambda p: p.limit))
 
 
 def observe(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, min_cameras: int,
@@ -109,63 +117,63 @@ def linear_points(cameras: CameraGroup, obs: Planar, min_cameras: int):
     return X, res, err
 
 
-def _inf_unseen(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """``err`` with inf where unobserved or not finite (never an inlier, never in a median)."""
-    return np.where(seen & np.isfinite(err), err, np.inf)
+def coded(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """Errors ``(C, n)`` as the noise gate reads them: NaN unobserved, inf observed without a finite error."""
+    return np.where(seen, np.where(np.isfinite(err), err, np.inf), np.nan)
+
+
+def gate_limit(gate: np.ndarray, joint: np.ndarray) -> np.ndarray:
+    """``(C, k)`` px: the gate ``(C, G)`` of points whose joints (the last batch axis) are ``joint (k,)``; one
+    column serves all (a broadcast view)."""
+    if gate.shape[1] == 1:
+        return np.broadcast_to(gate, (gate.shape[0], len(joint)))
+    return gate[:, joint % gate.shape[1]]
 
 
 def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf,
                  batch: tuple[int, ...]) -> np.ndarray:
     """:func:`triangulate.planar_quality.measure_gate` of ``xy (C, n, 2)`` (``n`` flattens ``batch``): ``(C, G)`` px."""
-    from triangulate.robust import gate_from_errors
-
     obs, _, _, err = observe(cameras, xy, score, 2)
-    return gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf)
+    return gate_from_errors(coded(err, obs.seen).T, batch, conf)
 
 
 def robust_chunk(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None, conf, gate: np.ndarray | None,
-                 batch: tuple[int, ...]) -> tuple[np.ndarray, Doubtful]:
-    """``(n, 3)`` points of ``xy (C, n, 2)`` (``n`` flattens ``batch``) but for the doubtful ones, whose rows
-    :func:`settle` must replace; ``gate (C, G)`` px, None: measured on this chunk (``conf.gate = "noise"``)."""
-    from triangulate.robust import gate_from_errors, joint_groups
-
+                 batch: tuple[int, ...], offset: int = 0) -> tuple[np.ndarray, Doubtful]:
+    """``(n, 3)`` points of ``xy (C, n, 2)`` (``n`` flattens ``batch``; its first point is ``offset`` in the
+    call's flat batch) but for the doubtful ones, whose rows :func:`settle` must replace; ``gate (C, G)`` px,
+    None: measured on this chunk (``conf.gate = "noise"``)."""
     obs, X, res, err = observe(cameras, xy, score, 2)
     n_seen = obs.seen.sum(0)
     if gate is None:
-        gate = gate_from_errors(_inf_unseen(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
+        gate = gate_from_errors(coded(err, obs.seen).T, batch, conf) if conf.gate == "noise" else \
             np.full((len(cameras), 1), conf.max_reproj_error_px)
-    gate = np.asarray(gate, dtype=float)
-    if gate.shape[1] == 1:
-        limit = np.broadcast_to(gate, err.shape)                      # (C, n) px
-    else:
-        limit = gate[:, joint_groups(batch)[0] % gate.shape[1]]
+    limit = gate_limit(np.asarray(gate, dtype=float), joint_groups(batch)[0])     # (C, n) px
     used = np.less_equal(err, limit, out=scratch("used", err.shape, bool))   # NaN: False
     used &= obs.seen
-    doubtful = Doubtful.of(obs, np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2)), limit)
+    doubtful = Doubtful.of(obs, np.flatnonzero((used.sum(0) < n_seen) & (n_seen >= 2)), limit, offset)
     X = refine_chunk(cameras, X, obs, res, used, conf.gauss_newton_iters, max(conf.min_cameras, 2))
     return X.T, doubtful
 
 
 def _inliers(cameras: CameraGroup, X: np.ndarray, obs: Planar, limit: np.ndarray):
-    """Residuals of ``X (3, k)`` and its inliers ``(C, k)``: observed, finite error within ``limit``."""
-    res = residuals(cameras, X, obs.x, obs.y, obs.M)
+    """The errors of ``X (3, k)`` and its inliers ``(C, k)``: observed, finite error within ``limit``."""
     with np.errstate(invalid="ignore"):
-        err = np.sqrt(res.err2)
-    return res, err, (err <= limit) & obs.seen
+        err = np.sqrt(residuals(cameras, X, obs.x, obs.y, obs.M).err2)
+    return err, (err <= limit) & obs.seen
 
 
 def _with_weights(obs: Planar, keep: np.ndarray) -> Planar:
     return Planar(obs.x, obs.y, np.where(keep, obs.w, 0.0), obs.M, obs.seen & keep)
 
 
-def settle(cameras: CameraGroup, d: Doubtful, conf, block: int = 8192) -> np.ndarray:
+def settle(cameras: CameraGroup, d: Doubtful, conf) -> np.ndarray:
     """``(k, 3)`` the doubtful points: the camera-pair search, two re-solves on the inliers, Gauss-Newton on
     them, NaN below ``min_cameras`` (:func:`triangulate.planar_quality.triangulate_robust`'s points);
-    in blocks of ``block`` points, as the chunks."""
+    in blocks of :data:`CHUNK` points, as the chunks."""
     out = np.empty((len(d.idx), 3))
-    for start in range(0, len(d.idx), block):
-        part = slice(start, start + block)
-        obs = Planar(d.obs.x[:, part], d.obs.y[:, part], d.obs.w[:, part], d.obs.M[:, :, part], d.obs.seen[:, part])
+    for start in range(0, len(d.idx), CHUNK):
+        part = slice(start, start + CHUNK)
+        obs = d.obs.take(part)
         X, inliers = settle_inliers(cameras, obs, d.limit[:, part])
         out[part] = refine_chunk(cameras, X, obs, None, inliers, conf.gauss_newton_iters,
                                  max(conf.min_cameras, 2)).T
@@ -193,24 +201,20 @@ def _settle_block(cameras: CameraGroup, obs: Planar, limit: np.ndarray) -> tuple
         both = obs.seen[i] & obs.seen[j]
         if not both.any():
             continue
-        _, err, inlier = _inliers(cameras, solve_rows(dlt_terms(cameras, _with_weights(obs, pair))), obs, limit)
+        err, inlier = _inliers(cameras, solve_rows(dlt_terms(cameras, _with_weights(obs, pair))), obs, limit)
         inlier &= both
         count, cost = inlier.sum(0), np.where(inlier, err * err, 0.0).sum(0)
         better = (count > best_count) | ((count == best_count) & (cost < best_cost) & (count > 0))
         best_count, best_cost = np.where(better, count, best_count), np.where(better, cost, best_cost)
         best[:, better] = inlier[:, better]
     for _ in range(2):
-        X = solve_rows(dlt_terms(cameras, _with_weights(obs, best))).copy()
-        _, _, best = _inliers(cameras, X, obs, limit)
-    return X, best
+        X = solve_rows(dlt_terms(cameras, _with_weights(obs, best)))
+        _, best = _inliers(cameras, X, obs, limit)
+    return X.copy(), best
 
 
 def _inliers_points_first(cameras: CameraGroup, obs: Planar, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`settle_inliers` by :mod:`triangulate.robust`'s functions (all camera pairs in one pass), points first."""
-    from triangulate.dlt import camera_terms
-    from triangulate.observations import Observations
-    from triangulate.robust import _best_pair_inliers, _resolve
-
     k = obs.w.shape[1]
     pf = Observations(np.stack([obs.x.T, obs.y.T], axis=-1), obs.w.T.copy(), (k,))
     M, limit = np.ascontiguousarray(np.transpose(obs.M, (2, 1, 0))), np.ascontiguousarray(limit.T)

@@ -131,6 +131,10 @@ class Planar:
     M: np.ndarray
     seen: np.ndarray
 
+    def take(self, cols) -> "Planar":
+        """The observations of the points ``cols`` (indices: copies; a slice: views)."""
+        return Planar(self.x[:, cols], self.y[:, cols], self.w[:, cols], self.M[:, :, cols], self.seen[:, cols])
+
 
 def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None) -> Planar:
     """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
@@ -224,32 +228,41 @@ def dlt_terms(cameras: CameraGroup, obs: Planar) -> np.ndarray:
     return matmul_cols(rig(cameras).dlt, coef.reshape(4 * c, n), scratch("dlt_T", (9, n)))
 
 
+_COFACTORS = ((3, 5, 4, 4), (2, 4, 1, 5), (1, 4, 2, 3), (0, 5, 2, 2), (1, 2, 0, 4), (0, 3, 1, 1))  # p q - r s
+
+
+def cofactors(T: np.ndarray, out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cofactors of the symmetric 3x3 matrices whose upper triangles are the rows ``a, b, c, d, e, f`` of
+    ``T (>= 6, n)``, written into ``out (6, n)`` in the same order; returns their determinants and where they
+    are regular (:func:`triangulate.dlt.solve_normal`'s test: ``|det| > |a d f| 1e-12``). Scratch arrays."""
+    a, b, c, d, e, f = T[:6]
+    n = a.shape
+    t, det, ok = scratch("cf_t", n), scratch("cf_det", n), scratch("cf_ok", n, bool)
+    for row, (p, q, r, s) in enumerate(_COFACTORS):
+        np.multiply(T[p], T[q], out=out[row])
+        out[row] -= np.multiply(T[r], T[s], out=t)
+    np.multiply(a, out[0], out=det)
+    det += np.multiply(b, out[1], out=t)
+    det += np.multiply(c, out[2], out=t)
+    np.multiply(a, d, out=t)
+    t *= f
+    np.abs(t, out=t)
+    t *= _DEGENERATE
+    np.greater(np.abs(det), t, out=ok)
+    return det, ok
+
+
 def solve_rows(T: np.ndarray, tag: str = "") -> np.ndarray:
     """``(9, n)`` rows ``a, b, c, d, e, f`` (symmetric 3x3 upper triangle) and ``r`` -> ``(3, n)`` solutions of
     ``A X = -r``; NaN where singular (:func:`triangulate.dlt.solve_normal`, row by row). ``tag`` names the
     result's scratch array (two live results need two tags)."""
-    a, b, c, d, e, f, r0, r1, r2 = T
-    n = a.shape
-    t = scratch("sv_t", n)
-
-    def cof(name, p, q, r, s):                       # p q - r s
-        out = scratch(name, n)
-        np.multiply(p, q, out=out)
-        out -= np.multiply(r, s, out=t)
-        return out
-
-    c00, c01, c02 = cof("sv00", d, f, e, e), cof("sv01", c, e, b, f), cof("sv02", b, e, c, d)
-    c11, c12, c22 = cof("sv11", a, f, c, c), cof("sv12", b, c, a, e), cof("sv22", a, d, b, b)
-    det, scale, inv = scratch("sv_det", n), scratch("sv_scale", n), scratch("sv_inv", n)
-    np.multiply(a, c00, out=det)
-    det += np.multiply(b, c01, out=t)
-    det += np.multiply(c, c02, out=t)
-    np.multiply(a, d, out=scale)
-    scale *= f
-    np.abs(scale, out=scale)
-    scale *= _DEGENERATE
+    n = T.shape[1:]
+    cof = scratch("sv_cof", (6,) + n)
+    det, ok = cofactors(T, cof)
+    c00, c01, c02, c11, c12, c22 = cof
+    r0, r1, r2 = T[6:9]
+    inv, t = scratch("sv_inv", n), scratch("sv_t", n)
     inv.fill(np.nan)
-    ok = np.greater(np.abs(det, out=t), scale, out=scratch("sv_ok", n, bool))
     with np.errstate(divide="ignore", invalid="ignore"):
         np.divide(-1.0, det, where=ok, out=inv)
     X = scratch("X" + tag, (3,) + n)

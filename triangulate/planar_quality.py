@@ -22,13 +22,15 @@ import logging
 import numpy as np
 
 from capture.cameras.group import CameraGroup
-from triangulate.chunks import gauss_newton, observations, observe, settle_inliers
+from triangulate.chunks import CHUNK as _CHUNK
+from triangulate.chunks import coded, gate_limit, gauss_newton, observations, observe, settle_inliers
 from triangulate.config import TriangulateConfig
-from triangulate.dlt import _DEGENERATE, Triangulation
+from triangulate.dlt import Triangulation
 from triangulate.observations import check_xy
 from triangulate.planar import (
     Planar,
     Residuals,
+    cofactors,
     hessian_rows,
     matmul_cols,
     residuals,
@@ -40,7 +42,6 @@ from triangulate.robust import gate_from_errors, group_count
 
 log = logging.getLogger(__name__)
 
-_CHUNK = 8192  # points per chunk: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _SYM9 = [0, 1, 2, 1, 3, 4, 2, 4, 5]  # a symmetric 3x3 matrix, row-major, from its 6 unique entries
 
 
@@ -64,21 +65,8 @@ def normal_matrix(cameras: CameraGroup, obs: Planar, res: Residuals, weight2: np
 def inverse_rows(H: np.ndarray) -> np.ndarray:
     """``(6, n)`` unique entries of the inverses of the symmetric 3x3 matrices ``H (6, n)`` (upper triangle,
     row-major); NaN where singular (:func:`triangulate.dlt.solve_normal`'s test). A scratch array."""
-    a, b, c, d, e, f = H
-    n = a.shape
-    out, t, det, ok = scratch("q_inv", (6,) + n), scratch("q_inv_t", n), scratch("q_det", n), scratch("q_ok", n, bool)
-    for row, (p, q, r, s) in enumerate(((d, f, e, e), (c, e, b, f), (b, e, c, d), (a, f, c, c), (b, c, a, e),
-                                        (a, d, b, b))):
-        np.multiply(p, q, out=out[row])                # p q - r s
-        out[row] -= np.multiply(r, s, out=t)
-    np.multiply(a, out[0], out=det)
-    det += np.multiply(b, out[1], out=t)
-    det += np.multiply(c, out[2], out=t)
-    np.multiply(a, d, out=t)
-    t *= f
-    np.abs(t, out=t)
-    t *= _DEGENERATE
-    np.greater(np.abs(det), t, out=ok)
+    out, t = scratch("q_inv", H.shape), scratch("q_inv_t", H.shape[1:])
+    det, ok = cofactors(H, out)
     with np.errstate(divide="ignore", invalid="ignore"):
         np.divide(1.0, det, out=t)
     np.copyto(t, np.nan, where=~ok)
@@ -121,18 +109,6 @@ class _Outputs:
         c = self.used.shape[0]
         return Triangulation(self.xyz.reshape(batch + (3,)), self.used.reshape((c,) + batch),
                              self.err.reshape((c,) + batch), self.cov.reshape(batch + (3, 3)))
-
-
-def _limit(gate: np.ndarray, idx: np.ndarray, joints: int) -> np.ndarray:
-    """``(C, len(idx))`` the gate (px) of the flat points ``idx``: the column of each one's joint."""
-    if gate.shape[1] == 1:
-        return np.repeat(gate, len(idx), axis=1)
-    return gate[:, (idx % joints) % gate.shape[1]]
-
-
-def _coded(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """Errors ``(C, n)`` as the noise gate reads them: NaN unobserved, inf observed without a finite error."""
-    return np.where(seen, np.where(np.isfinite(err), err, np.inf), np.nan)
 
 
 def triangulate_points(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None = None, *,
@@ -189,12 +165,13 @@ def triangulate_robust(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray |
         for start in range(0, len(idx), _CHUNK):
             part = idx[start:start + _CHUNK]
             obs = observations(cameras, flat_xy[:, part], flat_score[:, part])
-            X, inliers = settle_inliers(cameras, obs, _limit(gate, part, joints))
+            X, inliers = settle_inliers(cameras, obs, gate_limit(gate, part % joints))
             res = residuals(cameras, X, obs.x, obs.y, obs.M)
             out.finish(cameras, part, X, obs, res, inliers, conf.gauss_newton_iters, min_cameras)
-    log.debug("robust triangulation: %d of %d points had a camera beyond the gate (median %.1f px); %.1f%% of "
-              "observations dropped", idx.size, len(out.xyz), float(np.median(gate)),
-              100 * (1 - out.used.sum() / max(int((~np.isnan(lin_err)).sum()), 1)))
+    if log.isEnabledFor(logging.DEBUG):                # its numbers cost passes over the whole call's arrays
+        log.debug("robust triangulation: %d of %d points had a camera beyond the gate (median %.1f px); %.1f%% of "
+                  "observations dropped", idx.size, len(out.xyz), float(np.median(gate)),
+                  100 * (1 - out.used.sum() / max(int((~np.isnan(lin_err)).sum()), 1)))
     return out.result(batch)
 
 
@@ -211,7 +188,7 @@ def measure_gate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None,
         for start in range(0, err.shape[1], _CHUNK):
             part = slice(start, start + _CHUNK)
             obs, _, _, chunk_err = observe(cameras, flat_xy[:, part], flat_score[:, part], 2)
-            err[:, part] = _coded(chunk_err, obs.seen)
+            err[:, part] = coded(chunk_err, obs.seen)
     return gate_from_errors(err.T, xy.shape[1:-1], conf)
 
 
@@ -219,14 +196,14 @@ def _first_pass(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, out: _O
                 iterations: int, min_cameras: int, keep: bool = True) -> np.ndarray | None:
     """Every point of ``xy (C, n, 2)`` finished on all its cameras, into ``out``: the DLT (NaN below
     ``linear_min`` cameras), ``iterations`` Gauss-Newton steps, errors and covariances. Returns the errors
-    ``(C, n)`` of the DLT points, coded as :func:`_coded` (``keep``; else None)."""
+    ``(C, n)`` of the DLT points, coded as :func:`triangulate.chunks.coded` (``keep``; else None)."""
     lin_err = np.empty(score.shape) if keep else None
     for start in range(0, score.shape[1], _CHUNK):
         part = slice(start, start + _CHUNK)
         obs, X, res, err = observe(cameras, xy[:, part], score[:, part], linear_min)
         res = residuals(cameras, X, obs.x, obs.y, obs.M) if res is None else res     # the C kernel's: none
         if keep:
-            lin_err[:, part] = _coded(err, obs.seen)
+            lin_err[:, part] = coded(err, obs.seen)
         out.finish(cameras, part, X, obs, res, obs.seen & np.isfinite(X).all(0), iterations, min_cameras)
     return lin_err
 
@@ -237,7 +214,7 @@ def _doubtful(lin_err: np.ndarray, gate: np.ndarray, joints: int) -> np.ndarray:
     n = lin_err.shape[1]
     out = np.zeros(n, dtype=bool)
     step = max(1, _CHUNK // joints) * joints           # whole joint rows: every block has the same gate columns
-    limit = gate if gate.shape[1] == 1 else _limit(gate, np.arange(min(step, n)), joints)
+    limit = gate if gate.shape[1] == 1 else gate_limit(gate, np.arange(min(step, n)) % joints)
     for start in range(0, n, step):
         err = lin_err[:, start:start + step]
         seen = ~np.isnan(err)

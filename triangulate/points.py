@@ -11,13 +11,13 @@ import numpy as np
 from base.errors import ShapeError
 from capture.cameras.group import CameraGroup
 from triangulate import kernels
+from triangulate.chunks import CHUNK as _CHUNK
 from triangulate.chunks import Doubtful, measure_gate, observe, refine_chunk, robust_chunk, settle
 from triangulate.config import TriangulateConfig
 from triangulate.observations import check_xy
 from triangulate.planar import scratch_pool
 from triangulate.robust import group_count
 
-_CHUNK = 8192     # points solved at once: the (C, 8192) rows of triangulate.planar stay in the L2 cache
 _WHOLE = 32768    # a batch of at most this many points is solved as one chunk, its noise gate measured on all
 _SAMPLE = 16384   # points the noise gate of a larger batch is measured on (evenly spaced)
 _SETTLE = 32768   # doubtful points collected over chunks before they are settled together (bounded memory)
@@ -61,7 +61,7 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
     per = max(1, n_rows) if n_rows * joints <= _WHOLE else max(1, _CHUNK // joints)    # 0 rows: no chunk
     out = np.empty((n_rows, joints, 3))
     flat = out.reshape(-1, 3)
-    doubtful, offsets = [], []
+    doubtful = []
     kernels.announce(cameras)
     with scratch_pool():
         if conf.robust and conf.gate == "noise" and n_rows > per:     # one gate for all the chunks
@@ -71,25 +71,24 @@ def triangulate(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | None =
                                 sample_xy.shape[1:-1])
         for start in range(0, n_rows, per):
             rows = slice(start, start + per)
-            out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful)
-            offsets.append(start * joints)
+            out[rows] = _solve(cameras, rows_xy[:, rows], rows_score[:, rows], conf, gate, doubtful, start * joints)
             last = start + per >= n_rows
             if doubtful and (last or sum(len(d.idx) for d in doubtful) >= _SETTLE):
-                d = Doubtful.concat(doubtful, offsets)
+                d = Doubtful.concat(doubtful)
                 flat[d.idx] = settle(cameras, d, conf)
                 doubtful.clear()
-                offsets.clear()
     return out.reshape(batch + (3,))
 
 
 def _solve(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, conf: TriangulateConfig,
-           gate: np.ndarray | None, doubtful: list) -> np.ndarray:
+           gate: np.ndarray | None, doubtful: list, offset: int) -> np.ndarray:
     """One chunk ``xy (C, rows, J, 2)`` -> ``(rows, J, 3)``, through :mod:`triangulate.planar`; robust: the
-    chunk's doubtful points are appended to ``doubtful`` (rows to replace)."""
+    chunk's doubtful points are appended to ``doubtful`` (rows to replace; ``offset``: the chunk's first point
+    in the call's flat batch)."""
     c, batch = len(cameras), xy.shape[1:-1]
     flat_xy, flat_score = xy.reshape(c, -1, 2), score.reshape(c, -1)
     if conf.robust:
-        X, chunk_doubtful = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch)
+        X, chunk_doubtful = robust_chunk(cameras, flat_xy, flat_score, conf, gate, batch, offset)
         doubtful.append(chunk_doubtful)
         return X.reshape(batch + (3,))
     obs, X, res, _ = observe(cameras, flat_xy, flat_score, conf.min_cameras, errors=conf.gauss_newton_iters > 0)
