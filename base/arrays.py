@@ -67,3 +67,11 @@ def frozen_array(value, name: str, shape: tuple[AxisSpec, ...], dtype=float) -> 
     """A read-only copy of ``value`` as ``dtype``, checking its shape (``None`` matches any size; a name any
     size, the same wherever it appears)."""
     return Axes().frozen(value, name, shape, dtype)
+
+
+def evenly_spaced(count: int, wanted: int) -> np.ndarray:
+    """``(K,)`` evenly spaced positions among ``count`` (frames), first and last included, ``K <= wanted``; all of
+    them when ``wanted >= count``."""
+    if count == 0:
+        return np.zeros(0, dtype=int)
+    return np.unique(np.round(np.linspace(0, count - 1, min(wanted, count))).astype(int))

@@ -172,16 +172,16 @@ def _refine_step(config: RunConfig, calibration: Path, tracks: dict[str, tuple[P
     calibration, which every trial is triangulated with."""
     from triangulate import selfcal_run
 
-    names = config.refine.trials or list(tracks)
+    names = list(dict.fromkeys(config.refine.trials or tracks))
     unknown = [n for n in names if n not in tracks]
     if unknown:
         raise ConfigError(f"refine.trials: no trial called {unknown[0]!r}; the trials are {list(tracks)}", source)
-    chosen = [tracks[n] for n in dict.fromkeys(names)]
+    chosen = [tracks[n] for n in names]
     refined, report = out / "refine" / "calibration.toml", out / "refine" / "report.json"
     inputs = (calibration, *(t for t, _ in chosen), *(o for _, o in chosen if o is not None))
     steps.append(Step("refine", "refine", config.refine, inputs, (refined, report),
                       functools.partial(selfcal_run.main, config.refine, calibration, chosen, refined, report),
-                      {"trials": list(dict.fromkeys(names))}))
+                      {"trials": names}))
     return refined
 
 

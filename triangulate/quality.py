@@ -73,17 +73,18 @@ def camera_medians(error_px: np.ndarray, used: np.ndarray) -> np.ndarray:
     return out
 
 
-def drifted_cameras(error_px: np.ndarray, used: np.ndarray, names) -> list[str]:
-    """One line per camera that reprojects far worse than the others (its median error at least
-    ``DRIFT_RATIO`` times the median of the other cameras' medians and ``DRIFT_GAP_PX`` above it), saying
-    what to try: a camera knocked after calibration, or a poorer detector, shows so; ``[]`` with fewer than
-    3 cameras (two cameras share every error)."""
-    medians = camera_medians(error_px, used)
+def drifted_cameras(medians: np.ndarray, names) -> list[str]:
+    """One line per camera that reprojects far worse than the others, from the cameras' median errors
+    (:func:`camera_medians`): its median at least ``DRIFT_RATIO`` times the median of the other cameras' and
+    ``DRIFT_GAP_PX`` above it, saying what to try: a camera knocked after calibration, or a poorer detector,
+    shows so; ``[]`` with fewer than 3 cameras (two cameras share every error)."""
+    if len(medians) < 3:
+        return []
     lines = []
     for c, name in enumerate(names):
         others = np.delete(medians, c)
         others = others[np.isfinite(others)]
-        if len(medians) < 3 or not others.size or not np.isfinite(medians[c]):
+        if not others.size or not np.isfinite(medians[c]):
             continue
         rest = float(np.median(others))
         if medians[c] >= DRIFT_RATIO * rest and medians[c] - rest >= DRIFT_GAP_PX:

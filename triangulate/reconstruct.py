@@ -199,12 +199,13 @@ def triangulate_tracks(cameras: CameraGroup, tracks: Tracks2D, name: str = "moti
     _warn_quality(tri, xyz, (score > 0) & np.isfinite(tracks.xy).all(-1), cams, conf)
     used = tri.used & np.isfinite(xyz).all(-1)[None]
     err = reprojection_error(cams, xyz, tracks.xy)
-    for line in drifted_cameras(err, used, cams.names):
+    medians = camera_medians(err, used)
+    for line in drifted_cameras(medians, cams.names):
         log.warning("%s", line)
     unc = np.where(np.isfinite(xyz).all(-1), unc, np.nan)
     report = summary(xyz, err, used, unc, tracks.joint_names, sigma)
     report["median_reproj_error_px_per_camera"] = {n: None if not np.isfinite(m) else round(float(m), 4)
-                                                   for n, m in zip(cams.names, camera_medians(err, used))}
+                                                   for n, m in zip(cams.names, medians)}
     report["smoothed"], report["smoothing_reason"] = smoothed, reason
     report["swapped_frames"] = {n: int(k) for n, k in zip(cams.names, swapped.sum(1))}
     quality = {"cameras_used": used.sum(0), "reproj_error_px": err, "used": used, "uncertainty_mm": unc,

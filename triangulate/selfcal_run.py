@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from base.arrays import evenly_spaced
 from base.errors import InputError
 from base.files import read_document, write_text_atomic
 from capture.cameras.group import CameraGroup
@@ -81,14 +82,6 @@ def pooled_tracks(cameras: CameraGroup, trials: Sequence[tuple[Path, Path | None
     return tuple(seen), np.concatenate(xy_parts, 1), np.concatenate(score_parts, 1)
 
 
-def spread_frames(n_frames: int, max_frames: int) -> np.ndarray:
-    """Indices of at most ``max_frames`` of ``n_frames`` frames, evenly spaced, first and last included (all of
-    them when ``max_frames`` is 0 or not fewer)."""
-    if max_frames <= 0 or n_frames <= max_frames:
-        return np.arange(n_frames)
-    return np.unique(np.round(np.linspace(0, n_frames - 1, max_frames)).astype(int))
-
-
 def merge_cameras(full: CameraGroup, part: CameraGroup) -> CameraGroup:
     """``full`` with the cameras of ``part`` replaced (by name)."""
     K, dist, poses = full.K.copy(), full.dist.copy(), full.cam_from_world.copy()
@@ -138,7 +131,7 @@ def main(conf: RefineConfig, calibration: str | os.PathLike, trials: Sequence[tu
     """
     cameras = CameraGroup.load(calibration)
     names, xy, score = pooled_tracks(cameras, trials, conf.frame_slice)
-    keep = spread_frames(xy.shape[1], conf.max_frames)
+    keep = evenly_spaced(xy.shape[1], conf.max_frames or xy.shape[1])     # 0: all
     if len(keep) < xy.shape[1]:
         log.warning("refine: refining from %d of the %d frames, evenly spaced (refine.max_frames = %d; 0 uses "
                     "every frame)", len(keep), xy.shape[1], conf.max_frames)

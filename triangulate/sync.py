@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from base.arrays import evenly_spaced
 from base.errors import InputError
 from capture.cameras.group import CameraGroup
 from capture.keypoints.tracks2d import Tracks2D
@@ -285,9 +286,7 @@ def _scan_shape(whole: np.ndarray) -> tuple[float, float]:
 def _grid(ref: _Camera, max_frames: int) -> np.ndarray:
     """The reference frames' times the objective is evaluated at: frames where the reference sees anything."""
     seen = np.flatnonzero(np.isfinite(ref.xy).all(-1).any(-1))
-    if len(seen) > max_frames:
-        seen = seen[np.unique(np.linspace(0, len(seen) - 1, max_frames).round().astype(int))]
-    return ref.times[seen]
+    return ref.times[seen[evenly_spaced(len(seen), max_frames)]]
 
 
 def _verdict(stream: _Camera, offset_s: float, whole: np.ndarray, coarse_s: float, corr: float, motion: float,

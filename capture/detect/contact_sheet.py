@@ -22,13 +22,6 @@ EXTRA_BONES = (("left_ankle", "left_heel"), ("left_heel", "left_big_toe"), ("lef
                ("right_ankle", "right_heel"), ("right_heel", "right_big_toe"), ("right_ankle", "right_big_toe"))
 
 
-def sample_frames(count: int, wanted: int) -> np.ndarray:
-    """``(K,)`` evenly spaced positions among ``count`` frames, first and last included (K <= wanted)."""
-    if count == 0:
-        return np.zeros(0, dtype=int)
-    return np.unique(np.round(np.linspace(0, count - 1, min(wanted, count))).astype(int))
-
-
 class Thumbnails:
     """Collects downscaled copies of chosen frames as they stream past (pass :meth:`add` as ``on_frame``)."""
 

@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from base.arrays import evenly_spaced
 from base.errors import ConfigError
 from base.files import atomic_path
 from capture.detect.backend import PoseBackend
 from capture.detect.config import DetectConfig
-from capture.detect.contact_sheet import Thumbnails, sample_frames, write_contact_sheet
+from capture.detect.contact_sheet import Thumbnails, write_contact_sheet
 from capture.detect.sides import fix_sides
 from capture.detect.tracking import PeopleTracks, track_people
 from capture.footage import Footage, open_footage
@@ -86,7 +87,7 @@ def detect_footage(path: str | os.PathLike, out_npz: str | os.PathLike, conf: De
     started = time.perf_counter()
     backend = backend or make_backend(conf)
     with open_footage(path, conf.start, conf.stop, conf.step, conf.fps) as footage:
-        thumbs = Thumbnails(footage.frame_indices, sample_frames(footage.frame_count, conf.sheet_frames))
+        thumbs = Thumbnails(footage.frame_indices, evenly_spaced(footage.frame_count, conf.sheet_frames))
 
         def on_frame(number: int, image: np.ndarray) -> None:
             thumbs.add(number, image)

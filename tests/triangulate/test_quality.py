@@ -96,20 +96,20 @@ def test_a_camera_that_reprojects_far_worse_is_named():
     used = np.ones(err.shape, dtype=bool)
     used[0, :, :3] = False
     np.testing.assert_allclose(camera_medians(err, used), [8.0, 7.0, 17.0, 6.0], rtol=0.1)
-    lines = drifted_cameras(err, used, ["cam01", "cam02", "cam03", "cam04"])
+    lines = drifted_cameras(camera_medians(err, used), ["cam01", "cam02", "cam03", "cam04"])
     assert len(lines) == 1 and lines[0].startswith("camera cam03 reprojects 2.6x worse")
     assert "[refine] enabled = true" in lines[0] and "mitori calibrate refine" in lines[0]
-    assert drifted_cameras(err[[0, 1, 3]], used[[0, 1, 3]], ["a", "b", "d"]) == []             # alike
-    assert drifted_cameras(err * 0.1, used, ["a", "b", "c", "d"]) == []     # 1.7 px against 0.7: noise-free
-    assert drifted_cameras(err[[0, 2]], used[[0, 2]], ["a", "c"]) == []                         # two cameras
+    assert drifted_cameras(camera_medians(err[[0, 1, 3]], used[[0, 1, 3]]), ["a", "b", "d"]) == []       # alike
+    assert drifted_cameras(camera_medians(err * 0.1, used), list("abcd")) == []   # 1.7 px against 0.7: noise-free
+    assert drifted_cameras(camera_medians(err[[0, 2]], used[[0, 2]]), ["a", "c"]) == []             # two cameras
     exact = np.zeros(err.shape)
     exact[1] = 5.0                                                       # the others reproject exactly
-    assert drifted_cameras(exact, used, list("abcd")) == [
+    assert drifted_cameras(camera_medians(exact, used), list("abcd")) == [
         "camera b reprojects far worse than the others (median 5.0 px against 0.0 px): its calibration may have "
         "moved since it was made (a bumped tripod), or its detector is poorer; a rig refined from the subject often "
         "helps: [refine] enabled = true in the run config, or mitori calibrate refine"]
     used[2] = False
-    assert drifted_cameras(err, used, ["a", "b", "c", "d"]) == []
+    assert drifted_cameras(camera_medians(err, used), ["a", "b", "c", "d"]) == []
 
 
 def test_triangulate_tracks_names_a_knocked_camera(caplog):
