@@ -140,9 +140,6 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
     """``xy (C, n, 2)`` pixels and ``score (C, n)`` (None: ones) -> :class:`Planar`; as
     :func:`triangulate.observations.prepare` then :func:`~triangulate.observations.whitening`."""
     shape = xy.shape[:2]
-    px, py = _work(shape)[11], _work(shape)[12]
-    np.copyto(px, xy[..., 0])
-    np.copyto(py, xy[..., 1])
     if score is None or not (isinstance(score, np.ndarray) and score.dtype == float and score.strides[-1] == 8):
         w = scratch("w", shape)
         np.copyto(w, 1.0 if score is None else score)
@@ -153,6 +150,9 @@ def prepare_planar(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray | Non
         u = cameras.undistort(xy)
         x, y = np.ascontiguousarray(u[..., 0]), np.ascontiguousarray(u[..., 1])
     else:
+        px, py = _work(shape)[11], _work(shape)[12]
+        np.copyto(px, xy[..., 0])
+        np.copyto(py, xy[..., 1])
         x, y, jac = _undistort(cameras, px, py)
     ok, t = scratch("ok", shape, bool), scratch("ok_t", shape, bool)
     np.isfinite(x, out=ok)
@@ -182,7 +182,7 @@ def _undistort(cameras: CameraGroup, px: np.ndarray, py: np.ndarray):
     xd += k02
     yd += k12
     out = scratch("x", px.shape), scratch("y", px.shape), _work(px.shape)[:9]
-    return undistort_pinhole_planar(xd, yd, k.lenses, out, jacobian=True)
+    return undistort_pinhole_planar(xd, yd, k.lenses, out)
 
 
 def _metric(cameras: CameraGroup, x: np.ndarray, y: np.ndarray, jac=None) -> np.ndarray:

@@ -27,7 +27,7 @@ import numpy as np
 from capture.cameras.group import CameraGroup
 from triangulate.config import TriangulateConfig
 from triangulate.dlt import solve_normal
-from triangulate.observations import Observations, matmul_rows, squared_errors
+from triangulate.observations import Observations, project_normalised, squared_errors
 
 RAYLEIGH_MEDIAN = float(np.sqrt(2 * np.log(2)))  # median of |e| for 2D Gaussian noise of unit sigma per axis
 _MIN_SAMPLES = 10  # fewest errors a camera-joint median is taken over; fewer: the camera's pooled median
@@ -137,14 +137,9 @@ def _pair_errors(cameras, X, obs, M):
     """``(k, P, C)`` pixel errors of the proposals ``X (k, P, 3)`` against each point's observations (as
     :func:`_errors`, broadcast over the proposals instead of copying the observations)."""
     k, n_pairs, _ = X.shape
-    c = len(cameras)
-    p = matmul_rows(X.reshape(-1, 3), cameras.R.transpose(2, 0, 1).reshape(3, 3 * c)).reshape(k, n_pairs, c, 3)
-    p += cameras.t
-    z = p[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = np.where(z > 0, 1.0 / z, np.nan)
-        dx = p[..., 0] * inv_z - obs.u[:, None, :, 0]
-        dy = p[..., 1] * inv_z - obs.u[:, None, :, 1]
+    a, b, _ = (v.reshape(k, n_pairs, -1) for v in project_normalised(cameras, X.reshape(-1, 3)))
+    with np.errstate(invalid="ignore"):
+        dx, dy = a - obs.u[:, None, :, 0], b - obs.u[:, None, :, 1]
         m = M[:, None]
         err = np.sqrt(m[..., 0] * dx * dx + 2 * m[..., 1] * dx * dy + m[..., 2] * dy * dy)
     return np.where(obs.seen[:, None] & np.isfinite(err), err, np.inf)

@@ -92,10 +92,15 @@ def _undistort_pinhole_block(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
         x += dx
         y += dy
         step = _max_step(dx, dy)
-        if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+        if _converged(step, previous):
             break
         previous = step
     return np.stack([x, y], axis=-1)
+
+
+def _converged(step: float, previous: float) -> bool:
+    """The Newton iteration's stopping test: a step below the tolerance, or a small step that fell quadratically."""
+    return step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous)
 
 
 def _pinhole_newton_step(x, y, xd, yd, k1, k2, p1, p2, k3):
@@ -176,22 +181,21 @@ def undistort_fisheye(xy_d: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return xy_d * scale[..., None]
 
 
-def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None, jacobian: bool = False):
-    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens ``dist[c]`` per row, or a
-    :class:`PlanarLenses`): the same start and stopping test (one test for the whole ``(C, n)``), the Newton
-    step of :class:`PlanarLenses` written in place over preallocated rows. NaN stays NaN.
+def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, lens: "PlanarLenses", out):
+    """:func:`undistort_pinhole` of ``xd, yd (C, n)`` (contiguous rows, one lens per row): the same start and
+    stopping test (one test for the whole ``(C, n)``), the Newton step of :class:`PlanarLenses` written in
+    place over preallocated rows. NaN stays NaN.
 
-    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)`` (None: new).
-    Returns ``x, y``, and with ``jacobian`` a third item: the rows ``a, b, d`` of the lens Jacobian
-    (:meth:`PlanarLenses.jacobian`) at the start of the last step, which is within ``_QUADRATIC_STOP`` of the
-    result (None when no step was taken or the iteration did not converge).
+    ``out``: ``(x, y, scratch)`` arrays to write into, ``(C, n)``, ``(C, n)`` and ``(9, C, n)``. Returns ``x,
+    y`` and the rows ``a, b, d`` of the lens Jacobian (:meth:`PlanarLenses.jacobian`) at the start of the last
+    step, which is within ``_QUADRATIC_STOP`` of the result (None when no step was taken or the iteration did
+    not converge).
     """
-    lens = dist if isinstance(dist, PlanarLenses) else PlanarLenses(np.asarray(dist, dtype=float))
-    x, y, buf = (np.empty(xd.shape), np.empty(xd.shape), np.empty((9,) + xd.shape)) if out is None else out
+    x, y, buf = out
     if not lens.distorted:
         np.copyto(x, xd)
         np.copyto(y, yd)
-        return (x, y, None) if jacobian else (x, y)
+        return x, y, None
     r2, start = buf[0], buf[1]
     previous, converged = np.inf, False
     with np.errstate(invalid="ignore", over="ignore"):      # non-finite pixels stay NaN, silently
@@ -206,12 +210,10 @@ def undistort_pinhole_planar(xd: np.ndarray, yd: np.ndarray, dist, out=None, jac
         np.multiply(yd, start, out=y)
         for _ in range(_NEWTON_STEPS):
             step = lens.step(x, y, xd, yd, buf)
-            if step < _TOLERANCE or (step < _QUADRATIC_STOP and step < 0.01 * previous):
+            if _converged(step, previous):
                 converged = True
                 break
             previous = step
-    if not jacobian:
-        return x, y
     return x, y, (buf[4], buf[5], buf[6]) if converged else None
 
 
