@@ -43,15 +43,16 @@ ROUNDS = 2
 FACE = ("eye", "ear", "mouth", "nose", "cheek")
 
 
-def swap_groups(joint_names) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per group (face, body), the joint indices ``idx`` and their mirrored partners ``mirror`` (both ``(k,)``)."""
+def swap_groups(joint_names) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    """Per group, the body first (a face decision may need it), then the face: the joint indices ``idx``, their
+    mirrored partners ``mirror`` (both ``(k,)``) and whether it is the face."""
     names = list(joint_names)
     groups = []
-    for is_face in (True, False):
+    for is_face in (False, True):
         idx = [j for j, n in enumerate(names) if mirror_name(n) != n and mirror_name(n) in names
                and any(f in n for f in FACE) == is_face]
         if idx:
-            groups.append((np.array(idx), np.array([names.index(mirror_name(names[j])) for j in idx])))
+            groups.append((np.array(idx), np.array([names.index(mirror_name(names[j])) for j in idx]), is_face))
     return groups
 
 
@@ -97,8 +98,6 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
     groups = swap_groups(joint_names)
     if c < 3 or not groups:
         return xy, score, swapped
-    faces = [any(part in joint_names[idx[0]] for part in FACE) for idx, _ in groups]
-    order = sorted(range(len(groups)), key=lambda g: faces[g])   # the body first: a face decision may need it
     pred = np.empty(xy.shape)                 # each camera's joints as the other cameras see them
     stale = np.ones((c, f), dtype=bool)       # frames whose other cameras changed since pred was computed
 
@@ -115,14 +114,13 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
 
     for _ in range(ROUNDS):
         changed = False
-        allowed = _face_allowed(c, f, groups, faces, pred, xy, usable, refresh)
+        allowed = _face_allowed(groups, pred, xy, usable, refresh) if groups[-1][2] else None   # a face group
         for k in range(c):
             refresh(k)
             ok = usable(k)
-            for g in order:
-                idx, mirror = groups[g]
+            for idx, mirror, face in groups:
                 decided = _decide(pred[k], xy[k], ok, idx, mirror)
-                if faces[g]:
+                if face:
                     decided &= allowed[k]
                 flip = np.flatnonzero(decided)
                 if flip.size:
@@ -136,15 +134,16 @@ def fix_swaps(cameras: CameraGroup, xy: np.ndarray, score: np.ndarray, joint_nam
     return xy, score, swapped
 
 
-def _face_allowed(c, f, groups, faces, pred, xy, usable, refresh) -> np.ndarray:
+def _face_allowed(groups, pred, xy, usable, refresh) -> np.ndarray:
     """``(C, F)`` where a camera's face may be mirrored back this round (module docstring): everywhere but in
     frames where two cameras' faces are doubted at the round's start; there, only in the cameras whose arms and
     legs are doubted too, or if none is, in the one whose face is doubted at least twice as clearly as any
     other's."""
+    c, f = xy.shape[:2]
     ratio = np.full((2, c, f), np.inf)                  # face, body
     for k in range(c):
         refresh(k)
-        for (idx, mirror), face in zip(groups, faces):
+        for idx, mirror, face in groups:
             ratio[0 if face else 1, k] = _ratio(pred[k], xy[k], usable(k), idx, mirror)
     doubted, body = ratio < SWAP_MARGIN
     allowed = np.ones((c, f), dtype=bool)
