@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from base.figure_layout import fixed_margins
 from base.joints import COCO_BONES, PARTS_8
 from match.annotations import Annotations
 from match.result import MatchResult
@@ -23,18 +24,6 @@ log = logging.getLogger(__name__)
 LEFT, RIGHT, MIDDLE = "#1f77b4", "#d62728", "0.35"
 #: At most this many motion panels: the motions with the lowest scores (the chosen one always among them).
 MAX_PANELS = 6
-
-
-def _margins(fig, left: float, right: float, bottom: float, top: float, hspace: float = 0.0,
-             wspace: float = 0.0) -> None:
-    """Fixed margins in inches (``hspace``/``wspace``: inches between panels). ``tight_layout`` measured every
-    text by drawing the figure once more: a third of a match's figure time."""
-    w, h = fig.get_size_inches()
-    rows, cols = fig.axes[0].get_gridspec().get_geometry() if fig.axes else (1, 1)
-    ax_h = (h - bottom - top - hspace * (rows - 1)) / rows
-    ax_w = (w - left - right - wspace * (cols - 1)) / cols
-    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
-                        hspace=hspace / ax_h, wspace=wspace / ax_w)
 
 
 def _pyplot():
@@ -120,7 +109,7 @@ def plot_scores(result: MatchResult, library: Library, path: Path) -> Path:
     fig.suptitle(f"{_stem(result)}: score per teaching frame, lower is better; {how}", fontsize=10)
     if note:
         fig.text(0.01, 0.005, note, fontsize=7, color="0.3", va="bottom")
-    _margins(fig, left=0.65, right=0.15, bottom=0.75 if note else 0.55, top=0.55, hspace=0.55)
+    fixed_margins(fig, left=0.65, right=0.15, bottom=0.75 if note else 0.55, top=0.55, hspace=0.55)
     return _save(fig, path)
 
 
@@ -203,7 +192,7 @@ def plot_clicks(result: MatchResult, clicks, image: str | None, base: Path, path
                  fontsize=9)
     ax.text(0.01, 0.99, flags_text(result), transform=ax.transAxes, va="top", fontsize=8,
             bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"})
-    _margins(fig, left=0.6, right=0.15, bottom=0.45, top=0.35)
+    fixed_margins(fig, left=0.6, right=0.15, bottom=0.45, top=0.35)
     return _save(fig, path)
 
 
@@ -227,7 +216,7 @@ def plot_pose(result: MatchResult, path: Path) -> Path:
         ax.set(title=title, xlabel=label, ylabel="y (m, down)")
     what = f"{result.motion}, teaching frame {result.teaching_frame}" if result.ok else "no fit"
     fig.suptitle(f"{_stem(result)}: the chosen pose ({what}); left blue, right red", fontsize=10)
-    _margins(fig, left=0.75, right=0.15, bottom=0.55, top=0.6, wspace=0.85)
+    fixed_margins(fig, left=0.75, right=0.15, bottom=0.55, top=0.6, wspace=0.85)
     return _save(fig, path)
 
 

@@ -133,7 +133,7 @@ def _objective(project, xyz_c, targets, R, p, dq, w2, options):
     return np.where(np.isfinite(cost), cost, np.inf), P
 
 
-def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, prior=None):
+def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, prior):
     """``(A, g)`` of Lowe's damped, prior-stabilised (and IRLS-weighted) normal equations, batched (``prior``:
     ``diag(w2)``, precomputed by the caller)."""
     r, J = targets.residuals(u, du)
@@ -141,7 +141,7 @@ def _normal_equations(targets: Targets, u, du, dq, lam, w2, options: FitConfig, 
     if options.loss != "linear":
         omega = irls_weights(r, options.loss, options.loss_scale_px)
         J, r = J * omega[..., None], r * omega
-    A = Jt @ J + (1 + lam)[:, None, None] * (np.diag(w2) if prior is None else prior)
+    A = Jt @ J + (1 + lam)[:, None, None] * prior
     g = (Jt @ r[..., None])[..., 0] + w2 * dq
     return A, g
 
@@ -321,5 +321,5 @@ def _reasons(missing, degenerate, behind, cost, e, scale, options: FitConfig) ->
     out = [""] * len(scale)                                              # formatted only where a frame failed
     for i in np.flatnonzero(failed.any(0)).tolist():
         k = int(first[i])
-        out[i] = fixed[k] if k < 4 else f"implausible scale {'%.3g' % scale[i]} px/m outside [{lo:g}, {hi:g}]"
+        out[i] = fixed[k] if k < len(fixed) else f"implausible scale {scale[i]:.3g} px/m outside [{lo:g}, {hi:g}]"
     return tuple(out)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from base.figure_layout import fixed_margins
 from base.files import atomic_path, write_text_atomic
 from capture.calibration.intrinsics import IntrinsicsResult
 from capture.calibration.rig import RigResult
@@ -75,9 +76,7 @@ def plot_coverage(xy: np.ndarray, image_wh, title: str, path: str | os.PathLike)
     fig, ax = plt.subplots(figsize=(6.4, 6.4 * h / w + 0.6))
     ax.scatter(xy[:, 0], xy[:, 1], s=2, alpha=0.5)
     ax.set(xlim=(0, w), ylim=(h, 0), aspect="equal", title=title, xlabel="x (px)", ylabel="y (px)")
-    # fixed margins (inches / figure size): tight_layout drew the figure once more to measure its texts
-    fw, fh = fig.get_size_inches()
-    fig.subplots_adjust(left=0.75 / fw, right=1 - 0.2 / fw, bottom=0.5 / fh, top=1 - 0.35 / fh)
+    fixed_margins(fig, left=0.75, right=0.2, bottom=0.5, top=0.35)
     out = _save(fig, Path(path))
     plt.close(fig)
     return out
