@@ -14,7 +14,7 @@ The size sweep (``--sweep``): the same clip repeated and re-noised up to each si
 plain DLT, by its default ``triangulate()`` (noise gate, one Gauss-Newton step), by ``triangulate_robust``
 (the same points with errors, inliers and covariances: the path of ``triangulate_tracks``, the CLI and the run),
 the default on the numpy kernels (the fallback where the C kernel of ``triangulate/_kernels.c`` was not built;
-the run asserts that both give the same points within 1e-9 m), and by aniposelib's
+the run asserts that both give the same points within 1e-9 m, on the real-data row too), and by aniposelib's
 ``CameraGroup.triangulate`` (undistortion included) run in its own virtual environment as a subprocess on the
 same points and cameras (``--anipose-python``; ``pip install aniposelib`` there). CPU time
 (``time.process_time``, all threads), best of 2 at every size, for both (the machine is shared); points/s,
@@ -156,10 +156,22 @@ def _anipose_sweep(python: str, rig, truth, xy, sizes) -> dict[int, tuple[float,
     return {int(k): tuple(v) for k, v in json.loads(proc.stdout.strip().splitlines()[-1]).items()}
 
 
+def _rates(cams, xy, score, repeats: int):
+    """The default's points and the best CPU times of the plain DLT, the default, the default on the numpy
+    kernels (checked to give the same points) and ``triangulate_robust``."""
+    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)),
+                     repeats)
+    X, t_def = timed(lambda: triangulate(cams, xy, score), repeats)
+    with kernels.numpy_only():
+        X_np, t_np = timed(lambda: triangulate(cams, xy, score), repeats)
+    _, t_rob = timed(lambda: triangulate_robust(cams, xy, score), repeats)
+    assert np.allclose(X_np, X, rtol=0, atol=1e-9, equal_nan=True), "the C and numpy kernels disagree"
+    return X, t_dlt, t_def, t_np, t_rob
+
+
 def sweep(rig, sizes, anipose_python: str) -> list[str]:
     truth, xy = _sweep_data(rig, max(sizes))
     theirs = _anipose_sweep(anipose_python, rig, truth, xy, sizes) or {}
-    dlt = TriangulateConfig(robust=False, gauss_newton_iters=0)
     lines = [f"Size sweep: {len(rig)} cameras, k1 = -0.2, 1 px noise; CPU time, best of 2 (of 20 at 10 k); points/s "
              f"(x 10 k: relative to the smallest size, 1.0 = linear); kernels: {kernels.which(rig)} (numpy kernels: "
              "the default on the fallback that runs where the C kernel was not built)",
@@ -169,12 +181,7 @@ def sweep(rig, sizes, anipose_python: str) -> list[str]:
     first = None
     for n in sizes:
         repeats = min(20, max(2, 200_000 // n))     # a 10 k call takes ~3 ms: more repeats against the noise
-        _, t_dlt = timed(lambda: triangulate(rig, xy[:, :n], None, dlt), repeats)
-        X, t_def = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
-        with kernels.numpy_only():
-            X_np, t_np = timed(lambda: triangulate(rig, xy[:, :n]), repeats)
-        _, t_rob = timed(lambda: triangulate_robust(rig, xy[:, :n]), repeats)
-        assert np.allclose(X_np, X, rtol=0, atol=1e-9, equal_nan=True), "the C and numpy kernels disagree"
+        X, t_dlt, t_def, t_np, t_rob = _rates(rig, xy[:, :n], None, repeats)
         first = first or (n / t_dlt, n / t_def, n / t_rob)
         mm = float(np.nanmean(np.linalg.norm(X - truth[:n], axis=-1)) * 1000)
         if n in theirs:
@@ -211,11 +218,7 @@ def real_row(anipose_python: str, n_points: int = 1_000_000) -> list[str]:
     xy, score = np.tile(tracks.xy, (1, reps, 1, 1)), np.tile(tracks.score, (1, reps, 1))
     xy[score <= 0] = np.nan
     n = xy[0, ..., 0].size
-    _, t_dlt = timed(lambda: triangulate(cams, xy, score, TriangulateConfig(robust=False, gauss_newton_iters=0)), 2)
-    X, t_def = timed(lambda: triangulate(cams, xy, score), 2)
-    with kernels.numpy_only():
-        _, t_np = timed(lambda: triangulate(cams, xy, score), 2)
-    _, t_rob = timed(lambda: triangulate_robust(cams, xy, score), 2)
+    X, t_dlt, t_def, t_np, t_rob = _rates(cams, xy, score, 2)
     flat = xy.reshape(c, -1, 2)
     theirs = _anipose_sweep(anipose_python, cams, X.reshape(-1, 3), flat, [n]) or {}
     line = f"{n:>10,} {n / t_dlt:>12,.0f} {'':>7} {n / t_def:>14,.0f} {'':>7} {n / t_np:>14,.0f} {n / t_rob:>13,.0f} "
